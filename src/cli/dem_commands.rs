@@ -1,0 +1,197 @@
+//! `info`, `convert` and `terrain`.
+
+use std::path::Path;
+
+use anyhow::Result;
+use clap::{Args, ValueEnum};
+use lavascape::dem::{self, LoadedDem, ReadOptions};
+use lavascape::terrain::synthetic;
+
+/// Options that tell a reader what the file may not say.
+#[derive(Args, Debug, Clone, Default)]
+pub struct ReadArgs {
+    /// Assign this EPSG code as the CRS.
+    #[arg(long)]
+    epsg: Option<u32>,
+    /// Cell size in map units, for a file without georeferencing.
+    #[arg(long)]
+    cell_size: Option<f64>,
+    /// Lower-left corner "X,Y" for a file without georeferencing.
+    #[arg(long, value_parser = parse_xy)]
+    origin: Option<(f64, f64)>,
+    /// PNG input: metres per grey level.
+    #[arg(long)]
+    z_scale: Option<f64>,
+    /// PNG input: metres added after scaling.
+    #[arg(long, allow_hyphen_values = true)]
+    z_offset: Option<f64>,
+}
+
+fn parse_xy(s: &str) -> std::result::Result<(f64, f64), String> {
+    let (a, b) = s.split_once(',').ok_or("expected X,Y")?;
+    Ok((
+        a.trim()
+            .parse()
+            .map_err(|_| format!("'{a}' is not a number"))?,
+        b.trim()
+            .parse()
+            .map_err(|_| format!("'{b}' is not a number"))?,
+    ))
+}
+
+impl ReadArgs {
+    pub fn options(&self) -> ReadOptions {
+        ReadOptions {
+            cell_size: self.cell_size,
+            origin: self.origin,
+            epsg: self.epsg,
+            z_scale: self.z_scale,
+            z_offset: self.z_offset,
+        }
+    }
+}
+
+/// Reads a DEM and logs its warnings.
+pub fn load(path: &Path, read: &ReadArgs) -> Result<LoadedDem> {
+    let loaded = dem::read_dem(path, &read.options())?;
+    for w in &loaded.warnings {
+        tracing::warn!("{}: {w}", path.display());
+    }
+    Ok(loaded)
+}
+
+#[derive(serde::Serialize)]
+struct InfoJson {
+    cols: usize,
+    rows: usize,
+    cell_size: [f64; 2],
+    origin: [f64; 2],
+    epsg: Option<u32>,
+    nodata: Option<f64>,
+    nodata_cells: usize,
+    min: Option<f64>,
+    max: Option<f64>,
+    mean: Option<f64>,
+    format: String,
+    warnings: Vec<String>,
+}
+
+pub fn info(path: &Path, json: bool, read: &ReadArgs) -> Result<()> {
+    let loaded = if json {
+        dem::read_dem(path, &read.options())?
+    } else {
+        load(path, read)?
+    };
+    let d = &loaded.dem;
+    let t = d.transform;
+    let mm = d.min_max();
+    let info = InfoJson {
+        cols: d.cols(),
+        rows: d.rows(),
+        cell_size: [t.cell_width, t.cell_height],
+        origin: [t.origin_x, t.origin_y],
+        epsg: d.crs.epsg,
+        nodata: d.nodata_value.filter(|v| !v.is_nan()),
+        nodata_cells: d.nodata_count(),
+        min: mm.map(|m| m.0),
+        max: mm.map(|m| m.1),
+        mean: d.mean(),
+        format: format!("{:?}", loaded.format),
+        warnings: loaded.warnings.clone(),
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&info)?);
+        return Ok(());
+    }
+    println!("{}", path.display());
+    println!("  format     {}", info.format);
+    println!("  size       {} cols x {} rows", info.cols, info.rows);
+    println!("  cell size  {} x {}", t.cell_width, t.cell_height);
+    println!(
+        "  origin     ({}, {}) (top-left corner)",
+        t.origin_x, t.origin_y
+    );
+    let crs = match (d.crs.epsg, &d.crs.wkt, &d.crs.geokeys) {
+        (Some(e), _, _) => format!("EPSG:{e}"),
+        (None, Some(_), _) => "WKT without EPSG code".to_string(),
+        (None, None, Some(_)) => "GeoKeys without EPSG code".to_string(),
+        _ => "unknown".to_string(),
+    };
+    println!("  crs        {crs}");
+    match d.nodata_value {
+        Some(v) => println!("  nodata     {v} ({} cells)", info.nodata_cells),
+        None => println!("  nodata     none ({} cells)", info.nodata_cells),
+    }
+    match mm {
+        Some((lo, hi)) => println!(
+            "  elevation  min {lo:.3}  max {hi:.3}  mean {:.3} m",
+            info.mean.unwrap_or(f64::NAN)
+        ),
+        None => println!("  elevation  every cell is nodata"),
+    }
+    Ok(())
+}
+
+pub fn convert(input: &Path, output: &Path, read: &ReadArgs, quiet: bool) -> Result<()> {
+    dem::atomic::check_output_path(output, &[input])?;
+    dem::DemFormat::from_extension(output)?;
+    let loaded = load(input, read)?;
+    let report = dem::write_dem(&loaded.dem, output)?;
+    if !quiet {
+        let files: Vec<String> = report
+            .files
+            .iter()
+            .map(|f| f.display().to_string())
+            .collect();
+        println!("wrote {}", files.join(", "));
+        if let (Some(s), Some(o)) = (report.z_scale, report.z_offset) {
+            println!("height = grey level x {s} + {o} m (also in the .png.json sidecar)");
+        }
+    }
+    Ok(())
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug)]
+pub enum TerrainKind {
+    /// The paper's figure-3 cone with a crater and a valley (200 x 200 nodes).
+    PaperCone,
+    /// A flat plane.
+    Plane,
+    /// A plane inclined by --slope degrees, falling east.
+    Incline,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct TerrainArgs {
+    /// Nodes per side.
+    #[arg(long, default_value_t = 200)]
+    size: usize,
+    /// Cell size in metres.
+    #[arg(long, default_value_t = 1.0)]
+    cell: f64,
+    /// Incline slope in degrees.
+    #[arg(long, default_value_t = 15.0)]
+    slope: f64,
+    /// Plane elevation in metres.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    elevation: f64,
+}
+
+pub fn terrain(kind: TerrainKind, output: &Path, a: &TerrainArgs, quiet: bool) -> Result<()> {
+    dem::atomic::check_output_path(output, &[])?;
+    let h = match kind {
+        TerrainKind::PaperCone => synthetic::PaperCone {
+            size: a.size,
+            cell: a.cell,
+            ..Default::default()
+        }
+        .build()?,
+        TerrainKind::Plane => synthetic::plane(a.size, a.cell, a.elevation)?,
+        TerrainKind::Incline => synthetic::incline(a.size, a.cell, a.slope)?,
+    };
+    let report = dem::write_dem(&h, output)?;
+    if !quiet {
+        println!("wrote {}", report.files[0].display());
+    }
+    Ok(())
+}

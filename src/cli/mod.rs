@@ -1,0 +1,91 @@
+//! Command-line interface: one clap parser for every command, one file per command group.
+
+mod dem_commands;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// lavascape: volcanic terrain evolution with the particle lava model of Oda et al.
+#[derive(Parser, Debug)]
+#[command(name = "lavascape", version, about, long_about = None)]
+pub struct Cli {
+    /// Worker threads (default: RAYON_NUM_THREADS, else all cores).
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+    /// Print only errors.
+    #[arg(long, short, global = true)]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Describe a DEM: size, cell size, origin, CRS, nodata, elevation range.
+    Info {
+        dem: PathBuf,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        read: dem_commands::ReadArgs,
+    },
+    /// Convert a DEM between GeoTIFF (.tif), ESRI ASCII grid (.asc) and 16-bit PNG (.png).
+    Convert {
+        input: PathBuf,
+        output: PathBuf,
+        #[command(flatten)]
+        read: dem_commands::ReadArgs,
+    },
+    /// Generate a synthetic terrain (paper-cone, plane, incline).
+    Terrain {
+        #[arg(value_enum)]
+        kind: dem_commands::TerrainKind,
+        output: PathBuf,
+        #[command(flatten)]
+        opts: dem_commands::TerrainArgs,
+    },
+}
+
+/// Runs the CLI and maps errors to a one-line message and exit code 1.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let level = if cli.quiet { "error" } else { "warn" };
+    let filter = tracing_subscriber::EnvFilter::try_from_env("LAVASCAPE_LOG")
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .without_time()
+        .with_target(false)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .init();
+    if let Some(n) = cli.threads
+        && let Err(e) = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+    {
+        eprintln!("error: could not start {n} threads: {e}");
+        return ExitCode::FAILURE;
+    }
+    let result = match cli.command {
+        Command::Info { dem, json, read } => dem_commands::info(&dem, json, &read),
+        Command::Convert {
+            input,
+            output,
+            read,
+        } => dem_commands::convert(&input, &output, &read, cli.quiet),
+        Command::Terrain { kind, output, opts } => {
+            dem_commands::terrain(kind, &output, &opts, cli.quiet)
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,72 @@
+//! Which DEM format a path holds: chosen by extension, confirmed by the file's magic bytes.
+
+use std::io::Read;
+use std::path::Path;
+
+use crate::error::{Error, Result};
+
+/// The DEM formats lavascape reads and writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DemFormat {
+    /// GeoTIFF (classic or BigTIFF, including Cloud-Optimized GeoTIFF).
+    GeoTiff,
+    /// ESRI ASCII grid (`.asc`).
+    AsciiGrid,
+    /// Grayscale PNG heightmap (8 or 16 bit).
+    Png,
+}
+
+impl DemFormat {
+    /// The format an extension names, for reading or writing.
+    pub fn from_extension(path: &Path) -> Result<Self> {
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase());
+        match ext.as_deref() {
+            Some("tif" | "tiff" | "gtiff") => Ok(DemFormat::GeoTiff),
+            Some("asc" | "grd" | "txt") => Ok(DemFormat::AsciiGrid),
+            Some("png") => Ok(DemFormat::Png),
+            _ => Err(Error::format(
+                path,
+                "unknown DEM extension; use .tif (GeoTIFF), .asc (ESRI ASCII grid) or .png (16-bit heightmap)",
+            )),
+        }
+    }
+
+    /// The format of an existing file: by extension, checked against its first bytes.
+    pub fn detect(path: &Path) -> Result<Self> {
+        let by_ext = Self::from_extension(path)?;
+        let mut head = [0u8; 8];
+        let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+        let n = f.read(&mut head).map_err(|e| Error::io(path, e))?;
+        let head = &head[..n];
+        let by_magic = if head.starts_with(b"II*\0")
+            || head.starts_with(b"MM\0*")
+            || head.starts_with(b"II+\0")
+            || head.starts_with(b"MM\0+")
+        {
+            Some(DemFormat::GeoTiff)
+        } else if head.starts_with(b"\x89PNG") {
+            Some(DemFormat::Png)
+        } else if !head.is_empty() && head.iter().all(|b| b.is_ascii()) {
+            Some(DemFormat::AsciiGrid)
+        } else {
+            None
+        };
+        match by_magic {
+            Some(m) if m == by_ext => Ok(m),
+            Some(m) => Err(Error::format(
+                path,
+                format!(
+                    "the extension says {by_ext:?} but the contents are {m:?}; rename the file"
+                ),
+            )),
+            None if n == 0 => Err(Error::format(path, "the file is empty")),
+            None => Err(Error::format(
+                path,
+                format!("the contents are not a {by_ext:?} file (unrecognised first bytes)"),
+            )),
+        }
+    }
+}

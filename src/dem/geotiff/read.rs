@@ -1,0 +1,283 @@
+//! GeoTIFF reader.
+
+use std::fs::File;
+use std::io::BufReader;
+use std::path::Path;
+
+use tiff::decoder::{Decoder, DecodingResult, Limits};
+use tiff::tags::Tag;
+use tiff::{ColorType, TiffError};
+
+use crate::dem::{ReadOptions, check_size};
+use crate::error::{Error, Result};
+use crate::terrain::Heightfield;
+use crate::terrain::georef::{Crs, GeoKeys, GeoTransform};
+
+fn tiff_err(path: &Path, e: TiffError) -> Error {
+    let msg = match &e {
+        TiffError::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
+            "the file is truncated (it ends before its image data does)".to_string()
+        }
+        TiffError::IoError(io) => format!("could not read the TIFF: {io}"),
+        TiffError::FormatError(f) => format!("the TIFF is corrupt: {f}"),
+        TiffError::UnsupportedError(u) => format!("unsupported TIFF feature: {u}"),
+        TiffError::LimitsExceeded => "the TIFF is larger than lavascape's limits".to_string(),
+        other => format!("could not decode the TIFF: {other}"),
+    };
+    Error::format(path, msg)
+}
+
+fn compression_name(code: u16) -> &'static str {
+    match code {
+        2 => "CCITT RLE",
+        3 | 4 => "CCITT fax",
+        6 | 7 => "JPEG",
+        34887 => "LERC",
+        34925 => "LZMA",
+        50000 => "ZSTD",
+        50001 => "WebP",
+        _ => "an unknown method",
+    }
+}
+
+/// Reads a single-band GeoTIFF DEM.
+pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<String>)> {
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut dec = Decoder::new(BufReader::new(file)).map_err(|e| tiff_err(path, e))?;
+    let mut warnings = Vec::new();
+
+    let compression: u16 = dec
+        .find_tag_unsigned(Tag::Compression)
+        .map_err(|e| tiff_err(path, e))?
+        .unwrap_or(1);
+    if !matches!(compression, 1 | 5 | 8 | 32946 | 32773) {
+        return Err(Error::format(
+            path,
+            format!(
+                "compression {} ({compression}) is not supported for DEMs; re-encode it with `gdal_translate -co COMPRESS=DEFLATE in.tif out.tif`",
+                compression_name(compression)
+            ),
+        ));
+    }
+    let samples: u16 = dec
+        .find_tag_unsigned(Tag::SamplesPerPixel)
+        .map_err(|e| tiff_err(path, e))?
+        .unwrap_or(1);
+    if samples != 1 {
+        return Err(Error::format(
+            path,
+            format!(
+                "the image has {samples} bands; a DEM has one (pick a band with `gdal_translate -b 1`)"
+            ),
+        ));
+    }
+    let colortype = dec.colortype().map_err(|e| tiff_err(path, e))?;
+    if !matches!(colortype, ColorType::Gray(_)) {
+        return Err(Error::format(
+            path,
+            format!("the image is {colortype:?}, not a single band of heights"),
+        ));
+    }
+    let photometric: Option<u16> = dec
+        .find_tag_unsigned(Tag::PhotometricInterpretation)
+        .map_err(|e| tiff_err(path, e))?;
+    if photometric == Some(0) {
+        warnings.push(
+            "photometric interpretation is MINISWHITE; the stored values are used as heights unchanged (as GDAL does)".to_string(),
+        );
+    }
+    let (cols, rows) = dec.dimensions().map_err(|e| tiff_err(path, e))?;
+    check_size(path, cols as u64, rows as u64)?;
+    let mut limits = Limits::default();
+    limits.decoding_buffer_size = usize::MAX;
+    limits.intermediate_buffer_size = usize::MAX;
+    dec = dec.with_limits(limits);
+
+    // The tiff crate inverts MINISWHITE samples (v -> MAX - v, or 1 - v for floats); a DEM's
+    // stored values are heights, so undo it exactly, in the sample type, as GDAL reads them.
+    let white = photometric == Some(0);
+    let z: Vec<f32> = match dec.read_image().map_err(|e| tiff_err(path, e))? {
+        DecodingResult::U8(v) => v
+            .into_iter()
+            .map(|x| f32::from(if white { !x } else { x }))
+            .collect(),
+        DecodingResult::U16(v) => v
+            .into_iter()
+            .map(|x| f32::from(if white { u16::MAX - x } else { x }))
+            .collect(),
+        DecodingResult::U32(v) => v
+            .into_iter()
+            .map(|x| (if white { u32::MAX - x } else { x }) as f32)
+            .collect(),
+        DecodingResult::U64(v) => v
+            .into_iter()
+            .map(|x| (if white { u64::MAX - x } else { x }) as f32)
+            .collect(),
+        DecodingResult::I8(v) => v.into_iter().map(f32::from).collect(),
+        DecodingResult::I16(v) => v.into_iter().map(f32::from).collect(),
+        DecodingResult::I32(v) => v.into_iter().map(|x| x as f32).collect(),
+        DecodingResult::I64(v) => v.into_iter().map(|x| x as f32).collect(),
+        DecodingResult::F16(v) => v.into_iter().map(f32::from).collect(),
+        DecodingResult::F32(v) => v
+            .into_iter()
+            .map(|x| if white { 1.0 - x } else { x })
+            .collect(),
+        DecodingResult::F64(v) => v
+            .into_iter()
+            .map(|x| (if white { 1.0 - x } else { x }) as f32)
+            .collect(),
+    };
+    let expected = cols as usize * rows as usize;
+    if z.len() != expected {
+        return Err(Error::format(
+            path,
+            format!("decoded {} values for a {cols} x {rows} image", z.len()),
+        ));
+    }
+
+    let geokeys = read_geokeys(&mut dec, path)?;
+    let pixel_is_point = geokeys.as_ref().is_some_and(GeoKeys::is_pixel_is_point);
+    let transform = match read_transform(&mut dec, path, pixel_is_point)? {
+        Some(t) => t,
+        None => {
+            let cell = opts.cell_size.unwrap_or(1.0);
+            let (x0, y0) = opts.origin.unwrap_or((0.0, 0.0));
+            warnings.push(format!(
+                "no georeferencing tags: using cell size {cell} and lower-left corner ({x0}, {y0}){}",
+                if opts.cell_size.is_none() { "; give --cell-size to set it" } else { "" }
+            ));
+            GeoTransform::new(x0, y0 + rows as f64 * cell, cell, cell)
+                .map_err(|e| Error::format(path, e.to_string()))?
+        }
+    };
+    let crs = match geokeys {
+        Some(k) => Crs::from_geokeys(k),
+        None => {
+            if opts.epsg.is_none() {
+                warnings.push("no CRS (no GeoKeys); give --epsg to set one".to_string());
+            }
+            Crs::default()
+        }
+    };
+    let nodata = read_nodata(&mut dec, path)?;
+    let dem = Heightfield::new(rows as usize, cols as usize, z, transform, crs, nodata)
+        .map_err(|e| Error::format(path, e.to_string()))?;
+    Ok((dem, warnings))
+}
+
+fn read_geokeys<R: std::io::Read + std::io::Seek>(
+    dec: &mut Decoder<R>,
+    path: &Path,
+) -> Result<Option<GeoKeys>> {
+    let Some(dir) = dec
+        .find_tag(Tag::GeoKeyDirectoryTag)
+        .map_err(|e| tiff_err(path, e))?
+    else {
+        return Ok(None);
+    };
+    let directory: Vec<u16> = dir.into_u16_vec().map_err(|e| tiff_err(path, e))?;
+    let doubles = match dec
+        .find_tag(Tag::GeoDoubleParamsTag)
+        .map_err(|e| tiff_err(path, e))?
+    {
+        Some(v) => v.into_f64_vec().map_err(|e| tiff_err(path, e))?,
+        None => Vec::new(),
+    };
+    let ascii = match dec
+        .find_tag(Tag::GeoAsciiParamsTag)
+        .map_err(|e| tiff_err(path, e))?
+    {
+        Some(v) => v.into_string().map_err(|e| tiff_err(path, e))?,
+        None => String::new(),
+    };
+    Ok(Some(GeoKeys {
+        directory,
+        doubles,
+        ascii,
+    }))
+}
+
+fn read_transform<R: std::io::Read + std::io::Seek>(
+    dec: &mut Decoder<R>,
+    path: &Path,
+    pixel_is_point: bool,
+) -> Result<Option<GeoTransform>> {
+    let f64s = |dec: &mut Decoder<R>, tag: Tag| -> Result<Option<Vec<f64>>> {
+        match dec.find_tag(tag).map_err(|e| tiff_err(path, e))? {
+            Some(v) => Ok(Some(v.into_f64_vec().map_err(|e| tiff_err(path, e))?)),
+            None => Ok(None),
+        }
+    };
+    let (mut x0, mut y0, dx, dy) = if let Some(m) = f64s(dec, Tag::ModelTransformationTag)? {
+        if m.len() < 8 {
+            return Err(Error::format(
+                path,
+                "ModelTransformationTag has fewer than 8 values",
+            ));
+        }
+        if m[1] != 0.0 || m[4] != 0.0 {
+            return Err(Error::format(
+                path,
+                "the geotransform is rotated or sheared; lavascape needs a north-up grid (warp it with `gdalwarp`)",
+            ));
+        }
+        (m[3], m[7], m[0], -m[5])
+    } else {
+        let (Some(scale), Some(tie)) = (
+            f64s(dec, Tag::ModelPixelScaleTag)?,
+            f64s(dec, Tag::ModelTiepointTag)?,
+        ) else {
+            return Ok(None);
+        };
+        if scale.len() < 2 || tie.len() < 6 {
+            return Err(Error::format(
+                path,
+                "ModelPixelScale or ModelTiepoint has too few values",
+            ));
+        }
+        if tie.len() > 6 {
+            return Err(Error::format(
+                path,
+                "the file has several tie points (a warped grid); lavascape needs a north-up grid (warp it with `gdalwarp`)",
+            ));
+        }
+        let (dx, dy) = (scale[0], scale[1]);
+        (tie[3] - tie[0] * dx, tie[4] + tie[1] * dy, dx, dy)
+    };
+    if !(dx > 0.0 && dy > 0.0) {
+        return Err(Error::format(
+            path,
+            format!(
+                "the pixel size ({dx}, {dy}) is not north-up with positive cells; warp it with `gdalwarp`"
+            ),
+        ));
+    }
+    if pixel_is_point {
+        // The tie point names a pixel centre: move it to the outer corner.
+        x0 -= dx / 2.0;
+        y0 += dy / 2.0;
+    }
+    GeoTransform::new(x0, y0, dx, dy)
+        .map(Some)
+        .map_err(|e| Error::format(path, e.to_string()))
+}
+
+fn read_nodata<R: std::io::Read + std::io::Seek>(
+    dec: &mut Decoder<R>,
+    path: &Path,
+) -> Result<Option<f64>> {
+    let Some(v) = dec
+        .find_tag(Tag::GdalNodata)
+        .map_err(|e| tiff_err(path, e))?
+    else {
+        return Ok(None);
+    };
+    let text = v.into_string().map_err(|e| tiff_err(path, e))?;
+    let t = text.trim_matches(|c: char| c.is_whitespace() || c == '\0');
+    if t.eq_ignore_ascii_case("nan") {
+        return Ok(Some(f64::NAN));
+    }
+    t.parse::<f64>()
+        .map(Some)
+        .map_err(|_| Error::format(path, format!("GDAL_NODATA tag '{t}' is not a number")))
+}

@@ -1,0 +1,107 @@
+//! DEM input and output: GeoTIFF, ESRI ASCII grid and 16-bit PNG heightmaps.
+//!
+//! Reads: a DEM file (and its `.prj`, world file or lavascape sidecar when present).
+//! Writes: DEM files, atomically (see [`atomic`]). Heights are metres; the georeferencing is
+//! kept as read, so that a round trip writes back the CRS and geotransform that came in.
+
+pub mod ascii_grid;
+pub mod atomic;
+pub mod format;
+pub mod geotiff;
+pub mod png;
+
+use std::path::Path;
+
+pub use format::DemFormat;
+
+use crate::error::{Error, Result};
+use crate::terrain::Heightfield;
+
+/// The most cells a DEM may have before lavascape refuses to allocate it (2^31, 8 GiB as f32).
+pub const MAX_CELLS: u64 = 1 << 31;
+
+/// What the user can tell a reader that the file may not say.
+#[derive(Clone, Debug, Default)]
+pub struct ReadOptions {
+    /// Cell size in map units for a file with no georeferencing (default 1).
+    pub cell_size: Option<f64>,
+    /// Map coordinates of the lower-left corner for a file with no georeferencing (default 0, 0).
+    pub origin: Option<(f64, f64)>,
+    /// EPSG code to assign (overrides what the file says).
+    pub epsg: Option<u32>,
+    /// PNG: metres per grey level (default 1, or the lavascape sidecar's value).
+    pub z_scale: Option<f64>,
+    /// PNG: metres added after scaling (default 0, or the lavascape sidecar's value).
+    pub z_offset: Option<f64>,
+}
+
+/// A DEM as read, with what the reader had to assume.
+#[derive(Clone, Debug)]
+pub struct LoadedDem {
+    pub dem: Heightfield,
+    /// Things the file lacked or lavascape ignored, one sentence each.
+    pub warnings: Vec<String>,
+    pub format: DemFormat,
+}
+
+/// How a written file can be read back (for PNG, the vertical scale used).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WriteReport {
+    /// Files written, the DEM first.
+    pub files: Vec<std::path::PathBuf>,
+    /// PNG only: height = grey level x z_scale + z_offset.
+    pub z_scale: Option<f64>,
+    pub z_offset: Option<f64>,
+}
+
+/// Reads a DEM of any supported format.
+pub fn read_dem(path: &Path, opts: &ReadOptions) -> Result<LoadedDem> {
+    if !path.exists() {
+        return Err(Error::format(path, "the file does not exist"));
+    }
+    let format = DemFormat::detect(path)?;
+    let (mut dem, warnings) = match format {
+        DemFormat::GeoTiff => geotiff::read(path, opts)?,
+        DemFormat::AsciiGrid => ascii_grid::read(path, opts)?,
+        DemFormat::Png => png::read(path, opts)?,
+    };
+    if let Some(epsg) = opts.epsg {
+        dem.crs = crate::terrain::Crs::from_epsg(epsg);
+    }
+    Ok(LoadedDem {
+        dem,
+        warnings,
+        format,
+    })
+}
+
+/// Writes a DEM in the format its extension names, atomically.
+pub fn write_dem(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
+    atomic::check_output_path(path, &[])?;
+    match DemFormat::from_extension(path)? {
+        DemFormat::GeoTiff => geotiff::write(dem, path),
+        DemFormat::AsciiGrid => ascii_grid::write(dem, path),
+        DemFormat::Png => png::write(dem, path),
+    }
+}
+
+/// Checks a header's claimed size before anything is allocated.
+pub(crate) fn check_size(path: &Path, cols: u64, rows: u64) -> Result<()> {
+    if cols == 0 || rows == 0 {
+        return Err(Error::format(
+            path,
+            format!("the grid is empty ({cols} x {rows} cells)"),
+        ));
+    }
+    let cells = cols.saturating_mul(rows);
+    if cells > MAX_CELLS {
+        return Err(Error::format(
+            path,
+            format!(
+                "the header claims {cols} x {rows} cells ({:.1} GiB as f32), more than lavascape's limit of {MAX_CELLS} cells; crop it first (gdal_translate -srcwin)",
+                cells as f64 * 4.0 / (1u64 << 30) as f64
+            ),
+        ));
+    }
+    Ok(())
+}

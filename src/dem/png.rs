@@ -1,0 +1,224 @@
+//! Grayscale PNG heightmaps (8 or 16 bit).
+//!
+//! Height in metres = grey level x `z_scale` + `z_offset`. Defaults: `z_scale` = 1,
+//! `z_offset` = 0, cell size 1, lower-left corner (0, 0), unless a sidecar says otherwise:
+//! - a world file (`.pgw`, `.pngw` or `.wld`) beside the PNG gives the geotransform;
+//! - lavascape's own sidecar `NAME.png.json` (written with every PNG lavascape writes) gives
+//!   `z_scale`, `z_offset`, the grey level used for nodata, and the EPSG code.
+//!
+//! Command-line options override both.
+
+use std::path::{Path, PathBuf};
+
+use image::{DynamicImage, ImageBuffer, Luma};
+
+use crate::dem::{ReadOptions, WriteReport, atomic, check_size};
+use crate::error::{Error, Result};
+use crate::terrain::Heightfield;
+use crate::terrain::georef::{Crs, GeoTransform};
+
+/// The vertical mapping of a PNG, as stored in lavascape's sidecar.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PngSidecar {
+    pub z_scale: f64,
+    pub z_offset: f64,
+    /// The grey level that stands for nodata, if any.
+    pub nodata_level: Option<u16>,
+    pub epsg: Option<u32>,
+}
+
+/// `NAME.png.json` beside `NAME.png`.
+pub fn sidecar_path(path: &Path) -> PathBuf {
+    let mut s = path.as_os_str().to_owned();
+    s.push(".json");
+    PathBuf::from(s)
+}
+
+fn world_file(path: &Path) -> Option<PathBuf> {
+    ["pgw", "pngw", "wld", "PGW"]
+        .iter()
+        .map(|e| path.with_extension(e))
+        .find(|p| p.is_file())
+}
+
+/// Reads a world file: `A D B E C F` = x size, rotation, rotation, -y size, x and y of the
+/// top-left pixel's centre.
+fn read_world_file(path: &Path) -> Result<GeoTransform> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let v: Vec<f64> = text
+        .split_whitespace()
+        .map(|t| t.parse::<f64>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|_| Error::format(path, "a world file holds six numbers"))?;
+    if v.len() != 6 {
+        return Err(Error::format(
+            path,
+            format!("a world file holds six numbers, this one {}", v.len()),
+        ));
+    }
+    if v[1] != 0.0 || v[2] != 0.0 {
+        return Err(Error::format(
+            path,
+            "the world file is rotated; lavascape needs a north-up grid",
+        ));
+    }
+    let (dx, dy) = (v[0], -v[3]);
+    GeoTransform::new(v[4] - dx / 2.0, v[5] + dy / 2.0, dx, dy)
+        .map_err(|e| Error::format(path, e.to_string()))
+}
+
+/// Reads a grayscale PNG heightmap.
+pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<String>)> {
+    let reader = image::ImageReader::open(path).map_err(|e| Error::io(path, e))?;
+    let (w, h) = reader
+        .into_dimensions()
+        .map_err(|e| Error::format(path, format!("not a readable PNG: {e}")))?;
+    check_size(path, w as u64, h as u64)?;
+    let img = image::ImageReader::open(path)
+        .map_err(|e| Error::io(path, e))?
+        .decode()
+        .map_err(|e| Error::format(path, format!("could not decode the PNG: {e}")))?;
+    let levels: Vec<u16> = match img {
+        DynamicImage::ImageLuma16(b) => b.into_raw(),
+        DynamicImage::ImageLuma8(b) => b.into_raw().into_iter().map(u16::from).collect(),
+        other => {
+            return Err(Error::format(
+                path,
+                format!(
+                    "the PNG is {:?}, not grayscale; a heightmap PNG must be 8- or 16-bit gray (convert with `gdal_translate -b 1` or an image editor)",
+                    other.color()
+                ),
+            ));
+        }
+    };
+    let mut warnings = Vec::new();
+    let side_path = sidecar_path(path);
+    let sidecar: Option<PngSidecar> = if side_path.is_file() {
+        let text = std::fs::read_to_string(&side_path).map_err(|e| Error::io(&side_path, e))?;
+        Some(
+            serde_json::from_str(&text)
+                .map_err(|e| Error::format(&side_path, format!("bad sidecar: {e}")))?,
+        )
+    } else {
+        None
+    };
+    let z_scale = opts
+        .z_scale
+        .or(sidecar.as_ref().map(|s| s.z_scale))
+        .unwrap_or(1.0);
+    let z_offset = opts
+        .z_offset
+        .or(sidecar.as_ref().map(|s| s.z_offset))
+        .unwrap_or(0.0);
+    if !(z_scale.is_finite() && z_offset.is_finite()) {
+        return Err(Error::invalid(format!(
+            "z scale {z_scale} and offset {z_offset} must be finite"
+        )));
+    }
+    if opts.z_scale.is_none() && sidecar.is_none() {
+        warnings.push(format!(
+            "PNG heights have no vertical scale: using grey level x {z_scale} + {z_offset} m; give --z-scale and --z-offset"
+        ));
+    }
+    let nodata_level = sidecar.as_ref().and_then(|s| s.nodata_level);
+    let z: Vec<f32> = levels
+        .iter()
+        .map(|&l| {
+            if Some(l) == nodata_level {
+                f32::NAN
+            } else {
+                (l as f64 * z_scale + z_offset) as f32
+            }
+        })
+        .collect();
+    let transform = match world_file(path) {
+        Some(wf) if opts.cell_size.is_none() => read_world_file(&wf)?,
+        _ => {
+            let cell = opts.cell_size.unwrap_or(1.0);
+            let (x0, y0) = opts.origin.unwrap_or((0.0, 0.0));
+            if opts.cell_size.is_none() {
+                warnings.push(format!(
+                    "no world file (.pgw): using cell size {cell} m and lower-left corner ({x0}, {y0}); give --cell-size to set it"
+                ));
+            }
+            GeoTransform::new(x0, y0 + h as f64 * cell, cell, cell)?
+        }
+    };
+    let crs = match sidecar.as_ref().and_then(|s| s.epsg) {
+        Some(e) => Crs::from_epsg(e),
+        None => {
+            if opts.epsg.is_none() {
+                warnings.push("no CRS; give --epsg to set one".to_string());
+            }
+            Crs::default()
+        }
+    };
+    let nodata_value = nodata_level.map(|_| -9999.0);
+    let mut dem = Heightfield::new(h as usize, w as usize, z, transform, crs, None)
+        .map_err(|e| Error::format(path, e.to_string()))?;
+    dem.nodata_value = nodata_value;
+    Ok((dem, warnings))
+}
+
+/// Writes a 16-bit PNG spanning the DEM's range (grey 1..65535; 0 is nodata when the DEM has
+/// any), a world file `.pgw`, and the sidecar with the scale and offset used.
+pub fn write(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
+    let (lo, hi) = dem
+        .min_max()
+        .ok_or_else(|| Error::format(path, "every cell is nodata; nothing to write"))?;
+    let has_nodata = dem.nodata_count() > 0;
+    let (first, levels) = if has_nodata {
+        (1u16, 65534.0)
+    } else {
+        (0u16, 65535.0)
+    };
+    let z_scale = if hi > lo { (hi - lo) / levels } else { 1.0 };
+    let z_offset = lo - first as f64 * z_scale;
+    let data: Vec<u16> = dem
+        .values()
+        .iter()
+        .map(|&v| {
+            if v.is_nan() {
+                0
+            } else {
+                ((v as f64 - z_offset) / z_scale)
+                    .round()
+                    .clamp(first as f64, 65535.0) as u16
+            }
+        })
+        .collect();
+    let buf: ImageBuffer<Luma<u16>, Vec<u16>> =
+        ImageBuffer::from_raw(dem.cols() as u32, dem.rows() as u32, data)
+            .ok_or_else(|| Error::format(path, "internal: image buffer size mismatch"))?;
+    atomic::write_atomic(path, |w| {
+        let mut cursor = std::io::Cursor::new(Vec::new());
+        buf.write_to(&mut cursor, image::ImageFormat::Png)
+            .map_err(|e| Error::format(path, format!("could not encode PNG: {e}")))?;
+        std::io::Write::write_all(w, cursor.get_ref()).map_err(|e| Error::io(path, e))
+    })?;
+    let t = dem.transform;
+    let pgw = path.with_extension("pgw");
+    let world = format!(
+        "{}\n0\n0\n{}\n{}\n{}\n",
+        t.cell_width,
+        -t.cell_height,
+        t.origin_x + t.cell_width / 2.0,
+        t.origin_y - t.cell_height / 2.0
+    );
+    atomic::write_bytes_atomic(&pgw, world.as_bytes())?;
+    let side = PngSidecar {
+        z_scale,
+        z_offset,
+        nodata_level: has_nodata.then_some(0),
+        epsg: dem.crs.epsg,
+    };
+    let side_path = sidecar_path(path);
+    let json = serde_json::to_string_pretty(&side)
+        .map_err(|e| Error::format(&side_path, e.to_string()))?;
+    atomic::write_bytes_atomic(&side_path, json.as_bytes())?;
+    Ok(WriteReport {
+        files: vec![path.to_path_buf(), pgw, side_path],
+        z_scale: Some(z_scale),
+        z_offset: Some(z_offset),
+    })
+}

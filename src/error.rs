@@ -1,0 +1,48 @@
+//! Library errors. Every variant names the file (when there is one) and says what is wrong
+//! and, where it helps, what to do about it, so the CLI can print it as one line.
+
+use std::path::{Path, PathBuf};
+
+/// Result alias for the library.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Everything that can go wrong in lavascape's library code.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A file could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A file was read but its contents are not what lavascape can use.
+    #[error("{}: {message}", path.display())]
+    Format { path: PathBuf, message: String },
+    /// A parameter, option or scene value is out of range.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+impl Error {
+    /// A format error for `path` with a message.
+    pub fn format(path: &Path, message: impl Into<String>) -> Self {
+        Error::Format {
+            path: path.to_path_buf(),
+            message: message.into(),
+        }
+    }
+
+    /// An I/O error for `path`.
+    pub fn io(path: &Path, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+
+    /// An invalid-input error.
+    pub fn invalid(message: impl Into<String>) -> Self {
+        Error::Invalid(message.into())
+    }
+}

@@ -1,0 +1,15 @@
+//! # lavascape
+//!
+//! Terrain evolution with the particle lava model of Oda, Fujimoto, Muraoka and Chiba
+//! ("Particle-based Visual Simulation of Lava Flows"). The data's way:
+//!
+//! DEM file -> [`dem`] -> [`terrain::Heightfield`] -> particles -> deposit -> updated
+//! heightfield -> [`dem`] -> GIS.
+//!
+//! See `docs/ARCHITECTURE.md` for where each stage lives.
+
+pub mod dem;
+pub mod error;
+pub mod terrain;
+
+pub use error::{Error, Result};

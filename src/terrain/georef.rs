@@ -1,0 +1,213 @@
+//! Georeferencing: the north-up geotransform and the coordinate reference system.
+
+use crate::error::{Error, Result};
+
+/// A north-up affine transform from grid to map coordinates.
+///
+/// `origin_x`, `origin_y` are the map coordinates of the **outer top-left corner** of the
+/// top-left cell (GDAL's convention, "PixelIsArea"). Columns grow east by `cell_width`, rows
+/// grow south by `cell_height`; both are positive lengths in map units (metres for a
+/// projected CRS). Rotated or sheared transforms are refused when a file is read.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GeoTransform {
+    pub origin_x: f64,
+    pub origin_y: f64,
+    pub cell_width: f64,
+    pub cell_height: f64,
+}
+
+impl GeoTransform {
+    /// A transform, checked: cell sizes must be finite and positive, origin finite.
+    pub fn new(origin_x: f64, origin_y: f64, cell_width: f64, cell_height: f64) -> Result<Self> {
+        if !(cell_width.is_finite() && cell_width > 0.0) {
+            return Err(Error::invalid(format!(
+                "cell width must be a positive number, got {cell_width}"
+            )));
+        }
+        if !(cell_height.is_finite() && cell_height > 0.0) {
+            return Err(Error::invalid(format!(
+                "cell height must be a positive number, got {cell_height}"
+            )));
+        }
+        if !(origin_x.is_finite() && origin_y.is_finite()) {
+            return Err(Error::invalid(format!(
+                "origin must be finite, got ({origin_x}, {origin_y})"
+            )));
+        }
+        Ok(GeoTransform {
+            origin_x,
+            origin_y,
+            cell_width,
+            cell_height,
+        })
+    }
+
+    /// Map coordinates of the centre of cell (`col`, `row`); fractional indices allowed.
+    pub fn cell_center(&self, col: f64, row: f64) -> (f64, f64) {
+        (
+            self.origin_x + (col + 0.5) * self.cell_width,
+            self.origin_y - (row + 0.5) * self.cell_height,
+        )
+    }
+
+    /// Fractional (col, row) of a map point, in the node frame: integer values are cell centres.
+    pub fn map_to_grid(&self, x: f64, y: f64) -> (f64, f64) {
+        (
+            (x - self.origin_x) / self.cell_width - 0.5,
+            (self.origin_y - y) / self.cell_height - 0.5,
+        )
+    }
+
+    /// GDAL's six-coefficient form `[x0, dx, 0, y0, 0, -dy]`.
+    pub fn to_gdal(&self) -> [f64; 6] {
+        [
+            self.origin_x,
+            self.cell_width,
+            0.0,
+            self.origin_y,
+            0.0,
+            -self.cell_height,
+        ]
+    }
+}
+
+/// GeoTIFF GeoKey directory, kept verbatim so that a round trip writes back what came in.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GeoKeys {
+    /// GeoKeyDirectoryTag (34735) as SHORTs.
+    pub directory: Vec<u16>,
+    /// GeoDoubleParamsTag (34736).
+    pub doubles: Vec<f64>,
+    /// GeoAsciiParamsTag (34737).
+    pub ascii: String,
+}
+
+/// GeoKey ids used by lavascape.
+pub mod key {
+    pub const GT_MODEL_TYPE: u16 = 1024;
+    pub const GT_RASTER_TYPE: u16 = 1025;
+    pub const GEOGRAPHIC_TYPE: u16 = 2048;
+    pub const PROJECTED_CS_TYPE: u16 = 3072;
+    /// GTRasterTypeGeoKey value for PixelIsArea.
+    pub const RASTER_PIXEL_IS_AREA: u16 = 1;
+    /// GTRasterTypeGeoKey value for PixelIsPoint.
+    pub const RASTER_PIXEL_IS_POINT: u16 = 2;
+}
+
+impl GeoKeys {
+    /// The value of a SHORT-valued key stored inline in the directory.
+    pub fn short(&self, id: u16) -> Option<u16> {
+        let d = &self.directory;
+        if d.len() < 4 {
+            return None;
+        }
+        let n = d[3] as usize;
+        (0..n).find_map(|i| {
+            let e = d.get(4 + 4 * i..8 + 4 * i)?;
+            (e[0] == id && e[1] == 0 && e[2] == 1).then_some(e[3])
+        })
+    }
+
+    /// A minimal directory for an EPSG code: model type, PixelIsArea, and the CRS key.
+    pub fn for_epsg(epsg: u32) -> Option<Self> {
+        let code = u16::try_from(epsg).ok()?;
+        let geographic = is_geographic_epsg(epsg);
+        let (model, crs_key) = if geographic {
+            (2, key::GEOGRAPHIC_TYPE)
+        } else {
+            (1, key::PROJECTED_CS_TYPE)
+        };
+        Some(GeoKeys {
+            directory: vec![
+                1,
+                1,
+                0,
+                3,
+                key::GT_MODEL_TYPE,
+                0,
+                1,
+                model,
+                key::GT_RASTER_TYPE,
+                0,
+                1,
+                key::RASTER_PIXEL_IS_AREA,
+                crs_key,
+                0,
+                1,
+                code,
+            ],
+            doubles: Vec::new(),
+            ascii: String::new(),
+        })
+    }
+
+    /// True when the raster type key says PixelIsPoint.
+    pub fn is_pixel_is_point(&self) -> bool {
+        self.short(key::GT_RASTER_TYPE) == Some(key::RASTER_PIXEL_IS_POINT)
+    }
+}
+
+/// EPSG codes in 4000..5000 are geographic 2-D CRSs (4326 WGS 84, 4269 NAD83, ...).
+pub fn is_geographic_epsg(epsg: u32) -> bool {
+    (4000..5000).contains(&epsg)
+}
+
+/// The coordinate reference system of a DEM, as far as it is known.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Crs {
+    /// EPSG code when known.
+    pub epsg: Option<u32>,
+    /// The GeoTIFF keys as read (verbatim), when the DEM came from a GeoTIFF.
+    pub geokeys: Option<GeoKeys>,
+    /// A WKT string as read (e.g. from a `.prj`), verbatim.
+    pub wkt: Option<String>,
+}
+
+impl Crs {
+    /// A CRS known only by its EPSG code.
+    pub fn from_epsg(epsg: u32) -> Self {
+        Crs {
+            epsg: Some(epsg),
+            geokeys: GeoKeys::for_epsg(epsg),
+            wkt: None,
+        }
+    }
+
+    /// A CRS from GeoKeys: the EPSG code is taken from the projected or geographic key.
+    pub fn from_geokeys(keys: GeoKeys) -> Self {
+        let epsg = keys
+            .short(key::PROJECTED_CS_TYPE)
+            .or_else(|| keys.short(key::GEOGRAPHIC_TYPE))
+            .filter(|&c| c != 0 && c != 32767)
+            .map(u32::from);
+        Crs {
+            epsg,
+            geokeys: Some(keys),
+            wkt: None,
+        }
+    }
+
+    /// A CRS from a WKT string; the EPSG code comes from its top-level AUTHORITY/ID or, for
+    /// ESRI-style UTM names such as `WGS_1984_UTM_Zone_40S`, from the name.
+    pub fn from_wkt(wkt: &str) -> Self {
+        let wkt = wkt.trim().to_string();
+        let epsg = crate::terrain::wkt::epsg_of_wkt(&wkt);
+        Crs {
+            epsg,
+            geokeys: epsg.and_then(GeoKeys::for_epsg),
+            wkt: Some(wkt),
+        }
+    }
+
+    /// True when nothing is known.
+    pub fn is_unknown(&self) -> bool {
+        self.epsg.is_none() && self.geokeys.is_none() && self.wkt.is_none()
+    }
+
+    /// The WKT to write beside a grid (`.prj`): the verbatim one, or one generated from EPSG.
+    pub fn wkt_for_output(&self) -> Option<String> {
+        self.wkt
+            .clone()
+            .or_else(|| self.epsg.and_then(crate::terrain::wkt::wkt_of_epsg))
+    }
+}

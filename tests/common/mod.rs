@@ -1,0 +1,83 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// `../shared/terrains` beside the project, or `None` with a clear message.
+pub fn terrains() -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/terrains");
+    if p.is_dir() {
+        Some(p)
+    } else {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must have ../shared/terrains beside the project, but {} is missing",
+            p.display()
+        );
+        eprintln!(
+            "SKIPPED: {} not found; the real-terrain tests need it",
+            p.display()
+        );
+        None
+    }
+}
+
+/// True when GDAL's command-line tools are installed; under CI they must be.
+pub fn have_gdal() -> bool {
+    let ok = Command::new("gdalinfo")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must install gdal-bin (.ci/run does)"
+        );
+        eprintln!("SKIPPED: gdalinfo not found; install gdal-bin");
+    }
+    ok
+}
+
+/// Runs the lavascape binary.
+pub fn lavascape(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_lavascape"))
+        .args(args)
+        .env_remove("LAVASCAPE_LOG")
+        .output()
+        .expect("the lavascape binary runs")
+}
+
+/// Runs a command and returns stdout, panicking with its stderr on failure.
+pub fn run_ok(cmd: &mut Command) -> String {
+    let out = cmd.output().expect("command starts");
+    assert!(
+        out.status.success(),
+        "{:?} failed: {}",
+        cmd,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// `gdalinfo -json -stats` of a file, without writing .aux.xml files.
+pub fn gdalinfo(path: &Path) -> serde_json::Value {
+    let text = run_ok(
+        Command::new("gdalinfo")
+            .args(["-json", "-stats", "--config", "GDAL_PAM_ENABLED", "NO"])
+            .arg(path),
+    );
+    serde_json::from_str(&text).expect("gdalinfo prints JSON")
+}
+
+/// `gdal_translate` with arguments.
+pub fn gdal_translate(args: &[&str], src: &Path, dst: &Path) {
+    run_ok(
+        Command::new("gdal_translate")
+            .arg("-q")
+            .args(args)
+            .arg(src)
+            .arg(dst)
+            .env("GDAL_PAM_ENABLED", "NO"),
+    );
+}

@@ -1,0 +1,305 @@
+//! DEM input/output over the real files in ../shared/terrains, checked with GDAL itself.
+
+mod common;
+
+use std::path::Path;
+
+use common::{gdal_translate, gdalinfo, have_gdal, lavascape, terrains};
+use lavascape::dem::{ReadOptions, read_dem};
+use serde_json::Value;
+
+fn epsg_of(info: &Value) -> Option<u64> {
+    // The top-level ID of the WKT2 string is its last ID["EPSG",n].
+    let wkt = info["coordinateSystem"]["wkt"].as_str()?;
+    let at = wkt.rfind("ID[\"EPSG\",")? + 10;
+    wkt[at..].split(']').next()?.parse().ok()
+}
+
+fn stats(info: &Value) -> (f64, f64, f64) {
+    let b = &info["bands"][0];
+    (
+        b["minimum"].as_f64().expect("min"),
+        b["maximum"].as_f64().expect("max"),
+        b["mean"].as_f64().expect("mean"),
+    )
+}
+
+fn gt(info: &Value) -> Vec<f64> {
+    info["geoTransform"]
+        .as_array()
+        .expect("geoTransform")
+        .iter()
+        .map(|v| v.as_f64().expect("number"))
+        .collect()
+}
+
+fn convert(args: &[&str]) {
+    let out = lavascape(args);
+    assert!(
+        out.status.success(),
+        "lavascape {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+#[test]
+fn st_helens_round_trips_through_geotiff_and_ascii_as_gdal_sees_it() {
+    let (Some(t), true) = (terrains(), have_gdal()) else {
+        return;
+    };
+    let src = t.join("st-helens-dome/msh_2.tif");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let tif = dir.path().join("a.tif");
+    let asc = dir.path().join("a.asc");
+    let back = dir.path().join("back.tif");
+    convert(&["convert", s(&src), s(&tif)]);
+    convert(&["convert", s(&src), s(&asc)]);
+    convert(&["convert", s(&asc), s(&back)]);
+    let want = gdalinfo(&src);
+    assert_eq!(epsg_of(&want), Some(26910));
+    for out in [&tif, &asc, &back] {
+        let got = gdalinfo(out);
+        assert_eq!(epsg_of(&got), Some(26910), "{}", out.display());
+        assert_eq!(gt(&got), gt(&want), "{}", out.display());
+        assert_eq!(
+            got["bands"][0]["noDataValue"],
+            want["bands"][0]["noDataValue"]
+        );
+        let (a, b) = (stats(&got), stats(&want));
+        assert!(
+            (a.0 - b.0).abs() < 1e-3 && (a.1 - b.1).abs() < 1e-3 && (a.2 - b.2).abs() < 1e-3,
+            "{}: {a:?} vs {b:?}",
+            out.display()
+        );
+    }
+    // The GeoTIFF written by lavascape is DEFLATE Float32, as documented.
+    let got = gdalinfo(&tif);
+    assert_eq!(got["metadata"]["IMAGE_STRUCTURE"]["COMPRESSION"], "DEFLATE");
+    assert_eq!(got["bands"][0]["type"], "Float32");
+}
+
+#[test]
+fn piton_ascii_to_geotiff_lands_where_the_header_says() {
+    let (Some(t), true) = (terrains(), have_gdal()) else {
+        return;
+    };
+    let src = t.join("piton-de-la-fournaise/srtm_48_17_utm.asc");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let tif = dir.path().join("piton.tif");
+    convert(&["convert", s(&src), s(&tif), "--epsg", "32740"]);
+    let got = gdalinfo(&tif);
+    assert_eq!(epsg_of(&got), Some(32740));
+    let cell = 89.043130141073;
+    let want = [
+        336_837.017_719_028_5,
+        cell,
+        0.0,
+        7_633_807.851_194_767 + 456.0 * cell,
+        0.0,
+        -cell,
+    ];
+    for (g, w) in gt(&got).iter().zip(want) {
+        assert!((g - w).abs() < 1e-6, "{g} vs {w}");
+    }
+    assert_eq!(got["bands"][0]["noDataValue"].as_f64(), Some(-32768.0));
+    // Same values as GDAL reads from the ASCII grid itself.
+    let (a, b) = (stats(&got), stats(&gdalinfo(&src)));
+    assert!(
+        (a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9 && (a.2 - b.2).abs() < 1e-6,
+        "{a:?} {b:?}"
+    );
+}
+
+#[test]
+fn marcath_without_geotags_loads_with_warnings_and_raw_heights() {
+    let Some(t) = terrains() else { return };
+    let p = t.join("marcath/topography.tif");
+    let d = read_dem(&p, &ReadOptions::default()).expect("loads");
+    let all = d.warnings.join(" | ");
+    assert!(all.contains("no georeferencing"), "{all}");
+    assert!(all.contains("MINISWHITE"), "{all}");
+    assert!(all.contains("no CRS"), "{all}");
+    assert_eq!((d.dem.cols(), d.dem.rows()), (160, 91));
+    // Heights are the stored values (GDAL: Computed Min/Max=1761.000,2050.000), not inverted.
+    assert_eq!(d.dem.min_max(), Some((1761.0, 2050.0)));
+    assert_eq!(d.dem.transform.cell_width, 1.0);
+    // A user-given cell size is used, and the warning says it was not in the file.
+    let o = ReadOptions {
+        cell_size: Some(30.0),
+        ..Default::default()
+    };
+    let d = read_dem(&p, &o).expect("loads");
+    assert_eq!(d.dem.transform.cell_width, 30.0);
+    assert_eq!(d.dem.transform.origin_y, 91.0 * 30.0);
+}
+
+#[test]
+fn fuji_png_heights_follow_the_given_scale() {
+    let Some(t) = terrains() else { return };
+    let p = t.join("fuji/fuji_scoped.png");
+    let d = read_dem(&p, &ReadOptions::default()).expect("loads");
+    assert!(
+        d.warnings.iter().any(|w| w.contains("no vertical scale")),
+        "{:?}",
+        d.warnings
+    );
+    assert_eq!(
+        d.dem.min_max(),
+        Some((1025.0, 65535.0)),
+        "raw 16-bit levels"
+    );
+    let scale = (3776.0 + 7.8) / 65535.0;
+    let o = ReadOptions {
+        z_scale: Some(scale),
+        z_offset: Some(-7.8),
+        cell_size: Some(30.0),
+        ..Default::default()
+    };
+    let d = read_dem(&p, &o).expect("loads");
+    let (lo, hi) = d.dem.min_max().expect("has data");
+    assert!((hi - 3776.0).abs() < 1e-3, "summit {hi}");
+    assert!((lo - (-7.8 + 1025.0 * scale)).abs() < 1e-3, "lowest {lo}");
+}
+
+#[test]
+fn gdal_written_variants_read_back_to_the_same_values() {
+    let (Some(t), true) = (terrains(), have_gdal()) else {
+        return;
+    };
+    let src = t.join("st-helens-dome/msh_2.tif");
+    let orig = read_dem(&src, &ReadOptions::default()).expect("loads").dem;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let variants: &[(&str, &[&str])] = &[
+        (
+            "tiled",
+            &[
+                "-co",
+                "TILED=YES",
+                "-co",
+                "BLOCKXSIZE=64",
+                "-co",
+                "BLOCKYSIZE=32",
+            ],
+        ),
+        (
+            "deflate_p3",
+            &["-co", "COMPRESS=DEFLATE", "-co", "PREDICTOR=3"],
+        ),
+        (
+            "lzw_p2_float",
+            &["-co", "COMPRESS=LZW", "-co", "PREDICTOR=2"],
+        ),
+        ("bigtiff", &["-co", "BIGTIFF=YES"]),
+        ("cog", &["-of", "COG", "-co", "COMPRESS=DEFLATE"]),
+        (
+            "float64",
+            &[
+                "-ot",
+                "Float64",
+                "-co",
+                "COMPRESS=DEFLATE",
+                "-co",
+                "PREDICTOR=3",
+            ],
+        ),
+        ("point", &["-mo", "AREA_OR_POINT=Point"]),
+    ];
+    for (name, args) in variants {
+        let p = dir.path().join(format!("{name}.tif"));
+        gdal_translate(args, &src, &p);
+        let d = read_dem(&p, &ReadOptions::default())
+            .unwrap_or_else(|e| panic!("{name}: {e}"))
+            .dem;
+        assert_eq!(d.values(), orig.values(), "{name}: values differ");
+        assert_eq!(d.transform, orig.transform, "{name}: geotransform differs");
+        assert_eq!(d.crs.epsg, Some(26910), "{name}");
+    }
+    // Integer types with predictor 2, PackBits and a nodata value: GDAL rounds, so compare
+    // with the rounded original.
+    let ints: &[(&str, &[&str])] = &[
+        (
+            "int16_lzw_p2",
+            &["-ot", "Int16", "-co", "COMPRESS=LZW", "-co", "PREDICTOR=2"],
+        ),
+        (
+            "uint16_packbits",
+            &["-ot", "UInt16", "-co", "COMPRESS=PACKBITS"],
+        ),
+        (
+            "int32_nodata",
+            &[
+                "-ot",
+                "Int32",
+                "-a_nodata",
+                "-9999",
+                "-co",
+                "COMPRESS=DEFLATE",
+                "-co",
+                "PREDICTOR=2",
+            ],
+        ),
+        ("uint32", &["-ot", "UInt32"]),
+    ];
+    for (name, args) in ints {
+        let p = dir.path().join(format!("{name}.tif"));
+        gdal_translate(args, &src, &p);
+        let d = read_dem(&p, &ReadOptions::default())
+            .unwrap_or_else(|e| panic!("{name}: {e}"))
+            .dem;
+        for (a, b) in d.values().iter().zip(orig.values()) {
+            assert_eq!(*a, b.round(), "{name}");
+        }
+    }
+    // A PixelIsPoint file keeps its raster type when lavascape writes it back.
+    let point = dir.path().join("point.tif");
+    let out = dir.path().join("point_out.tif");
+    convert(&["convert", s(&point), s(&out)]);
+    let info = gdalinfo(&out);
+    assert_eq!(info["metadata"][""]["AREA_OR_POINT"], "Point");
+    assert_eq!(gt(&info), gt(&gdalinfo(&src)));
+}
+
+#[test]
+fn png_and_ascii_outputs_round_trip_through_lavascape() {
+    let Some(t) = terrains() else { return };
+    let src = t.join("kilauea/topo.asc");
+    let orig = read_dem(
+        &src,
+        &ReadOptions {
+            epsg: Some(32604),
+            ..Default::default()
+        },
+    )
+    .expect("loads")
+    .dem;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let png = dir.path().join("k.png");
+    let asc = dir.path().join("k.asc");
+    convert(&["convert", s(&src), s(&png), "--epsg", "32604"]);
+    convert(&["convert", s(&src), s(&asc), "--epsg", "32604"]);
+    let p = read_dem(&png, &ReadOptions::default()).expect("png loads");
+    assert!(
+        p.warnings.is_empty(),
+        "sidecar and world file give everything: {:?}",
+        p.warnings
+    );
+    assert_eq!(p.dem.transform, orig.transform);
+    assert_eq!(p.dem.crs.epsg, Some(32604));
+    let (lo, hi) = orig.min_max().expect("data");
+    let step = (hi - lo) / 65535.0;
+    for (a, b) in p.dem.values().iter().zip(orig.values()) {
+        assert!(
+            ((a - b) as f64).abs() <= step,
+            "16-bit quantisation: {a} vs {b}"
+        );
+    }
+    let a = read_dem(&asc, &ReadOptions::default())
+        .expect("asc loads")
+        .dem;
+    assert_eq!(a.values(), orig.values(), "ASCII keeps every f32 exactly");
+    assert_eq!(a.crs.epsg, Some(32604), "from the .prj lavascape wrote");
+}
