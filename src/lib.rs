@@ -8,8 +8,10 @@
 //!
 //! See `docs/ARCHITECTURE.md` for where each stage lives.
 
+pub mod campaign;
 pub mod dem;
 pub mod error;
+pub mod particles;
 pub mod terrain;
 
 pub use error::{Error, Result};

@@ -1,6 +1,7 @@
 //! Command-line interface: one clap parser for every command, one file per command group.
 
 mod dem_commands;
+mod run_command;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -38,6 +39,16 @@ enum Command {
         output: PathBuf,
         #[command(flatten)]
         read: dem_commands::ReadArgs,
+    },
+    /// Run a scene's eruptions and write DIR/report.json.
+    Run {
+        scene: PathBuf,
+        /// Output folder (default: the scene's [output] dir, else out/).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Cap each eruption at 5000 model time units: the same scene in seconds.
+        #[arg(long)]
+        quick: bool,
     },
     /// Generate a synthetic terrain (paper-cone, plane, incline).
     Terrain {
@@ -77,6 +88,9 @@ pub fn main() -> ExitCode {
             output,
             read,
         } => dem_commands::convert(&input, &output, &read, cli.quiet),
+        Command::Run { scene, out, quick } => {
+            run_command::run(&scene, out.as_ref(), quick, cli.quiet)
+        }
         Command::Terrain { kind, output, opts } => {
             dem_commands::terrain(kind, &output, &opts, cli.quiet)
         }

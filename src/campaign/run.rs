@@ -1,0 +1,306 @@
+//! Running a scene's eruptions and reporting them.
+//!
+//! Reads: a [`Scene`] and its terrain. Writes: `DIR/report.json` (atomically). Each
+//! eruption runs until its model time `steps` is spent, or earlier once emission has ended
+//! and every particle is solid.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::campaign::scene::{EruptionSpec, Scene};
+use crate::campaign::units::Units;
+use crate::dem::{self, ReadOptions};
+use crate::error::{Error, Result};
+use crate::particles::ground::GroundModel;
+use crate::particles::{Emitter, Phase, Schedule, Simulation, TimeStep, VentShape};
+use crate::terrain::{Heightfield, synthetic};
+
+/// What one eruption did. Values are deterministic (same scene, any thread count) except
+/// `wall_s`.
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct EruptionReport {
+    pub steps: u64,
+    pub model_time: f64,
+    pub particles_emitted: u64,
+    pub particles_solid: u64,
+    pub particles_final: u64,
+    pub particles_lost: u64,
+    pub particles_below_ground: u64,
+    pub nonfinite_events: u64,
+    pub particles_woken: u64,
+    pub speed_clamps: u64,
+    pub max_speed: f64,
+    pub dt_min: f64,
+    pub dt_max: f64,
+    pub footprint_cells: u64,
+    pub runout_m: f64,
+    pub wall_s: f64,
+}
+
+/// The whole run.
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct RunReport {
+    pub units: Units,
+    pub eruptions: Vec<EruptionReport>,
+}
+
+/// Options of a run.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Cap every eruption at this much model time (the `--quick` flag).
+    pub max_model_time: Option<f64>,
+}
+
+/// Loads the scene's terrain.
+pub fn load_terrain(scene: &Scene) -> Result<Heightfield> {
+    let t = &scene.terrain;
+    if let Some(rel) = &t.dem {
+        let path = scene.base_dir.join(rel);
+        let opts = ReadOptions {
+            cell_size: t.cell_size,
+            epsg: t.epsg,
+            ..Default::default()
+        };
+        let loaded = dem::read_dem(&path, &opts)?;
+        for w in &loaded.warnings {
+            tracing::warn!("{}: {w}", path.display());
+        }
+        return Ok(loaded.dem);
+    }
+    let kind = t.synthetic.as_deref().unwrap_or_default();
+    let size = t.size.unwrap_or(200);
+    let cell = t.cell.unwrap_or(1.0);
+    match kind {
+        "paper-cone" => synthetic::PaperCone {
+            size,
+            cell,
+            ..Default::default()
+        }
+        .build(),
+        "plane" => synthetic::plane(size, cell, t.elevation.unwrap_or(0.0)),
+        "incline" => synthetic::incline(size, cell, t.slope.unwrap_or(25.0)),
+        other => Err(Error::invalid(format!(
+            "[terrain] synthetic = \"{other}\" is not known; use paper-cone, plane or incline"
+        ))),
+    }
+}
+
+/// The unit system of a scene on its terrain.
+pub fn units(scene: &Scene, dem: &Heightfield) -> Result<Units> {
+    let p = scene.model_params()?;
+    let length_m = scene.model.spacing_m.unwrap_or(dem.transform.cell_width);
+    if !(length_m.is_finite() && length_m > 0.0) {
+        return Err(Error::invalid(format!(
+            "[model] spacing_m must be positive, got {length_m}"
+        )));
+    }
+    Ok(Units::new(length_m, p.g, 1.0))
+}
+
+/// The emitter of an eruption, in model coordinates; checks that vents are on data.
+pub fn emitter(
+    e: &EruptionSpec,
+    ground: &GroundModel,
+    units: &Units,
+    t_max: f64,
+    index: usize,
+) -> Result<Emitter> {
+    let dem = ground.dem();
+    let model_xy = |p: [f64; 2]| {
+        let (x, y) = ground.from_map(p[0], p[1]);
+        [x, y]
+    };
+    let cell_xy = |c: [f64; 2]| {
+        let (x, y) = dem.transform.cell_center(c[0], c[1]);
+        model_xy([x, y])
+    };
+    let shape = if let Some(v) = e.vent {
+        VentShape::Points(vec![model_xy(v)])
+    } else if let Some(c) = e.vent_cell {
+        VentShape::Points(vec![cell_xy(c)])
+    } else if let Some(vs) = &e.vents {
+        VentShape::Points(vs.iter().map(|&v| model_xy(v)).collect())
+    } else if let Some([a, b]) = e.fissure {
+        VentShape::Fissure(model_xy(a), model_xy(b))
+    } else {
+        return Err(Error::invalid(format!("eruption {}: no vent", index + 1)));
+    };
+    let check: Vec<[f64; 2]> = match &shape {
+        VentShape::Points(p) => p.clone(),
+        VentShape::Fissure(a, b) => vec![*a, *b],
+    };
+    for v in check {
+        if ground.surface(v[0], v[1]).is_none() {
+            let (mx, my) = ground.to_map(v[0], v[1]);
+            return Err(Error::invalid(format!(
+                "eruption {}: the vent at map ({mx:.2}, {my:.2}) is outside the DEM or on nodata",
+                index + 1
+            )));
+        }
+    }
+    let schedule = match (e.particles_per_burst, e.burst_interval_steps, e.rate_m3_s) {
+        (Some(n), Some(k), _) => Schedule::Bursts {
+            per_burst: n,
+            interval: k,
+        },
+        (_, _, Some(rate)) => {
+            let per_vent = units.particle_rate(rate);
+            let vents = match &shape {
+                VentShape::Points(p) => p.len() as f64,
+                VentShape::Fissure(..) => 1.0,
+            };
+            Schedule::Rate(per_vent * vents)
+        }
+        _ => {
+            return Err(Error::invalid(format!(
+                "eruption {}: no emission schedule",
+                index + 1
+            )));
+        }
+    };
+    let until = e.emission_steps.unwrap_or(e.steps).min(e.steps);
+    Ok(Emitter::new(
+        shape,
+        schedule,
+        e.temperature.unwrap_or(t_max),
+        until,
+        0,
+    ))
+}
+
+/// One eruption on `dem`: returns the finished simulation and its report.
+pub fn run_eruption(
+    scene: &Scene,
+    index: usize,
+    dem: &Heightfield,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(f64),
+) -> Result<(Simulation, EruptionReport)> {
+    let start = Instant::now();
+    let e = &scene.eruption[index];
+    let params = scene.model_params()?;
+    let units = units(scene, dem)?;
+    let dt_mode = scene.time_step()?;
+    if let TimeStep::Fixed(dt) = dt_mode
+        && dt > crate::particles::stepper::STABLE_DT
+    {
+        tracing::warn!(
+            "dt = {dt} exceeds the stable bound {} (MODEL.md section 5): the run stays bounded (speeds are clamped) but is not accurate; use dt = \"auto\"",
+            crate::particles::stepper::STABLE_DT
+        );
+    }
+    let ground = GroundModel::new(dem.clone(), units.length_m, params.ground.spacing);
+    let mut emitter = emitter(e, &ground, &units, params.t_max, index)?;
+    let mut sim = Simulation::new(params, scene.solid.clone(), ground, dt_mode);
+    let t_end = opts.max_model_time.map_or(e.steps, |m| e.steps.min(m));
+    while sim.time < t_end {
+        let dt = sim.next_dt();
+        emitter.emit(&mut sim, dt);
+        sim.step();
+        if sim.counters.steps.is_multiple_of(256) {
+            progress(sim.time / t_end);
+        }
+        if emitter.finished(sim.time)
+            && !sim.particles.is_empty()
+            && sim.particles.phase.iter().all(|&p| p == Phase::Solid)
+        {
+            break;
+        }
+    }
+    progress(1.0);
+    let report = report(&sim, &emitter, start.elapsed().as_secs_f64());
+    Ok((sim, report))
+}
+
+fn report(sim: &Simulation, emitter: &Emitter, wall_s: f64) -> EruptionReport {
+    let c = &sim.counters;
+    let p = &sim.particles;
+    let dem = sim.ground.dem();
+    let mut cells: Vec<u64> = p
+        .pos
+        .iter()
+        .filter_map(|x| {
+            let (mx, my) = sim.ground.to_map(x[0], x[1]);
+            let (gc, gr) = dem.map_to_grid(mx, my);
+            let (col, row) = (gc.round(), gr.round());
+            (col >= 0.0 && row >= 0.0 && (col as usize) < dem.cols() && (row as usize) < dem.rows())
+                .then(|| row as u64 * dem.cols() as u64 + col as u64)
+        })
+        .collect();
+    cells.sort_unstable();
+    cells.dedup();
+    let sites: Vec<[f64; 2]> = match &emitter.shape {
+        VentShape::Points(v) => v.clone(),
+        VentShape::Fissure(a, b) => vec![*a, *b],
+    };
+    let runout = p
+        .pos
+        .iter()
+        .map(|x| {
+            sites
+                .iter()
+                .map(|s| ((x[0] - s[0]).powi(2) + (x[1] - s[1]).powi(2)).sqrt())
+                .fold(f64::INFINITY, f64::min)
+        })
+        .fold(0.0, f64::max);
+    EruptionReport {
+        steps: c.steps,
+        model_time: sim.time,
+        particles_emitted: emitter.emitted,
+        particles_solid: p.solid_count() as u64,
+        particles_final: p.len() as u64,
+        particles_lost: c.lost,
+        particles_below_ground: c.below_ground,
+        nonfinite_events: c.nonfinite_events,
+        particles_woken: c.woken,
+        speed_clamps: c.speed_clamps,
+        max_speed: c.max_speed,
+        dt_min: if c.dt_min.is_finite() { c.dt_min } else { 0.0 },
+        dt_max: c.dt_max,
+        footprint_cells: cells.len() as u64,
+        runout_m: runout * sim.ground.length_m(),
+        wall_s,
+    }
+}
+
+/// The output folder: `--out`, else the scene's `[output] dir` (relative to the scene),
+/// else `out/`. Created when missing; an existing file there is an error.
+pub fn output_dir(scene: &Scene, out: Option<&Path>) -> Result<PathBuf> {
+    let dir = match (out, &scene.output.dir) {
+        (Some(o), _) => o.to_path_buf(),
+        (None, Some(d)) => scene.base_dir.join(d),
+        (None, None) => PathBuf::from("out"),
+    };
+    if dir.exists() && !dir.is_dir() {
+        return Err(Error::format(
+            &dir,
+            "the output folder is a file; choose another --out",
+        ));
+    }
+    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+    Ok(dir)
+}
+
+/// Runs every eruption of the scene on its terrain and writes `DIR/report.json`.
+pub fn run_scene(
+    scene: &Scene,
+    dir: &Path,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(usize, f64),
+) -> Result<RunReport> {
+    let dem = load_terrain(scene)?;
+    let units = units(scene, &dem)?;
+    let mut eruptions = Vec::new();
+    for k in 0..scene.eruption.len() {
+        let (_, r) = run_eruption(scene, k, &dem, opts, &mut |f| progress(k, f))?;
+        eruptions.push(r);
+    }
+    let report = RunReport { units, eruptions };
+    let path = dir.join("report.json");
+    let json =
+        serde_json::to_string_pretty(&report).map_err(|e| Error::format(&path, e.to_string()))?;
+    dem::atomic::write_bytes_atomic(&path, json.as_bytes())?;
+    Ok(report)
+}

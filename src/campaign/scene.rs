@@ -1,0 +1,289 @@
+//! The scene file (TOML): terrain, model, time step, eruptions, output.
+//!
+//! ```toml
+//! [terrain]
+//! dem = "../terrains/paper_cone.tif"      # relative to the scene file; or
+//! # synthetic = "paper-cone" | "plane" | "incline", with size, cell, slope, elevation
+//! [model]
+//! preset = "paper"                        # or "paper-fig6"
+//! spacing_m = 1.0                         # particle spacing c in metres (default: DEM cell)
+//! R = 1.5                                 # any parameter by the paper's symbol
+//! [model.ground]
+//! k_hg = 1e-6
+//! [time]
+//! dt = "auto"                             # or a number (model time units)
+//! [[eruption]]
+//! vent = [100.0, 100.0]                   # map coordinates; or vent_cell = [col, row],
+//!                                         # vents = [[x, y], ...], fissure = [[x, y], [x, y]]
+//! particles_per_burst = 25
+//! burst_interval_steps = 250
+//! steps = 1006000                         # model time units (the paper's steps at dt = 1)
+//! temperature = 1000
+//! [output]
+//! dir = "out/paper"
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::error::{Error, Result};
+use crate::particles::{ModelParams, SolidParams, TimeStep};
+
+/// A parsed scene.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    pub terrain: TerrainSpec,
+    #[serde(default)]
+    pub model: ModelSpec,
+    #[serde(default)]
+    pub solid: SolidParams,
+    #[serde(default)]
+    pub time: TimeSpec,
+    #[serde(default)]
+    pub eruption: Vec<EruptionSpec>,
+    #[serde(default)]
+    pub output: OutputSpec,
+    /// The folder the scene file is in (paths are relative to it).
+    #[serde(skip)]
+    pub base_dir: PathBuf,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TerrainSpec {
+    pub dem: Option<PathBuf>,
+    pub synthetic: Option<String>,
+    pub size: Option<usize>,
+    pub cell: Option<f64>,
+    pub slope: Option<f64>,
+    pub elevation: Option<f64>,
+    /// For a DEM without georeferencing.
+    pub cell_size: Option<f64>,
+    pub epsg: Option<u32>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+pub struct ModelSpec {
+    #[serde(default = "default_preset")]
+    pub preset: String,
+    /// Particle spacing c in metres; default the DEM's cell width.
+    pub spacing_m: Option<f64>,
+    /// Overrides by the paper's symbols (and a `[model.ground]` table).
+    #[serde(flatten)]
+    pub overrides: toml::Table,
+}
+
+fn default_preset() -> String {
+    "paper".to_string()
+}
+
+impl Default for ModelSpec {
+    fn default() -> Self {
+        ModelSpec {
+            preset: default_preset(),
+            spacing_m: None,
+            overrides: toml::Table::new(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSpec {
+    #[serde(default)]
+    pub dt: DtSpec,
+}
+
+/// `dt = "auto"` or a number.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum DtSpec {
+    Fixed(f64),
+    Word(String),
+}
+
+impl Default for DtSpec {
+    fn default() -> Self {
+        DtSpec::Word("auto".to_string())
+    }
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EruptionSpec {
+    pub vent: Option<[f64; 2]>,
+    pub vent_cell: Option<[f64; 2]>,
+    pub vents: Option<Vec<[f64; 2]>>,
+    pub fissure: Option<[[f64; 2]; 2]>,
+    pub particles_per_burst: Option<u32>,
+    pub burst_interval_steps: Option<f64>,
+    /// Volume rate per vent, m^3/s (converted with the unit system of `units`).
+    pub rate_m3_s: Option<f64>,
+    /// Length of the eruption's run, model time units (the paper's steps at dt = 1).
+    pub steps: f64,
+    /// When emission stops, model time units (default: `steps`).
+    pub emission_steps: Option<f64>,
+    /// Vent temperature (default: the model's t_max).
+    pub temperature: Option<f64>,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    pub dir: Option<PathBuf>,
+}
+
+impl Scene {
+    /// Reads and checks a scene file.
+    pub fn load(path: &Path) -> Result<Scene> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let mut scene: Scene = toml::from_str(&text)
+            .map_err(|e| Error::format(path, format!("invalid scene: {}", e.message())))?;
+        scene.base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        scene
+            .validate()
+            .map_err(|e| Error::format(path, e.to_string()))?;
+        Ok(scene)
+    }
+
+    /// Parses a scene from text (paths relative to `base_dir`).
+    pub fn from_toml(text: &str, base_dir: &Path) -> Result<Scene> {
+        let mut scene: Scene = toml::from_str(text)
+            .map_err(|e| Error::invalid(format!("invalid scene: {}", e.message())))?;
+        scene.base_dir = base_dir.to_path_buf();
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    fn validate(&self) -> Result<()> {
+        self.model_params()?;
+        self.solid.validate()?;
+        self.time_step()?;
+        if self.eruption.is_empty() {
+            return Err(Error::invalid(
+                "the scene has no [[eruption]]; add at least one",
+            ));
+        }
+        for (k, e) in self.eruption.iter().enumerate() {
+            let n = k + 1;
+            let shapes = [
+                e.vent.is_some(),
+                e.vent_cell.is_some(),
+                e.vents.is_some(),
+                e.fissure.is_some(),
+            ];
+            if shapes.iter().filter(|&&s| s).count() != 1 {
+                return Err(Error::invalid(format!(
+                    "eruption {n}: give exactly one of vent, vent_cell, vents, fissure"
+                )));
+            }
+            if !(e.steps.is_finite() && e.steps > 0.0) {
+                return Err(Error::invalid(format!(
+                    "eruption {n}: steps must be positive, got {}",
+                    e.steps
+                )));
+            }
+            match (e.particles_per_burst, e.burst_interval_steps, e.rate_m3_s) {
+                (Some(p), Some(i), None) if p > 0 && i.is_finite() && i > 0.0 => {}
+                (None, None, Some(r)) if r.is_finite() && r > 0.0 => {}
+                _ => {
+                    return Err(Error::invalid(format!(
+                        "eruption {n}: give particles_per_burst and burst_interval_steps (both positive), or a positive rate_m3_s"
+                    )));
+                }
+            }
+            if let Some(t) = e.temperature
+                && !(t.is_finite() && t >= 0.0)
+            {
+                return Err(Error::invalid(format!(
+                    "eruption {n}: temperature must be >= 0, got {t}"
+                )));
+            }
+        }
+        if self.terrain.dem.is_some() == self.terrain.synthetic.is_some() {
+            return Err(Error::invalid(
+                "[terrain] needs exactly one of dem = \"path\" or synthetic = \"kind\"",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The model parameters: the preset with the scene's overrides, checked.
+    pub fn model_params(&self) -> Result<ModelParams> {
+        let base = ModelParams::preset(&self.model.preset)?;
+        let mut table = toml::Table::try_from(&base).map_err(|e| Error::invalid(e.to_string()))?;
+        for (k, v) in &self.model.overrides {
+            match (k.as_str(), v) {
+                ("ground", toml::Value::Table(g)) => {
+                    if let Some(toml::Value::Table(dst)) = table.get_mut("ground") {
+                        for (gk, gv) in g {
+                            dst.insert(gk.clone(), gv.clone());
+                        }
+                    }
+                }
+                _ => {
+                    table.insert(k.clone(), v.clone());
+                }
+            }
+        }
+        let p: ModelParams = table
+            .try_into()
+            .map_err(|e: toml::de::Error| Error::invalid(format!("[model]: {}", e.message())))?;
+        p.validate()?;
+        Ok(p)
+    }
+
+    /// The time-step mode.
+    pub fn time_step(&self) -> Result<TimeStep> {
+        match &self.time.dt {
+            DtSpec::Word(w) if w == "auto" => Ok(TimeStep::Auto),
+            DtSpec::Fixed(dt) if dt.is_finite() && *dt > 0.0 => Ok(TimeStep::Fixed(*dt)),
+            other => Err(Error::invalid(format!(
+                "[time] dt must be \"auto\" or a positive number, got {other:?}"
+            ))),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BASE: &str = "[terrain]\nsynthetic = \"plane\"\n[[eruption]]\nvent_cell = [10, 10]\nparticles_per_burst = 5\nburst_interval_steps = 100\nsteps = 1000\n";
+
+    #[test]
+    fn overrides_merge_into_the_preset() {
+        let s = Scene::from_toml(
+            &format!(
+                "{BASE}[model]\npreset = \"paper-fig6\"\nR = 1.6\n[model.ground]\nk_hg = 7e-6\n"
+            ),
+            Path::new("."),
+        )
+        .expect("valid");
+        let p = s.model_params().expect("valid");
+        assert_eq!(p.r_cut, 1.6);
+        assert_eq!(p.ground.k_hg, 7e-6);
+        assert_eq!(p.ground.a_d, 0.0055, "fig6 preset kept");
+    }
+
+    #[test]
+    fn bad_scenes_say_what_is_wrong() {
+        let e = Scene::from_toml(&format!("{BASE}[model]\nR = 0.5\n"), Path::new("."))
+            .expect_err("R <= c");
+        assert!(e.to_string().contains("model.R"), "{e}");
+        let e = Scene::from_toml(&format!("{BASE}[model]\nRR = 2\n"), Path::new("."))
+            .expect_err("unknown");
+        assert!(e.to_string().contains("RR"), "{e}");
+        let e = Scene::from_toml(&format!("{BASE}[time]\ndt = \"fast\"\n"), Path::new("."))
+            .expect_err("dt");
+        assert!(e.to_string().contains("dt"), "{e}");
+        let e = Scene::from_toml("[terrain]\nsynthetic = \"plane\"\n", Path::new("."))
+            .expect_err("none");
+        assert!(e.to_string().contains("no [[eruption]]"), "{e}");
+        let s =
+            Scene::from_toml(&format!("{BASE}[time]\ndt = 1\n"), Path::new(".")).expect("fixed dt");
+        assert_eq!(s.time_step().expect("ok"), TimeStep::Fixed(1.0));
+    }
+}

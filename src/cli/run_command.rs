@@ -1,0 +1,52 @@
+//! `run`: a scene's eruptions, with a progress bar on a terminal.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use lavascape::campaign::{RunOptions, Scene, run::output_dir, run_scene};
+
+/// Model time that `--quick` caps each eruption at.
+pub const QUICK_MODEL_TIME: f64 = 5000.0;
+
+pub fn run(scene_path: &Path, out: Option<&PathBuf>, quick: bool, quiet: bool) -> Result<()> {
+    let scene = Scene::load(scene_path)?;
+    let dir = output_dir(&scene, out.map(PathBuf::as_path))?;
+    let opts = RunOptions {
+        max_model_time: quick.then_some(QUICK_MODEL_TIME),
+    };
+    let bar = ProgressBar::new(1000);
+    if quiet || !std::io::stderr().is_terminal() {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {percent}% eta {eta}")
+            .context("progress style")?
+            .progress_chars("=> "),
+    );
+    let n = scene.eruption.len();
+    let report = run_scene(&scene, &dir, &opts, &mut |k, f| {
+        bar.set_message(format!("eruption {}/{n}", k + 1));
+        bar.set_position((f * 1000.0) as u64);
+    })?;
+    bar.finish_and_clear();
+    if !quiet {
+        for (k, e) in report.eruptions.iter().enumerate() {
+            println!(
+                "eruption {}: {} steps ({} model time), {} particles emitted, {} solid, {} lost, runout {:.1} m, footprint {} cells, {:.1} s",
+                k + 1,
+                e.steps,
+                e.model_time,
+                e.particles_emitted,
+                e.particles_solid,
+                e.particles_lost,
+                e.runout_m,
+                e.footprint_cells,
+                e.wall_s
+            );
+        }
+        println!("wrote {}", dir.join("report.json").display());
+    }
+    Ok(())
+}

@@ -1,0 +1,231 @@
+//! The ground: the terrain surface in model units, and the paper's virtual ground particles
+//! (section 2.4) placed lazily on a lattice over it.
+//!
+//! Reads: a [`Heightfield`] (metres). Model units: one model length is `length_m` metres, and
+//! model (x, y) = (map x - left edge, map y - bottom edge) / `length_m`. Ground particles sit
+//! on the bilinear surface at the lattice points (i s, j s), s = `GroundParams::spacing`;
+//! they are computed in tiles of 32 x 32 only where lava comes near ("model only what a scene
+//! requires"), so a large DEM costs memory for the heightfield alone.
+
+use rayon::prelude::*;
+
+use crate::terrain::Heightfield;
+
+const TILE: usize = 32;
+
+struct Tile {
+    /// Lattice heights (model units), NaN where the DEM has no data.
+    h: Vec<f32>,
+    /// Highest lattice point of the tile.
+    max: f32,
+}
+
+/// The terrain as the particles see it.
+pub struct GroundModel {
+    dem: Heightfield,
+    length_m: f64,
+    left: f64,
+    bottom: f64,
+    spacing: f64,
+    nx: usize,
+    ny: usize,
+    tiles_x: usize,
+    tiles: Vec<Option<Tile>>,
+    /// Highest valid elevation, model units.
+    top: f64,
+}
+
+impl GroundModel {
+    /// The ground of `dem` for particles of `length_m` metres per model length, with ground
+    /// particles every `spacing` model lengths.
+    pub fn new(dem: Heightfield, length_m: f64, spacing: f64) -> Self {
+        let (left, bottom, right, top_edge) = dem.bounds();
+        let nx = ((right - left) / length_m / spacing).floor() as usize + 1;
+        let ny = ((top_edge - bottom) / length_m / spacing).floor() as usize + 1;
+        let tiles_x = nx.div_ceil(TILE);
+        let tiles_y = ny.div_ceil(TILE);
+        let top = dem.min_max().map_or(0.0, |m| m.1) / length_m;
+        GroundModel {
+            dem,
+            length_m,
+            left,
+            bottom,
+            spacing,
+            nx,
+            ny,
+            tiles_x,
+            tiles: (0..tiles_x * tiles_y).map(|_| None).collect(),
+            top,
+        }
+    }
+
+    pub fn dem(&self) -> &Heightfield {
+        &self.dem
+    }
+
+    /// Metres per model length.
+    pub fn length_m(&self) -> f64 {
+        self.length_m
+    }
+
+    /// Highest terrain point, model units.
+    pub fn top(&self) -> f64 {
+        self.top
+    }
+
+    /// Map coordinates of a model point.
+    pub fn to_map(&self, x: f64, y: f64) -> (f64, f64) {
+        (
+            self.left + x * self.length_m,
+            self.bottom + y * self.length_m,
+        )
+    }
+
+    /// Model coordinates of a map point.
+    pub fn from_map(&self, x: f64, y: f64) -> (f64, f64) {
+        (
+            (x - self.left) / self.length_m,
+            (y - self.bottom) / self.length_m,
+        )
+    }
+
+    /// Surface height (model units) under a model point; `None` off the DEM or at nodata.
+    pub fn surface(&self, x: f64, y: f64) -> Option<f64> {
+        let (mx, my) = self.to_map(x, y);
+        self.dem.height_at(mx, my).map(|z| z / self.length_m)
+    }
+
+    /// Upward unit normal under a model point.
+    pub fn normal(&self, x: f64, y: f64) -> Option<[f64; 3]> {
+        let (mx, my) = self.to_map(x, y);
+        self.dem.normal_at(mx, my)
+    }
+
+    fn lattice_range(&self, lo: f64, hi: f64, n: usize) -> Option<(usize, usize)> {
+        let a = (lo / self.spacing).ceil().max(0.0);
+        let b = (hi / self.spacing).floor().min(n as f64 - 1.0);
+        (a <= b).then_some((a as usize, b as usize))
+    }
+
+    /// Makes sure the tiles that lattice points within `radius` of `points` need exist.
+    /// Serial bookkeeping, parallel filling; tiles are pure functions of the DEM.
+    pub fn ensure_tiles<'a>(&mut self, points: impl Iterator<Item = &'a [f64; 3]>, radius: f64) {
+        let mut missing = Vec::new();
+        for p in points {
+            let (Some((i0, i1)), Some((j0, j1))) = (
+                self.lattice_range(p[0] - radius, p[0] + radius, self.nx),
+                self.lattice_range(p[1] - radius, p[1] + radius, self.ny),
+            ) else {
+                continue;
+            };
+            for tj in j0 / TILE..=j1 / TILE {
+                for ti in i0 / TILE..=i1 / TILE {
+                    let t = tj * self.tiles_x + ti;
+                    if self.tiles[t].is_none() && !missing.contains(&t) {
+                        missing.push(t);
+                    }
+                }
+            }
+        }
+        let built: Vec<(usize, Tile)> = missing
+            .par_iter()
+            .map(|&t| (t, self.build_tile(t)))
+            .collect();
+        for (t, tile) in built {
+            self.tiles[t] = Some(tile);
+        }
+    }
+
+    fn build_tile(&self, t: usize) -> Tile {
+        let (ti, tj) = (t % self.tiles_x, t / self.tiles_x);
+        let mut h = vec![f32::NAN; TILE * TILE];
+        let mut max = f32::NEG_INFINITY;
+        for b in 0..TILE {
+            for a in 0..TILE {
+                let (i, j) = (ti * TILE + a, tj * TILE + b);
+                if i >= self.nx || j >= self.ny {
+                    continue;
+                }
+                if let Some(z) = self.surface(i as f64 * self.spacing, j as f64 * self.spacing) {
+                    h[b * TILE + a] = z as f32;
+                    max = max.max(z as f32);
+                }
+            }
+        }
+        Tile { h, max }
+    }
+
+    /// Drops every cached tile (after the DEM changed).
+    pub fn replace_dem(&mut self, dem: Heightfield) {
+        *self = GroundModel::new(dem, self.length_m, self.spacing);
+    }
+
+    /// Calls `f(ground particle position)` for every ground particle within `radius` of
+    /// `p` (3-D distance test left to the caller; this visits the lattice box). Tiles must
+    /// have been ensured; a tile whose highest point is more than `radius` below `p` is skipped.
+    #[inline]
+    pub fn for_each_near(&self, p: &[f64; 3], radius: f64, mut f: impl FnMut([f64; 3])) {
+        let (Some((i0, i1)), Some((j0, j1))) = (
+            self.lattice_range(p[0] - radius, p[0] + radius, self.nx),
+            self.lattice_range(p[1] - radius, p[1] + radius, self.ny),
+        ) else {
+            return;
+        };
+        for tj in j0 / TILE..=j1 / TILE {
+            for ti in i0 / TILE..=i1 / TILE {
+                let Some(tile) = &self.tiles[tj * self.tiles_x + ti] else {
+                    continue;
+                };
+                if (tile.max as f64) < p[2] - radius {
+                    continue;
+                }
+                let (a0, a1) = (i0.max(ti * TILE), i1.min(ti * TILE + TILE - 1));
+                let (b0, b1) = (j0.max(tj * TILE), j1.min(tj * TILE + TILE - 1));
+                for j in b0..=b1 {
+                    for i in a0..=a1 {
+                        let z = tile.h[(j - tj * TILE) * TILE + (i - ti * TILE)];
+                        if !z.is_nan() {
+                            f([i as f64 * self.spacing, j as f64 * self.spacing, z as f64]);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Number of tiles built so far (for "only what the scene needs" checks).
+    pub fn tiles_built(&self) -> usize {
+        self.tiles.iter().filter(|t| t.is_some()).count()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::terrain::synthetic;
+
+    #[test]
+    fn lattice_sits_on_the_surface_and_is_lazy() {
+        let dem = synthetic::incline(100, 2.0, 30.0).expect("dem");
+        let mut g = GroundModel::new(dem, 2.0, 0.5);
+        assert_eq!(g.tiles_built(), 0);
+        let p = [20.0, 30.0, g.surface(20.0, 30.0).expect("inside") + 0.5];
+        g.ensure_tiles(std::iter::once(&p), 1.5);
+        assert!(
+            g.tiles_built() <= 4,
+            "only tiles near the particle: {}",
+            g.tiles_built()
+        );
+        let mut n = 0;
+        g.for_each_near(&p, 1.5, |q| {
+            let s = g.surface(q[0], q[1]).expect("inside");
+            assert!((q[2] - s).abs() < 1e-5, "ground particle on the surface");
+            assert!((q[0] - p[0]).abs() <= 1.5 && (q[1] - p[1]).abs() <= 1.5);
+            n += 1;
+        });
+        assert_eq!(n, 7 * 7, "a 3 x 3 box at spacing 0.5 holds 7 x 7 points");
+        // Model <-> map.
+        let (mx, my) = g.to_map(1.0, 2.0);
+        assert_eq!(g.from_map(mx, my), (1.0, 2.0));
+    }
+}

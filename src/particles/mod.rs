@@ -1,0 +1,24 @@
+//! The particle stage: the paper's lava model (section 2) on a [`crate::terrain::Heightfield`].
+//!
+//! Reads: the terrain (metres) through [`ground::GroundModel`]. Writes: particles in model
+//! units (length `c`, the paper's time step and temperature scale). Files: `params` (the
+//! paper's symbols and presets), `forces` (eqs. 3-7, 11), `heat` (eqs. 8-10 and the octant
+//! rule), `state` (parallel arrays), `neighbours` (cell grid), `ground` (virtual ground
+//! particles, lazily), `stepper` (the integrator), `vents` (emission).
+
+// Three-component vector arithmetic reads best as index loops.
+#![allow(clippy::needless_range_loop)]
+
+pub mod forces;
+pub mod ground;
+pub mod heat;
+pub mod neighbours;
+pub mod params;
+pub mod state;
+pub mod stepper;
+pub mod vents;
+
+pub use params::{GroundParams, ModelParams, SolidParams};
+pub use state::{Particles, Phase};
+pub use stepper::{Counters, Simulation, TimeStep};
+pub use vents::{Emitter, Schedule, VentShape};

@@ -1,0 +1,115 @@
+//! Lava particles as parallel arrays (salva's layout): one `Vec` per property, same index.
+
+use serde::{Deserialize, Serialize};
+
+/// Whether a particle integrates (fluid) or is frozen into the deposit (solid).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Phase {
+    Fluid,
+    Solid,
+}
+
+/// Lava particles, model units. Positions are relative to the DEM's lower-left corner.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Particles {
+    pub pos: Vec<[f64; 3]>,
+    pub vel: Vec<[f64; 3]>,
+    pub temp: Vec<f64>,
+    pub phase: Vec<Phase>,
+    /// Consecutive steps the particle has been cold and slow (solidification counter).
+    pub slow_steps: Vec<u32>,
+    /// Exposed octants (0..=8) at the last step the particle was fluid (eq. 9's n).
+    pub exposed: Vec<u8>,
+    /// In contact with the ground at the last step it was fluid (eq. 10).
+    pub contact: Vec<bool>,
+    /// Stable identity: emission order.
+    pub id: Vec<u64>,
+}
+
+impl Particles {
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// Adds a fluid particle at rest.
+    pub fn push(&mut self, pos: [f64; 3], temp: f64, id: u64) {
+        self.pos.push(pos);
+        self.vel.push([0.0; 3]);
+        self.temp.push(temp);
+        self.phase.push(Phase::Fluid);
+        self.slow_steps.push(0);
+        self.exposed.push(8);
+        self.contact.push(false);
+        self.id.push(id);
+    }
+
+    /// Keeps the particles for which `keep` is true, in order.
+    pub fn retain(&mut self, keep: &[bool]) {
+        fn filter<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
+            let mut k = keep.iter();
+            v.retain(|_| *k.next().unwrap_or(&true));
+        }
+        filter(&mut self.pos, keep);
+        filter(&mut self.vel, keep);
+        filter(&mut self.temp, keep);
+        filter(&mut self.phase, keep);
+        filter(&mut self.slow_steps, keep);
+        filter(&mut self.exposed, keep);
+        filter(&mut self.contact, keep);
+        filter(&mut self.id, keep);
+    }
+
+    /// Reorders every array by `order` (new index k holds old index order[k]).
+    pub fn permute(&mut self, order: &[u32]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            let old = std::mem::take(v);
+            v.extend(order.iter().map(|&i| old[i as usize]));
+        }
+        apply(&mut self.pos, order);
+        apply(&mut self.vel, order);
+        apply(&mut self.temp, order);
+        apply(&mut self.phase, order);
+        apply(&mut self.slow_steps, order);
+        apply(&mut self.exposed, order);
+        apply(&mut self.contact, order);
+        apply(&mut self.id, order);
+    }
+
+    /// Number of solid particles.
+    pub fn solid_count(&self) -> usize {
+        self.phase.iter().filter(|&&p| p == Phase::Solid).count()
+    }
+
+    /// Total kinetic energy (mass `m` each).
+    pub fn kinetic_energy(&self, m: f64) -> f64 {
+        self.vel
+            .iter()
+            .map(|v| 0.5 * m * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]))
+            .sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn retain_and_permute_keep_arrays_parallel() {
+        let mut p = Particles::default();
+        for i in 0..4 {
+            p.push([i as f64, 0.0, 0.0], 100.0 * i as f64, i);
+        }
+        p.permute(&[3, 1, 2, 0]);
+        assert_eq!(p.id, vec![3, 1, 2, 0]);
+        assert_eq!(p.pos[0][0], 3.0);
+        assert_eq!(p.temp[0], 300.0);
+        p.retain(&[true, false, true, false]);
+        assert_eq!(p.id, vec![3, 2]);
+        assert_eq!(p.temp, vec![300.0, 200.0]);
+        assert_eq!(p.len(), 2);
+    }
+}

@@ -1,0 +1,187 @@
+//! Vents and emission: a point vent, several vents, or a fissure (a line); the paper's
+//! emission (N particles every K steps) or a steady particle rate. New particles are never
+//! placed inside existing ones: a covered vent emits on top of the pile, or waits.
+
+use crate::particles::stepper::Simulation;
+
+/// Where lava comes out, in model coordinates.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum VentShape {
+    /// One or more point vents.
+    Points(Vec<[f64; 2]>),
+    /// A fissure between two points.
+    Fissure([f64; 2], [f64; 2]),
+}
+
+/// How much lava comes out when.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum Schedule {
+    /// `per_burst` particles every `interval` model time units (the paper: 25 every 250).
+    Bursts { per_burst: u32, interval: f64 },
+    /// A steady rate, particles per model time unit.
+    Rate(f64),
+}
+
+/// An emitter: a vent shape, a schedule, the lava temperature and when emission stops.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Emitter {
+    pub shape: VentShape,
+    pub schedule: Schedule,
+    pub temperature: f64,
+    /// Model time at which emission stops.
+    pub until: f64,
+    pending: u64,
+    next_burst: f64,
+    accumulated: f64,
+    pub emitted: u64,
+    next_id: u64,
+    cursor: u64,
+}
+
+/// The highest level above the surface (in spacings) at which a covered vent still emits.
+const MAX_LEVELS: usize = 40;
+
+impl Emitter {
+    pub fn new(
+        shape: VentShape,
+        schedule: Schedule,
+        temperature: f64,
+        until: f64,
+        first_id: u64,
+    ) -> Self {
+        Emitter {
+            shape,
+            schedule,
+            temperature,
+            until,
+            pending: 0,
+            next_burst: 0.0,
+            accumulated: 0.0,
+            emitted: 0,
+            next_id: first_id,
+            cursor: 0,
+        }
+    }
+
+    /// Particles waiting for room at the vent.
+    pub fn pending(&self) -> u64 {
+        self.pending
+    }
+
+    /// True when every particle the schedule will ever emit has been emitted.
+    pub fn finished(&self, time: f64) -> bool {
+        time >= self.until && self.pending == 0
+    }
+
+    /// The vent sites, one per particle slot, in a fixed order: for a point vent the nodes of
+    /// a square lattice at spacing `c` around it, nearest first; for a fissure the points
+    /// along it at spacing `c`.
+    fn sites(&self, c: f64, wanted: usize) -> Vec<[f64; 2]> {
+        match &self.shape {
+            VentShape::Points(points) => {
+                let rings =
+                    ((wanted as f64 / points.len().max(1) as f64).sqrt().ceil() as i64 + 1).max(1);
+                let mut offsets: Vec<(i64, i64)> = (-rings..=rings)
+                    .flat_map(|a| (-rings..=rings).map(move |b| (a, b)))
+                    .collect();
+                offsets.sort_by_key(|&(a, b)| (a * a + b * b, a, b));
+                // Round-robin over vents: slot k goes to vent k % n, ring k / n.
+                let mut out = Vec::new();
+                for (a, b) in offsets {
+                    for p in points {
+                        out.push([p[0] + a as f64 * c, p[1] + b as f64 * c]);
+                    }
+                }
+                out
+            }
+            VentShape::Fissure(a, b) => {
+                let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+                let n = (len / c).floor() as usize + 1;
+                (0..n)
+                    .map(|k| {
+                        let f = if n > 1 {
+                            k as f64 / (n - 1) as f64
+                        } else {
+                            0.5
+                        };
+                        [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])]
+                    })
+                    .collect()
+            }
+        }
+    }
+
+    /// Adds what the schedule owes up to `sim.time + dt` and places as much of it as fits.
+    /// Returns the number of particles placed.
+    pub fn emit(&mut self, sim: &mut Simulation, dt: f64) -> u64 {
+        let t = sim.time;
+        if t < self.until {
+            match self.schedule {
+                Schedule::Bursts {
+                    per_burst,
+                    interval,
+                } => {
+                    while self.next_burst <= t && self.next_burst < self.until {
+                        self.pending += per_burst as u64;
+                        self.next_burst += interval.max(1e-9);
+                    }
+                }
+                Schedule::Rate(rate) => {
+                    self.accumulated += rate * dt.min(self.until - t);
+                    let whole = self.accumulated.floor();
+                    self.pending += whole as u64;
+                    self.accumulated -= whole;
+                }
+            }
+        }
+        if self.pending == 0 {
+            return 0;
+        }
+        let c = sim.params.c;
+        let sites = self.sites(c, self.pending as usize);
+        // Existing particles near the vent, once per call.
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for s in &sites {
+            for k in 0..2 {
+                lo[k] = lo[k].min(s[k] - c);
+                hi[k] = hi[k].max(s[k] + c);
+            }
+        }
+        let mut near: Vec<[f64; 3]> = sim
+            .particles
+            .pos
+            .iter()
+            .filter(|p| p[0] >= lo[0] && p[0] <= hi[0] && p[1] >= lo[1] && p[1] <= hi[1])
+            .copied()
+            .collect();
+        let min_d2 = (0.9 * c) * (0.9 * c);
+        let free = |near: &[[f64; 3]], q: [f64; 3]| {
+            near.iter()
+                .all(|p| (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f64>() >= min_d2)
+        };
+        let mut placed = 0;
+        let n_sites = sites.len() as u64;
+        let mut tried = 0;
+        while self.pending > 0 && tried < n_sites {
+            let s = sites[(self.cursor % n_sites) as usize];
+            self.cursor += 1;
+            tried += 1;
+            let Some(h) = sim.ground.surface(s[0], s[1]) else {
+                continue;
+            };
+            let spot = (0..MAX_LEVELS)
+                .map(|level| [s[0], s[1], h + 0.9 * c + level as f64 * c])
+                .find(|&q| free(&near, q));
+            if let Some(q) = spot {
+                sim.add_particle(q, self.temperature, self.next_id);
+                near.push(q);
+                self.next_id += 1;
+                self.pending -= 1;
+                self.emitted += 1;
+                placed += 1;
+                tried = 0;
+            }
+        }
+        placed
+    }
+}
