@@ -401,6 +401,35 @@ impl Simulation {
         self.dt_next = dt.max(DT_FLOOR);
     }
 
+    /// Directed lava-lava pairs closer than R (each unordered pair counts twice), over fluid
+    /// particles as the gather sees them. A diagnostic for benchmarks: it rebuilds the grid.
+    pub fn directed_pairs(&self) -> u64 {
+        let (grid, order) = CellGrid::build(&self.particles.pos, self.params.r_cut);
+        let pos: Vec<[f64; 3]> = order
+            .iter()
+            .map(|&i| self.particles.pos[i as usize])
+            .collect();
+        let fluid: Vec<bool> = order
+            .iter()
+            .map(|&i| self.particles.phase[i as usize] == Phase::Fluid)
+            .collect();
+        let r2 = self.params.r_cut * self.params.r_cut;
+        (0..pos.len())
+            .into_par_iter()
+            .filter(|&i| fluid[i])
+            .map(|i| {
+                let mut n = 0u64;
+                grid.for_each_near(&pos[i], |j| {
+                    let d2: f64 = (0..3).map(|k| (pos[i][k] - pos[j][k]).powi(2)).sum();
+                    if j != i && d2 < r2 {
+                        n += 1;
+                    }
+                });
+                n
+            })
+            .sum()
+    }
+
     /// Adds a fluid particle at a model position.
     pub fn add_particle(&mut self, pos: [f64; 3], temp: f64, id: u64) {
         self.particles.push(pos, temp, id);

@@ -185,3 +185,87 @@ impl Emitter {
         placed
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::particles::ground::GroundModel;
+    use crate::particles::{ModelParams, SolidParams, TimeStep};
+    use crate::terrain::synthetic;
+
+    fn sim() -> Simulation {
+        let p = ModelParams::paper();
+        let g = GroundModel::new(
+            synthetic::plane(60, 1.0, 0.0).expect("dem"),
+            1.0,
+            p.ground.spacing,
+        );
+        Simulation::new(p, SolidParams::default(), g, TimeStep::Auto)
+    }
+
+    #[test]
+    fn several_vents_share_a_burst_round_robin() {
+        let mut s = sim();
+        let shape = VentShape::Points(vec![[10.0, 10.0], [40.0, 40.0]]);
+        let mut e = Emitter::new(
+            shape,
+            Schedule::Bursts {
+                per_burst: 10,
+                interval: 100.0,
+            },
+            900.0,
+            1000.0,
+            0,
+        );
+        assert_eq!(e.emit(&mut s, 0.1), 10);
+        let near = |v: [f64; 2]| {
+            s.particles
+                .pos
+                .iter()
+                .filter(|p| (p[0] - v[0]).abs() < 5.0 && (p[1] - v[1]).abs() < 5.0)
+                .count()
+        };
+        assert_eq!((near([10.0, 10.0]), near([40.0, 40.0])), (5, 5));
+        assert!(s.particles.temp.iter().all(|&t| t == 900.0));
+    }
+
+    #[test]
+    fn a_fissure_emits_along_its_line() {
+        let mut s = sim();
+        let shape = VentShape::Fissure([10.0, 30.0], [30.0, 30.0]);
+        let mut e = Emitter::new(
+            shape,
+            Schedule::Bursts {
+                per_burst: 21,
+                interval: 100.0,
+            },
+            1000.0,
+            1000.0,
+            0,
+        );
+        assert_eq!(e.emit(&mut s, 0.1), 21);
+        let xs: Vec<f64> = s.particles.pos.iter().map(|p| p[0]).collect();
+        assert!(s.particles.pos.iter().all(|p| p[1] == 30.0), "on the line");
+        assert_eq!(xs.iter().cloned().fold(f64::INFINITY, f64::min), 10.0);
+        assert_eq!(xs.iter().cloned().fold(0.0, f64::max), 30.0);
+    }
+
+    #[test]
+    fn a_rate_accumulates_whole_particles_and_stops_at_until() {
+        let mut s = sim();
+        let mut e = Emitter::new(
+            VentShape::Points(vec![[30.0, 30.0]]),
+            Schedule::Rate(0.5),
+            1000.0,
+            10.0,
+            0,
+        );
+        for _ in 0..40 {
+            let dt = 0.5;
+            e.emit(&mut s, dt);
+            s.time += dt;
+        }
+        assert_eq!(e.emitted, 5, "0.5 per unit for 10 units");
+        assert!(e.finished(s.time));
+    }
+}
