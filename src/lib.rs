@@ -10,6 +10,7 @@
 
 pub mod campaign;
 pub mod dem;
+pub mod deposit;
 pub mod error;
 pub mod particles;
 pub mod terrain;
