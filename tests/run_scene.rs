@@ -20,7 +20,9 @@ fn run(threads: &str, out: &std::path::Path) -> Value {
     let text = std::fs::read_to_string(out.join("report.json")).expect("report.json written");
     let mut v: Value = serde_json::from_str(&text).expect("json");
     for e in v["eruptions"].as_array_mut().expect("eruptions") {
-        e.as_object_mut().expect("object").remove("wall_s");
+        let e = e.as_object_mut().expect("object");
+        e.remove("wall_s");
+        e.remove("fit_s");
     }
     v
 }
@@ -31,6 +33,12 @@ fn the_paper_scene_is_bit_identical_with_one_and_two_threads() {
     let one = run("1", &dir.path().join("one"));
     let two = run("2", &dir.path().join("two"));
     assert_eq!(one, two, "reports differ between 1 and 2 threads");
+    let dem = |d: &str| {
+        lavascape::dem::read_dem(&dir.path().join(d).join("dem_final.tif"), &Default::default())
+            .expect("dem_final.tif")
+            .dem
+    };
+    assert_eq!(dem("one").values(), dem("two").values(), "final DEMs differ");
     let e = &one["eruptions"][0];
     assert_eq!(
         e["particles_emitted"], 500,

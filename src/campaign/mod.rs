@@ -1,9 +1,13 @@
-//! The campaign stage: scenes, their eruptions in order, and reports.
+//! The campaign stage: scenes, their eruptions in order on the DEM the earlier ones built,
+//! checkpoints and reports.
 
+pub mod checkpoint;
+pub mod driver;
 pub mod run;
 pub mod scene;
 pub mod units;
 
-pub use run::{EruptionReport, RunOptions, RunReport, run_eruption, run_scene};
+pub use driver::{CampaignOptions, run_campaign};
+pub use run::{EruptionReport, RunOptions, RunReport, run_eruption};
 pub use scene::Scene;
 pub use units::Units;

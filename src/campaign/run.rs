@@ -1,14 +1,16 @@
-//! Running a scene's eruptions and reporting them.
+//! Running one eruption of a scene and reporting it.
 //!
-//! Reads: a [`Scene`] and its terrain. Writes: `DIR/report.json` (atomically). Each
-//! eruption runs until its model time `steps` is spent, or earlier once emission has ended
-//! and every particle is solid.
+//! Reads: a [`Scene`] and the DEM the eruption runs on. Returns: the finished simulation
+//! and its [`EruptionReport`]; writes nothing (the campaign driver does). An eruption runs
+//! until its model time `steps` is spent, or earlier once emission has ended and every
+//! particle is solid.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use serde::Serialize;
 
+use crate::campaign::checkpoint::InProgress;
 use crate::campaign::scene::{EruptionSpec, Scene};
 use crate::campaign::units::Units;
 use crate::dem::{self, ReadOptions};
@@ -37,6 +39,18 @@ pub struct EruptionReport {
     pub footprint_cells: u64,
     pub runout_m: f64,
     pub wall_s: f64,
+    /// Particles fitted into the terrain (solid, or still fluid at the step limit).
+    pub particles_deposited: u64,
+    /// Emitted particles x the volume of one particle.
+    pub erupted_volume_m3: f64,
+    /// Volume of the fitted thickness.
+    pub deposited_volume_m3: f64,
+    /// |fitted volume - volume of the deposited particles| / the latter.
+    pub volume_error: f64,
+    pub footprint_area_m2: f64,
+    pub max_thickness_m: f64,
+    /// Wall time of the fit.
+    pub fit_s: f64,
 }
 
 /// The whole run.
@@ -96,7 +110,7 @@ pub fn units(scene: &Scene, dem: &Heightfield) -> Result<Units> {
             "[model] spacing_m must be positive, got {length_m}"
         )));
     }
-    Ok(Units::new(length_m, p.g, 1.0))
+    Ok(Units::new(length_m, p.g, crate::campaign::units::PACKING))
 }
 
 /// The emitter of an eruption, in model coordinates; checks that vents are on data.
@@ -170,14 +184,21 @@ pub fn emitter(
     ))
 }
 
-/// One eruption on `dem`: returns the finished simulation and its report.
+/// A hook called every `[output] checkpoint_every` steps with the simulation, its emitter
+/// and the wall time spent so far.
+pub type CheckpointHook<'a> = dyn FnMut(&Simulation, &Emitter, f64) -> Result<()> + 'a;
+
+/// One eruption on `dem`, from the start or from a saved state: returns the finished
+/// simulation, its emitter and its report (deposit fields still zero).
 pub fn run_eruption(
     scene: &Scene,
     index: usize,
     dem: &Heightfield,
     opts: &RunOptions,
+    resume: Option<InProgress>,
     progress: &mut dyn FnMut(f64),
-) -> Result<(Simulation, EruptionReport)> {
+    checkpoint: &mut CheckpointHook<'_>,
+) -> Result<(Simulation, Emitter, EruptionReport)> {
     let start = Instant::now();
     let e = &scene.eruption[index];
     let params = scene.model_params()?;
@@ -185,6 +206,7 @@ pub fn run_eruption(
     let dt_mode = scene.time_step()?;
     if let TimeStep::Fixed(dt) = dt_mode
         && dt > crate::particles::stepper::STABLE_DT
+        && resume.is_none()
     {
         tracing::warn!(
             "dt = {dt} exceeds the stable bound {} (MODEL.md section 5): the run stays bounded (speeds are clamped) but is not accurate; use dt = \"auto\"",
@@ -194,6 +216,13 @@ pub fn run_eruption(
     let ground = GroundModel::new(dem.clone(), units.length_m, params.ground.spacing);
     let mut emitter = emitter(e, &ground, &units, params.t_max, index)?;
     let mut sim = Simulation::new(params, scene.solid.clone(), ground, dt_mode);
+    let mut wall_before = 0.0;
+    if let Some(state) = resume {
+        sim.restore(state.sim);
+        emitter = state.emitter;
+        wall_before = state.wall_s;
+    }
+    let every = scene.output.checkpoint_every;
     let t_end = opts.max_model_time.map_or(e.steps, |m| e.steps.min(m));
     while sim.time < t_end {
         let dt = sim.next_dt();
@@ -208,13 +237,21 @@ pub fn run_eruption(
         {
             break;
         }
+        if every > 0 && sim.counters.steps.is_multiple_of(every) && sim.time < t_end {
+            checkpoint(&sim, &emitter, wall_before + start.elapsed().as_secs_f64())?;
+        }
     }
     progress(1.0);
-    let report = report(&sim, &emitter, start.elapsed().as_secs_f64());
-    Ok((sim, report))
+    let report = report(
+        &sim,
+        &emitter,
+        &units,
+        wall_before + start.elapsed().as_secs_f64(),
+    );
+    Ok((sim, emitter, report))
 }
 
-fn report(sim: &Simulation, emitter: &Emitter, wall_s: f64) -> EruptionReport {
+fn report(sim: &Simulation, emitter: &Emitter, units: &Units, wall_s: f64) -> EruptionReport {
     let c = &sim.counters;
     let p = &sim.particles;
     let dem = sim.ground.dem();
@@ -262,6 +299,13 @@ fn report(sim: &Simulation, emitter: &Emitter, wall_s: f64) -> EruptionReport {
         footprint_cells: cells.len() as u64,
         runout_m: runout * sim.ground.length_m(),
         wall_s,
+        particles_deposited: 0,
+        erupted_volume_m3: emitter.emitted as f64 * units.particle_volume_m3,
+        deposited_volume_m3: 0.0,
+        volume_error: 0.0,
+        footprint_area_m2: 0.0,
+        max_thickness_m: 0.0,
+        fit_s: 0.0,
     }
 }
 
@@ -281,26 +325,4 @@ pub fn output_dir(scene: &Scene, out: Option<&Path>) -> Result<PathBuf> {
     }
     std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
     Ok(dir)
-}
-
-/// Runs every eruption of the scene on its terrain and writes `DIR/report.json`.
-pub fn run_scene(
-    scene: &Scene,
-    dir: &Path,
-    opts: &RunOptions,
-    progress: &mut dyn FnMut(usize, f64),
-) -> Result<RunReport> {
-    let dem = load_terrain(scene)?;
-    let units = units(scene, &dem)?;
-    let mut eruptions = Vec::new();
-    for k in 0..scene.eruption.len() {
-        let (_, r) = run_eruption(scene, k, &dem, opts, &mut |f| progress(k, f))?;
-        eruptions.push(r);
-    }
-    let report = RunReport { units, eruptions };
-    let path = dir.join("report.json");
-    let json =
-        serde_json::to_string_pretty(&report).map_err(|e| Error::format(&path, e.to_string()))?;
-    dem::atomic::write_bytes_atomic(&path, json.as_bytes())?;
-    Ok(report)
 }

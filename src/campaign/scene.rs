@@ -45,9 +45,15 @@ pub struct Scene {
     pub eruption: Vec<EruptionSpec>,
     #[serde(default)]
     pub output: OutputSpec,
+    /// The deposit fit (`[fit]`: smoothness, margin, max_rounds).
+    #[serde(default)]
+    pub fit: crate::deposit::FitOptions,
     /// The folder the scene file is in (paths are relative to it).
     #[serde(skip)]
     pub base_dir: PathBuf,
+    /// The scene file's text (its digest ties checkpoints to it).
+    #[serde(skip)]
+    pub source: String,
 }
 
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -129,10 +135,26 @@ pub struct EruptionSpec {
     pub temperature: Option<f64>,
 }
 
-#[derive(Debug, Clone, Default, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OutputSpec {
     pub dir: Option<PathBuf>,
+    /// Save a checkpoint every this many steps (0: only after each eruption).
+    #[serde(default = "default_checkpoint_every")]
+    pub checkpoint_every: u64,
+}
+
+fn default_checkpoint_every() -> u64 {
+    20_000
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        OutputSpec {
+            dir: None,
+            checkpoint_every: default_checkpoint_every(),
+        }
+    }
 }
 
 impl Scene {
@@ -153,6 +175,7 @@ impl Scene {
         let mut scene: Scene = toml::from_str(text)
             .map_err(|e| Error::invalid(format!("invalid scene: {}", e.message())))?;
         scene.base_dir = base_dir.to_path_buf();
+        scene.source = text.to_string();
         scene.validate()?;
         Ok(scene)
     }

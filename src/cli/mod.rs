@@ -49,6 +49,9 @@ enum Command {
         /// Cap each eruption at 5000 model time units: the same scene in seconds.
         #[arg(long)]
         quick: bool,
+        /// Continue from DIR/checkpoint.bin.
+        #[arg(long)]
+        resume: bool,
     },
     /// Generate a synthetic terrain (paper-cone, plane, incline).
     Terrain {
@@ -88,9 +91,12 @@ pub fn main() -> ExitCode {
             output,
             read,
         } => dem_commands::convert(&input, &output, &read, cli.quiet),
-        Command::Run { scene, out, quick } => {
-            run_command::run(&scene, out.as_ref(), quick, cli.quiet)
-        }
+        Command::Run {
+            scene,
+            out,
+            quick,
+            resume,
+        } => run_command::run(&scene, out.as_ref(), quick, resume, cli.quiet),
         Command::Terrain { kind, output, opts } => {
             dem_commands::terrain(kind, &output, &opts, cli.quiet)
         }

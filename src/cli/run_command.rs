@@ -5,16 +5,25 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use lavascape::campaign::{RunOptions, Scene, run::output_dir, run_scene};
+use lavascape::campaign::{CampaignOptions, RunOptions, Scene, run::output_dir, run_campaign};
 
 /// Model time that `--quick` caps each eruption at.
 pub const QUICK_MODEL_TIME: f64 = 5000.0;
 
-pub fn run(scene_path: &Path, out: Option<&PathBuf>, quick: bool, quiet: bool) -> Result<()> {
+pub fn run(
+    scene_path: &Path,
+    out: Option<&PathBuf>,
+    quick: bool,
+    resume: bool,
+    quiet: bool,
+) -> Result<()> {
     let scene = Scene::load(scene_path)?;
     let dir = output_dir(&scene, out.map(PathBuf::as_path))?;
-    let opts = RunOptions {
-        max_model_time: quick.then_some(QUICK_MODEL_TIME),
+    let opts = CampaignOptions {
+        run: RunOptions {
+            max_model_time: quick.then_some(QUICK_MODEL_TIME),
+        },
+        resume,
     };
     let bar = ProgressBar::new(1000);
     if quiet || !std::io::stderr().is_terminal() {
@@ -26,7 +35,7 @@ pub fn run(scene_path: &Path, out: Option<&PathBuf>, quick: bool, quiet: bool) -
             .progress_chars("=> "),
     );
     let n = scene.eruption.len();
-    let report = run_scene(&scene, &dir, &opts, &mut |k, f| {
+    let report = run_campaign(&scene, &dir, &opts, &mut |k, f| {
         bar.set_message(format!("eruption {}/{n}", k + 1));
         bar.set_position((f * 1000.0) as u64);
     })?;
@@ -34,7 +43,7 @@ pub fn run(scene_path: &Path, out: Option<&PathBuf>, quick: bool, quiet: bool) -
     if !quiet {
         for (k, e) in report.eruptions.iter().enumerate() {
             println!(
-                "eruption {}: {} steps ({} model time), {} particles emitted, {} solid, {} lost, runout {:.1} m, footprint {} cells, {:.1} s",
+                "eruption {}: {} steps ({:.0} model time), {} particles emitted, {} solid, {} lost, runout {:.1} m, deposit {:.1} m^3 (volume error {:.2e}), max {:.2} m thick, {:.1} s",
                 k + 1,
                 e.steps,
                 e.model_time,
@@ -42,11 +51,16 @@ pub fn run(scene_path: &Path, out: Option<&PathBuf>, quick: bool, quiet: bool) -
                 e.particles_solid,
                 e.particles_lost,
                 e.runout_m,
-                e.footprint_cells,
+                e.deposited_volume_m3,
+                e.volume_error,
+                e.max_thickness_m,
                 e.wall_s
             );
         }
-        println!("wrote {}", dir.join("report.json").display());
+        println!(
+            "wrote {}/{{report.json, dem_final.tif, thickness.tif, eruption_K/}}",
+            dir.display()
+        );
     }
     Ok(())
 }

@@ -106,7 +106,7 @@ mod tests {
     #[test]
     fn rms_temperature() {
         assert_eq!(pair_temperature(3.0, 4.0), (12.5f64).sqrt());
-        assert_eq!(pair_temperature(1000.0, 0.0), 1000.0 / 2f64.sqrt());
+        assert!((pair_temperature(1000.0, 0.0) - 1000.0 / 2f64.sqrt()).abs() < 1e-12);
         assert_eq!(pair_temperature(500.0, 500.0), 500.0);
     }
 

@@ -20,5 +20,5 @@ pub mod vents;
 
 pub use params::{GroundParams, ModelParams, SolidParams};
 pub use state::{Particles, Phase};
-pub use stepper::{Counters, Simulation, TimeStep};
+pub use stepper::{Counters, SimState, Simulation, TimeStep};
 pub use vents::{Emitter, Schedule, VentShape};

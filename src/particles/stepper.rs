@@ -84,6 +84,16 @@ fn coincident_direction(id_i: u64, id_j: u64) -> [f64; 3] {
     [sign * u.cos(), sign * u.sin(), 0.0]
 }
 
+/// What a checkpoint needs to continue a simulation bit for bit (the ground is rebuilt
+/// from the DEM, the neighbour grid from the particles).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SimState {
+    pub particles: Particles,
+    pub time: f64,
+    pub counters: Counters,
+    pub dt_next: f64,
+}
+
 /// The simulation state of one eruption.
 pub struct Simulation {
     pub params: ModelParams,
@@ -118,6 +128,24 @@ impl Simulation {
             dt_next: 0.1,
             grid: CellGrid::default(),
         }
+    }
+
+    /// The state to save in a checkpoint.
+    pub fn snapshot(&self) -> SimState {
+        SimState {
+            particles: self.particles.clone(),
+            time: self.time,
+            counters: self.counters.clone(),
+            dt_next: self.dt_next,
+        }
+    }
+
+    /// Continues from a saved state.
+    pub fn restore(&mut self, state: SimState) {
+        self.particles = state.particles;
+        self.time = state.time;
+        self.counters = state.counters;
+        self.dt_next = state.dt_next;
     }
 
     /// The dt the next step will take.

@@ -1,0 +1,88 @@
+//! Checkpoints: the whole state of a campaign, saved after each eruption and every
+//! `[output] checkpoint_every` steps, so `lavascape run SCENE --resume` continues where a
+//! killed run stopped and ends with the same DEM as a run that was never stopped.
+//!
+//! Format: the 8 bytes `LAVACKPT`, a little-endian u32 format version, then the
+//! [`Checkpoint`] encoded with postcard. The model has no random numbers: the state below
+//! (particles in their stored order, emitter, dt controller, DEM so far) is all there is.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::campaign::run::EruptionReport;
+use crate::dem::atomic;
+use crate::error::{Error, Result};
+use crate::particles::{Emitter, SimState};
+use crate::terrain::Heightfield;
+
+const MAGIC: &[u8; 8] = b"LAVACKPT";
+/// Bumped whenever the layout below changes.
+pub const VERSION: u32 = 1;
+
+/// An eruption interrupted mid-way.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct InProgress {
+    pub sim: SimState,
+    pub emitter: Emitter,
+    /// Wall time already spent on this eruption.
+    pub wall_s: f64,
+}
+
+/// The campaign's state.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Checkpoint {
+    /// FNV-1a of the scene file's text: a checkpoint resumes only its own scene.
+    pub scene_digest: u64,
+    /// The eruption in progress, or the next one to start.
+    pub eruption: usize,
+    /// The DEM so far (every finished eruption's deposit added).
+    pub dem: Heightfield,
+    /// Total thickness so far, row-major over the DEM.
+    pub total_thickness: Vec<f32>,
+    pub reports: Vec<EruptionReport>,
+    pub in_progress: Option<InProgress>,
+}
+
+/// FNV-1a 64 of a text.
+pub fn digest(text: &str) -> u64 {
+    text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+impl Checkpoint {
+    /// Writes the checkpoint atomically.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let body = postcard::to_stdvec(self)
+            .map_err(|e| Error::format(path, format!("could not encode the checkpoint: {e}")))?;
+        let mut bytes = Vec::with_capacity(body.len() + 12);
+        bytes.extend_from_slice(MAGIC);
+        bytes.extend_from_slice(&VERSION.to_le_bytes());
+        bytes.extend_from_slice(&body);
+        atomic::write_bytes_atomic(path, &bytes)
+    }
+
+    /// Reads a checkpoint, refusing other files, other versions and corrupt data.
+    pub fn load(path: &Path) -> Result<Checkpoint> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        if bytes.len() < 12 || &bytes[..8] != MAGIC {
+            return Err(Error::format(path, "not a lavascape checkpoint"));
+        }
+        let version = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
+        if version != VERSION {
+            return Err(Error::format(
+                path,
+                format!(
+                    "checkpoint format {version}, this lavascape reads {VERSION}; rerun without --resume"
+                ),
+            ));
+        }
+        postcard::from_bytes(&bytes[12..]).map_err(|e| {
+            Error::format(
+                path,
+                format!("the checkpoint is corrupt ({e}); rerun without --resume"),
+            )
+        })
+    }
+}
