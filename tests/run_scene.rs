@@ -34,11 +34,18 @@ fn the_paper_scene_is_bit_identical_with_one_and_two_threads() {
     let two = run("2", &dir.path().join("two"));
     assert_eq!(one, two, "reports differ between 1 and 2 threads");
     let dem = |d: &str| {
-        lavascape::dem::read_dem(&dir.path().join(d).join("dem_final.tif"), &Default::default())
-            .expect("dem_final.tif")
-            .dem
+        lavascape::dem::read_dem(
+            &dir.path().join(d).join("dem_final.tif"),
+            &Default::default(),
+        )
+        .expect("dem_final.tif")
+        .dem
     };
-    assert_eq!(dem("one").values(), dem("two").values(), "final DEMs differ");
+    assert_eq!(
+        dem("one").values(),
+        dem("two").values(),
+        "final DEMs differ"
+    );
     let e = &one["eruptions"][0];
     assert_eq!(
         e["particles_emitted"], 500,

@@ -164,6 +164,7 @@ impl Scene {
         let mut scene: Scene = toml::from_str(&text)
             .map_err(|e| Error::format(path, format!("invalid scene: {}", e.message())))?;
         scene.base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        scene.source = text;
         scene
             .validate()
             .map_err(|e| Error::format(path, e.to_string()))?;

@@ -1,0 +1,242 @@
+//! Solidified lava becomes terrain, and later lava flows over and around it.
+
+mod common;
+
+use std::path::Path;
+
+use lavascape::campaign::run::{RunOptions, run_eruption};
+use lavascape::campaign::{CampaignOptions, Scene, run_campaign};
+use lavascape::dem::{ReadOptions, read_dem};
+use lavascape::deposit::{FitOptions, FitSolver, splat};
+use lavascape::terrain::{Crs, GeoTransform, Heightfield};
+
+fn campaign(scene: &str, base: &Path, out: &Path) -> lavascape::campaign::RunReport {
+    let s = Scene::from_toml(scene, base).expect("valid scene");
+    std::fs::create_dir_all(out).expect("mkdir");
+    run_campaign(&s, out, &CampaignOptions::default(), &mut |_, _| {}).expect("campaign runs")
+}
+
+fn footprint(path: &Path) -> Vec<bool> {
+    read_dem(path, &ReadOptions::default())
+        .expect("footprint.tif")
+        .dem
+        .values()
+        .iter()
+        .map(|&v| v > 0.5)
+        .collect()
+}
+
+fn eruption(vent: &str, steps: u32) -> String {
+    format!(
+        "[[eruption]]\n{vent}\nparticles_per_burst = 25\nburst_interval_steps = 250\nsteps = {steps}\n"
+    )
+}
+
+#[test]
+fn volume_is_conserved_on_the_paper_terrain_and_on_kilauea() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().expect("tempdir");
+    let paper = format!(
+        "[terrain]\ndem = \"terrains/paper_cone.tif\"\n{}{}",
+        eruption("vent_cell = [99.5, 99.5]", 4000),
+        eruption("vent_cell = [99.5, 99.5]", 4000)
+    );
+    let r = campaign(&paper, root, &dir.path().join("paper"));
+    for (k, e) in r.eruptions.iter().enumerate() {
+        eprintln!(
+            "paper eruption {}: erupted {:.1} m3, deposited {:.4} m3, error {:.2e}",
+            k + 1,
+            e.erupted_volume_m3,
+            e.deposited_volume_m3,
+            e.volume_error
+        );
+        assert!(
+            e.volume_error < 0.01,
+            "eruption {}: {}",
+            k + 1,
+            e.volume_error
+        );
+        assert_eq!(e.particles_lost, 0);
+        assert!((e.deposited_volume_m3 - e.erupted_volume_m3).abs() / e.erupted_volume_m3 < 0.01);
+    }
+    let Some(t) = common::terrains() else { return };
+    let kilauea = format!(
+        "[terrain]\ndem = \"{}\"\n{}{}",
+        t.join("kilauea/topo.asc").display(),
+        eruption("vent_cell = [25, 25]", 3000),
+        eruption("vent_cell = [20, 30]", 3000)
+    );
+    let r = campaign(&kilauea, root, &dir.path().join("kilauea"));
+    for (k, e) in r.eruptions.iter().enumerate() {
+        eprintln!(
+            "kilauea eruption {}: erupted {:.0} m3, deposited {:.1} m3, lost {}, error {:.2e}",
+            k + 1,
+            e.erupted_volume_m3,
+            e.deposited_volume_m3,
+            e.particles_lost,
+            e.volume_error
+        );
+        assert!(
+            e.volume_error < 0.01,
+            "eruption {}: {}",
+            k + 1,
+            e.volume_error
+        );
+        assert!(e.deposited_volume_m3 > 0.0);
+    }
+}
+
+#[test]
+fn a_second_eruption_flows_over_the_first_ones_deposit() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().expect("tempdir");
+    let vent = "vent_cell = [99.5, 99.5]";
+    let both = format!(
+        "[terrain]\ndem = \"terrains/paper_cone.tif\"\n{}{}",
+        eruption(vent, 5000),
+        eruption(vent, 5000)
+    );
+    let alone = format!(
+        "[terrain]\ndem = \"terrains/paper_cone.tif\"\n{}",
+        eruption(vent, 5000)
+    );
+    let r2 = campaign(&both, root, &dir.path().join("updated"));
+    campaign(&alone, root, &dir.path().join("pristine"));
+    let on_updated = footprint(&dir.path().join("updated/eruption_2/footprint.tif"));
+    let on_pristine = footprint(&dir.path().join("pristine/eruption_1/footprint.tif"));
+    let inter = on_updated
+        .iter()
+        .zip(&on_pristine)
+        .filter(|(a, b)| **a && **b)
+        .count();
+    let union = on_updated
+        .iter()
+        .zip(&on_pristine)
+        .filter(|(a, b)| **a || **b)
+        .count();
+    let jaccard = inter as f64 / union as f64;
+    let (n_up, n_pr) = (
+        on_updated.iter().filter(|&&a| a).count(),
+        on_pristine.iter().filter(|&&a| a).count(),
+    );
+    eprintln!(
+        "eruption 2 footprint: {n_up} nodes on the updated DEM, {n_pr} on the pristine one, Jaccard {jaccard:.3}; runout {:.1} vs first {:.1} m",
+        r2.eruptions[1].runout_m, r2.eruptions[0].runout_m
+    );
+    assert!(
+        jaccard < 0.9,
+        "the footprints should differ: Jaccard {jaccard}"
+    );
+    assert!(
+        r2.eruptions[1].runout_m > r2.eruptions[0].runout_m,
+        "the filled crater sends the second flow further"
+    );
+    // Eruption 2 on the updated DEM: every particle on or above the new surface.
+    let scene = Scene::from_toml(&both, root).expect("scene");
+    let updated = read_dem(
+        &dir.path().join("updated/eruption_1/dem.tif"),
+        &ReadOptions::default(),
+    )
+    .expect("dem")
+    .dem;
+    let (sim, _, rep) = run_eruption(
+        &scene,
+        1,
+        &updated,
+        &RunOptions::default(),
+        None,
+        &mut |_| {},
+        &mut |_, _, _| Ok(()),
+    )
+    .expect("eruption 2");
+    assert_eq!(rep.particles_below_ground, 0);
+    for p in &sim.particles.pos {
+        let (x, y) = sim.ground.to_map(p[0], p[1]);
+        let z = updated.height_at(x, y).expect("on the DEM") / sim.ground.length_m();
+        assert!(p[2] >= z - 1e-9, "a particle passed into the first deposit");
+    }
+}
+
+/// An incline falling east at `slope` degrees with a Gaussian valley along y = 50.
+fn valley(n: usize, slope: f64) -> Heightfield {
+    let t = GeoTransform::new(0.0, n as f64, 1.0, 1.0).expect("t");
+    let tan = slope.to_radians().tan();
+    let mut z = Vec::with_capacity(n * n);
+    for r in 0..n {
+        for c in 0..n {
+            let (x, y) = t.cell_center(c as f64, r as f64);
+            z.push(((n as f64 - x) * tan - 3.0 * (-((y - 50.0) / 5.0).powi(2)).exp()) as f32);
+        }
+    }
+    Heightfield::new(n, n, z, t, Crs::default(), None).expect("dem")
+}
+
+#[test]
+fn a_crust_wall_across_a_valley_deflects_the_flow() {
+    let pristine = valley(100, 25.0);
+    // A wall of solidified lava (about 7 m high, 3 m thick) across the valley floor and its north
+    // flank at x = 30, built by the deposit fit from stacked particles.
+    let mut xy = Vec::new();
+    for j in 0..30 {
+        for i in 0..6 {
+            for _ in 0..8 {
+                xy.push([28.75 + i as f64 * 0.5, 47.0 + j as f64 * 0.5]);
+            }
+        }
+    }
+    let (w, target, vol) = splat(&pristine, &xy, 0.25, 0).expect("splat");
+    let wall = FitSolver::new(FitOptions {
+        smoothness: 0.2,
+        ..Default::default()
+    })
+    .fit(&pristine, w, &target, vol)
+    .expect("fit");
+    let walled = wall.apply_to(&pristine).expect("apply");
+    eprintln!("wall: {:.0} m3, max {:.2} m", wall.volume_m3, wall.max());
+    let scene = Scene::from_toml(
+        &format!(
+            "[terrain]\nsynthetic = \"plane\"\n{}",
+            eruption("vent = [15.0, 50.0]", 6000)
+        ),
+        Path::new("."),
+    )
+    .expect("scene");
+    let run = |dem: &Heightfield| {
+        let (sim, _, _) = run_eruption(
+            &scene,
+            0,
+            dem,
+            &RunOptions::default(),
+            None,
+            &mut |_| {},
+            &mut |_, _, _| Ok(()),
+        )
+        .expect("eruption");
+        let beyond: Vec<[f64; 2]> = sim
+            .particles
+            .pos
+            .iter()
+            .map(|p| {
+                let (x, y) = sim.ground.to_map(p[0], p[1]);
+                [x, y]
+            })
+            .filter(|p| p[0] > 33.0)
+            .collect();
+        let mean_y = beyond.iter().map(|p| p[1]).sum::<f64>() / beyond.len().max(1) as f64;
+        (beyond.len(), mean_y, sim.particles.len())
+    };
+    let (n0, y0, total0) = run(&pristine);
+    let (n1, y1, total1) = run(&walled);
+    eprintln!(
+        "past the wall line: pristine {n0}/{total0} particles at mean y {y0:.2}; walled {n1}/{total1} at mean y {y1:.2}"
+    );
+    assert!(
+        n0 > 20,
+        "without the wall the flow runs down the valley past x = 33"
+    );
+    assert!((y0 - 50.0).abs() < 2.0, "and stays in it: mean y {y0}");
+    assert!(
+        y1 < y0 - 2.0 || n1 * 2 < n0,
+        "the wall deflects (mean y {y1} vs {y0}) or holds back ({n1} vs {n0}) the flow"
+    );
+}
