@@ -13,6 +13,7 @@ pub mod dem;
 pub mod deposit;
 pub mod error;
 pub mod particles;
+pub mod render;
 pub mod terrain;
 
 pub use error::{Error, Result};

@@ -5,7 +5,8 @@
 //!
 //! Writes, atomically: `DIR/eruption_K/{dem,thickness,footprint}.tif` after eruption K,
 //! `DIR/report.json` after every eruption, `DIR/checkpoint.bin` (see [`checkpoint`]), and at
-//! the end `DIR/dem_final.tif` and `DIR/thickness.tif`. Every GeoTIFF carries the input
+//! the end `DIR/dem_final.tif`, `DIR/thickness.tif` and `DIR/deposits.png` (hillshade with
+//! each eruption's deposit in its colour). Every GeoTIFF carries the input
 //! DEM's georeferencing, CRS and nodata.
 
 use std::path::Path;
@@ -168,6 +169,7 @@ pub fn run_campaign(
         )?;
     }
     dem::write_dem(&dem, &dir.join("dem_final.tif"))?;
+    write_deposit_map(dir, &dem, scene.eruption.len(), footprint_threshold)?;
     let total_raster = raster_like(&dem, |c, r| total[r * dem.cols() + c])?;
     dem::write_dem(&total_raster, &dir.join("thickness.tif"))?;
     let report = RunReport {
@@ -234,6 +236,35 @@ fn write_eruption_outputs(
         &sub.join("footprint.tif"),
     )?;
     Ok(())
+}
+
+/// `DIR/deposits.png`: the final DEM's hillshade with each eruption's deposit in its colour.
+fn write_deposit_map(
+    dir: &Path,
+    dem: &Heightfield,
+    eruptions: usize,
+    threshold: f64,
+) -> Result<()> {
+    let mut deposits = Vec::with_capacity(eruptions);
+    for k in 1..=eruptions {
+        let p = dir.join(format!("eruption_{k}/thickness.tif"));
+        let t = dem::read_dem(&p, &dem::ReadOptions::default())?.dem;
+        deposits.push(
+            t.values()
+                .iter()
+                .map(|v| if v.is_nan() { 0.0 } else { *v })
+                .collect(),
+        );
+    }
+    let scale = (1200 / dem.cols().max(dem.rows())).clamp(1, 4) as u32;
+    let img = crate::render::maps::deposit_map(dem, &deposits, threshold as f32, scale);
+    let path = dir.join("deposits.png");
+    dem::atomic::write_atomic(&path, |w| {
+        let mut buf = std::io::Cursor::new(Vec::new());
+        img.write_to(&mut buf, image::ImageFormat::Png)
+            .map_err(|e| Error::format(&path, format!("could not encode PNG: {e}")))?;
+        std::io::Write::write_all(w, buf.get_ref()).map_err(|e| Error::io(&path, e))
+    })
 }
 
 fn write_report(dir: &Path, report: &RunReport) -> Result<()> {

@@ -3,12 +3,12 @@
 //! One model length is the particle spacing `c` = `length_m` metres. The model's gravity g
 //! (0.005 per step^2 in the paper) and 9.81 m/s^2 fix the time unit: one model time unit is
 //! `sqrt(g * length_m / 9.81)` seconds. One particle stands for `length_m^3 x packing`
-//! cubic metres, `PACKING` = 0.8 measured on settled deposits.
+//! cubic metres, `PACKING` = 0.77 measured on settled deposits.
 
 /// Volume per particle in units of c^3: the bulk packing the paper's lava settles at,
-/// measured by `tests/packing.rs` (layers 0.7-0.8 c apart, about one particle per c^2 in
-/// each layer).
-pub const PACKING: f64 = 0.8;
+/// measured by `tests/packing.rs` (0.768 on a settled pile: layers about 0.75 c apart, about
+/// one particle per c^2 in each layer).
+pub const PACKING: f64 = 0.77;
 
 /// Standard gravity, m/s^2.
 pub const GRAVITY: f64 = 9.81;

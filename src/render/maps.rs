@@ -1,0 +1,131 @@
+//! 2-D maps: hillshade, and the deposits of a campaign each in its own colour.
+//!
+//! Reads: heightfields (metres) and per-eruption thickness grids. Returns: RGB images; the
+//! caller writes them (atomically, see [`crate::dem::atomic`]).
+
+use image::{Rgb, RgbImage};
+
+use crate::terrain::Heightfield;
+
+/// Colours for eruptions 1, 2, ... (repeating).
+pub const ERUPTION_COLOURS: [[u8; 3]; 8] = [
+    [230, 60, 30],
+    [40, 120, 230],
+    [250, 190, 20],
+    [150, 60, 200],
+    [30, 180, 90],
+    [240, 110, 180],
+    [20, 200, 210],
+    [140, 90, 40],
+];
+
+/// Hillshade in [0, 1] per node (sun from the north-west, 45 degrees up; GDAL's default),
+/// with central differences; nodata nodes are NaN.
+pub fn hillshade(dem: &Heightfield) -> Vec<f32> {
+    let (w, h) = (dem.cols(), dem.rows());
+    let (dx, dy) = (dem.transform.cell_width, dem.transform.cell_height);
+    let (az, alt) = (315f64.to_radians(), 45f64.to_radians());
+    let mut out = vec![f32::NAN; w * h];
+    for r in 0..h {
+        for c in 0..w {
+            let Some(z) = dem.get(c, r) else { continue };
+            let at = |cc: usize, rr: usize| dem.get(cc, rr).unwrap_or(z);
+            let (c0, c1) = (c.saturating_sub(1), (c + 1).min(w - 1));
+            let (r0, r1) = (r.saturating_sub(1), (r + 1).min(h - 1));
+            let gx = (at(c1, r) - at(c0, r)) / (((c1 - c0).max(1)) as f64 * dx);
+            // Rows grow south: north-positive gradient is minus the row derivative.
+            let gy = -(at(c, r1) - at(c, r0)) / (((r1 - r0).max(1)) as f64 * dy);
+            let slope = (gx * gx + gy * gy).sqrt().atan();
+            let aspect = (-gx).atan2(-gy); // direction the slope faces, from north, clockwise
+            let v = alt.sin() * slope.cos() + alt.cos() * slope.sin() * (az - aspect).cos();
+            out[r * w + c] = v.clamp(0.0, 1.0) as f32;
+        }
+    }
+    out
+}
+
+/// The hillshade of `dem` with each node painted in the colour of the eruption that laid the
+/// most lava there (when thicker than `threshold` metres); nodata is white. Each node becomes a
+/// `scale` x `scale` block of pixels.
+pub fn deposit_map(
+    dem: &Heightfield,
+    deposits: &[Vec<f32>],
+    threshold: f32,
+    scale: u32,
+) -> RgbImage {
+    let (w, h) = (dem.cols(), dem.rows());
+    let shade = hillshade(dem);
+    let scale = scale.max(1);
+    let mut img = RgbImage::new(w as u32 * scale, h as u32 * scale);
+    for r in 0..h {
+        for c in 0..w {
+            let k = r * w + c;
+            let s = shade[k];
+            let px = if s.is_nan() {
+                [255, 255, 255]
+            } else {
+                let g = (40.0 + 200.0 * s) as u8;
+                let thickest = deposits
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, d)| d[k] > threshold)
+                    .max_by(|a, b| a.1[k].total_cmp(&b.1[k]))
+                    .map(|(e, _)| e);
+                match thickest {
+                    Some(e) => {
+                        let col = ERUPTION_COLOURS[e % ERUPTION_COLOURS.len()];
+                        col.map(|v| (0.65 * v as f32 + 0.35 * g as f32) as u8)
+                    }
+                    None => [g, g, g],
+                }
+            };
+            for y in 0..scale {
+                for x in 0..scale {
+                    img.put_pixel(c as u32 * scale + x, r as u32 * scale + y, Rgb(px));
+                }
+            }
+        }
+    }
+    img
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::terrain::synthetic;
+
+    #[test]
+    fn slopes_facing_the_sun_are_brighter() {
+        // An incline falling east faces east: away from a north-west sun, so darker than flat.
+        let flat = hillshade(&synthetic::plane(5, 1.0, 0.0).expect("dem"));
+        let east = hillshade(&synthetic::incline(5, 1.0, 30.0).expect("dem"));
+        assert!((flat[12] - 45f32.to_radians().sin()).abs() < 1e-6);
+        assert!(east[12] < flat[12]);
+    }
+
+    #[test]
+    fn each_node_shows_the_eruption_that_laid_most_there() {
+        let dem = synthetic::plane(4, 1.0, 0.0).expect("dem");
+        let mut a = vec![0.0; 16];
+        let mut b = vec![0.0; 16];
+        a[5] = 1.0;
+        b[5] = 2.0;
+        a[6] = 1.0;
+        b[6] = 0.5;
+        let img = deposit_map(&dem, &[a, b], 0.01, 2);
+        assert_eq!(img.dimensions(), (8, 8));
+        let blend = |c: [u8; 3], g: u8| c.map(|v| (0.65 * v as f32 + 0.35 * g as f32) as u8);
+        let g = (40.0 + 200.0 * 45f32.to_radians().sin()) as u8;
+        assert_eq!(
+            img.get_pixel(2, 2).0,
+            blend(ERUPTION_COLOURS[1], g),
+            "node 5: eruption 2 laid more"
+        );
+        assert_eq!(
+            img.get_pixel(4, 2).0,
+            blend(ERUPTION_COLOURS[0], g),
+            "node 6: eruption 1 laid more"
+        );
+        assert_eq!(img.get_pixel(0, 0).0, [g, g, g], "bare ground");
+    }
+}
