@@ -12,6 +12,7 @@ pub mod campaign;
 pub mod dem;
 pub mod deposit;
 pub mod error;
+pub mod export;
 pub mod particles;
 pub mod render;
 pub mod terrain;

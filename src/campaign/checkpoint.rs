@@ -42,6 +42,10 @@ pub struct Checkpoint {
     pub total_thickness: Vec<f32>,
     pub reports: Vec<EruptionReport>,
     pub in_progress: Option<InProgress>,
+    /// Metres per model length (the particle spacing), to draw and export particles.
+    pub spacing_m: f64,
+    /// The model's temperature scale (eq. 12).
+    pub t_max: f64,
 }
 
 /// FNV-1a 64 of a text.

@@ -4,15 +4,18 @@
 //! particles, the fit returns a thickness, and only this loop changes the DEM.
 //!
 //! Writes, atomically: `DIR/eruption_K/{dem,thickness,footprint}.tif` after eruption K,
-//! `DIR/report.json` after every eruption, `DIR/checkpoint.bin` (see [`checkpoint`]), and at
-//! the end `DIR/dem_final.tif`, `DIR/thickness.tif` and `DIR/deposits.png` (hillshade with
-//! each eruption's deposit in its colour). Every GeoTIFF carries the input
+//! `DIR/eruption_K/particles.ply` and `render_VIEW.png` (its last state),
+//! `DIR/report.json` after every eruption, `DIR/checkpoint.bin` (see [`checkpoint`]), frames
+//! and particle snapshots when asked (`[output]`), and at the end `DIR/dem_final.tif`,
+//! `DIR/thickness.tif`, `DIR/deposits.png`, `DIR/particles_final.ply`,
+//! `DIR/terrain_final.ply` and, when asked, `DIR/animation_VIEW.gif`. See [`outputs`]. Every GeoTIFF carries the input
 //! DEM's georeferencing, CRS and nodata.
 
 use std::path::Path;
 use std::time::Instant;
 
 use crate::campaign::checkpoint::{self, Checkpoint, InProgress};
+use crate::campaign::outputs;
 use crate::campaign::run::{
     EruptionReport, RunOptions, RunReport, load_terrain, run_eruption, units,
 };
@@ -28,33 +31,6 @@ pub struct CampaignOptions {
     pub run: RunOptions,
     /// Continue from `DIR/checkpoint.bin`.
     pub resume: bool,
-}
-
-/// A raster on `dem`'s grid: `value(col, row)` at valid nodes, nodata where `dem` has none.
-fn raster_like(dem: &Heightfield, value: impl Fn(usize, usize) -> f32) -> Result<Heightfield> {
-    let mut z = Vec::with_capacity(dem.rows() * dem.cols());
-    for r in 0..dem.rows() {
-        for c in 0..dem.cols() {
-            z.push(if dem.is_valid(c, r) {
-                value(c, r)
-            } else {
-                f32::NAN
-            });
-        }
-    }
-    let nodata = dem
-        .nodata_value
-        .or_else(|| (dem.nodata_count() > 0).then_some(-9999.0));
-    let mut h = Heightfield::new(
-        dem.rows(),
-        dem.cols(),
-        z,
-        dem.transform,
-        dem.crs.clone(),
-        None,
-    )?;
-    h.nodata_value = nodata;
-    Ok(h)
 }
 
 /// Runs the campaign and returns its report.
@@ -90,6 +66,8 @@ pub fn run_campaign(
     let mut fitter = FitSolver::new(scene.fit.clone());
     let footprint_threshold = 0.01 * units.length_m;
     for k in first..scene.eruption.len() {
+        let prior_steps: u64 = reports.iter().map(|r: &EruptionReport| r.steps).sum();
+        let o = &scene.output;
         let (sim, _, mut report) = run_eruption(
             scene,
             k,
@@ -98,6 +76,16 @@ pub fn run_campaign(
             resume.take(),
             &mut |f| progress(k, f),
             &mut |sim, emitter, wall_s| {
+                let step = sim.counters.steps;
+                if o.frames_every > 0 && step.is_multiple_of(o.frames_every) {
+                    outputs::write_frames(dir, sim, &units, scene, prior_steps + step)?;
+                }
+                if o.particles_every > 0 && step.is_multiple_of(o.particles_every) {
+                    outputs::write_particle_snapshot(dir, sim, &units, prior_steps + step)?;
+                }
+                if o.checkpoint_every == 0 || !step.is_multiple_of(o.checkpoint_every) {
+                    return Ok(());
+                }
                 Checkpoint {
                     scene_digest: digest,
                     eruption: k,
@@ -109,10 +97,26 @@ pub fn run_campaign(
                         emitter: emitter.clone(),
                         wall_s,
                     }),
+                    spacing_m: units.length_m,
+                    t_max: sim.params.t_max,
                 }
                 .save(&ckpt_path)
             },
         )?;
+        // The eruption's last state, for other tools and eyes.
+        let cloud = outputs::particle_cloud(&sim, &units);
+        crate::export::write_particles(
+            &outputs::eruption_dir(dir, k)?.join("particles.ply"),
+            &cloud,
+        )?;
+        crate::export::write_particles(&dir.join("particles_final.ply"), &cloud)?;
+        for &view in &o.views {
+            let img = outputs::render_sim(&sim, &units, scene, view);
+            outputs::write_png(
+                &outputs::eruption_dir(dir, k)?.join(format!("render_{}.png", view.name())),
+                &img,
+            )?;
+        }
         // The particle stage returned particles; the fit returns a thickness.
         let fit_start = Instant::now();
         let xy: Vec<[f64; 2]> = sim
@@ -142,7 +146,7 @@ pub fn run_campaign(
                 units.particle_volume_m3,
             );
         }
-        write_eruption_outputs(
+        outputs::write_eruption_rasters(
             dir,
             k,
             &dem,
@@ -158,6 +162,8 @@ pub fn run_campaign(
             total_thickness: total.clone(),
             reports: reports.clone(),
             in_progress: None,
+            spacing_m: units.length_m,
+            t_max: sim.params.t_max,
         }
         .save(&ckpt_path)?;
         write_report(
@@ -169,8 +175,14 @@ pub fn run_campaign(
         )?;
     }
     dem::write_dem(&dem, &dir.join("dem_final.tif"))?;
-    write_deposit_map(dir, &dem, scene.eruption.len(), footprint_threshold)?;
-    let total_raster = raster_like(&dem, |c, r| total[r * dem.cols() + c])?;
+    outputs::write_deposit_map(dir, &dem, scene.eruption.len(), footprint_threshold)?;
+    crate::export::write_terrain_mesh(&dir.join("terrain_final.ply"), &dem)?;
+    if scene.output.animation
+        && let Some(&view) = scene.output.views.first()
+    {
+        outputs::write_animation(dir, view)?;
+    }
+    let total_raster = outputs::raster_like(&dem, |c, r| total[r * dem.cols() + c])?;
     dem::write_dem(&total_raster, &dir.join("thickness.tif"))?;
     let report = RunReport {
         units,
@@ -208,63 +220,6 @@ fn fill_deposit_fields(
     };
     r.footprint_area_m2 = t.footprint_nodes(threshold) as f64 * area;
     r.max_thickness_m = t.max();
-}
-
-fn write_eruption_outputs(
-    dir: &Path,
-    k: usize,
-    dem: &Heightfield,
-    t: Option<&Thickness>,
-    threshold: f64,
-    total: &mut [f32],
-) -> Result<()> {
-    let sub = dir.join(format!("eruption_{}", k + 1));
-    std::fs::create_dir_all(&sub).map_err(|e| Error::io(&sub, e))?;
-    let at = |c: usize, r: usize| t.map_or(0.0, |t| t.at(c, r));
-    for r in 0..dem.rows() {
-        for c in 0..dem.cols() {
-            total[r * dem.cols() + c] += at(c, r) as f32;
-        }
-    }
-    dem::write_dem(dem, &sub.join("dem.tif"))?;
-    dem::write_dem(
-        &raster_like(dem, |c, r| at(c, r) as f32)?,
-        &sub.join("thickness.tif"),
-    )?;
-    dem::write_dem(
-        &raster_like(dem, |c, r| if at(c, r) > threshold { 1.0 } else { 0.0 })?,
-        &sub.join("footprint.tif"),
-    )?;
-    Ok(())
-}
-
-/// `DIR/deposits.png`: the final DEM's hillshade with each eruption's deposit in its colour.
-fn write_deposit_map(
-    dir: &Path,
-    dem: &Heightfield,
-    eruptions: usize,
-    threshold: f64,
-) -> Result<()> {
-    let mut deposits = Vec::with_capacity(eruptions);
-    for k in 1..=eruptions {
-        let p = dir.join(format!("eruption_{k}/thickness.tif"));
-        let t = dem::read_dem(&p, &dem::ReadOptions::default())?.dem;
-        deposits.push(
-            t.values()
-                .iter()
-                .map(|v| if v.is_nan() { 0.0 } else { *v })
-                .collect(),
-        );
-    }
-    let scale = (1200 / dem.cols().max(dem.rows())).clamp(1, 4) as u32;
-    let img = crate::render::maps::deposit_map(dem, &deposits, threshold as f32, scale);
-    let path = dir.join("deposits.png");
-    dem::atomic::write_atomic(&path, |w| {
-        let mut buf = std::io::Cursor::new(Vec::new());
-        img.write_to(&mut buf, image::ImageFormat::Png)
-            .map_err(|e| Error::format(&path, format!("could not encode PNG: {e}")))?;
-        std::io::Write::write_all(w, buf.get_ref()).map_err(|e| Error::io(&path, e))
-    })
 }
 
 fn write_report(dir: &Path, report: &RunReport) -> Result<()> {

@@ -3,6 +3,7 @@
 
 pub mod checkpoint;
 pub mod driver;
+pub mod outputs;
 pub mod run;
 pub mod scene;
 pub mod units;

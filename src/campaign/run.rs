@@ -184,9 +184,9 @@ pub fn emitter(
     ))
 }
 
-/// A hook called every `[output] checkpoint_every` steps with the simulation, its emitter
-/// and the wall time spent so far.
-pub type CheckpointHook<'a> = dyn FnMut(&Simulation, &Emitter, f64) -> Result<()> + 'a;
+/// A hook called after every step, except the last, with the simulation, its emitter and the
+/// wall time spent so far (the campaign saves checkpoints, frames and particle files).
+pub type StepHook<'a> = dyn FnMut(&Simulation, &Emitter, f64) -> Result<()> + 'a;
 
 /// One eruption on `dem`, from the start or from a saved state: returns the finished
 /// simulation, its emitter and its report (deposit fields still zero).
@@ -197,7 +197,7 @@ pub fn run_eruption(
     opts: &RunOptions,
     resume: Option<InProgress>,
     progress: &mut dyn FnMut(f64),
-    checkpoint: &mut CheckpointHook<'_>,
+    on_step: &mut StepHook<'_>,
 ) -> Result<(Simulation, Emitter, EruptionReport)> {
     let start = Instant::now();
     let e = &scene.eruption[index];
@@ -222,7 +222,6 @@ pub fn run_eruption(
         emitter = state.emitter;
         wall_before = state.wall_s;
     }
-    let every = scene.output.checkpoint_every;
     let t_end = opts.max_model_time.map_or(e.steps, |m| e.steps.min(m));
     while sim.time < t_end {
         let dt = sim.next_dt();
@@ -237,8 +236,8 @@ pub fn run_eruption(
         {
             break;
         }
-        if every > 0 && sim.counters.steps.is_multiple_of(every) && sim.time < t_end {
-            checkpoint(&sim, &emitter, wall_before + start.elapsed().as_secs_f64())?;
+        if sim.time < t_end {
+            on_step(&sim, &emitter, wall_before + start.elapsed().as_secs_f64())?;
         }
     }
     progress(1.0);

@@ -142,6 +142,36 @@ pub struct OutputSpec {
     /// Save a checkpoint every this many steps (0: only after each eruption).
     #[serde(default = "default_checkpoint_every")]
     pub checkpoint_every: u64,
+    /// Render `views` every this many steps to `DIR/frames/VIEW_NNNNNN.png` (0: no frames).
+    #[serde(default)]
+    pub frames_every: u64,
+    /// Views for frames and the final renders.
+    #[serde(default = "default_views")]
+    pub views: Vec<crate::render::View>,
+    #[serde(default = "default_width")]
+    pub width: u32,
+    #[serde(default = "default_height")]
+    pub height: u32,
+    /// Also assemble the first view's frames into `DIR/animation_VIEW.gif`.
+    #[serde(default)]
+    pub animation: bool,
+    /// Write particles to `DIR/particles/NNNNNN.ply` every this many steps (0: only the final ones).
+    #[serde(default)]
+    pub particles_every: u64,
+    /// The bird's-eye camera (default: from the south-east, above).
+    pub camera: Option<crate::render::BirdCamera>,
+}
+
+fn default_views() -> Vec<crate::render::View> {
+    vec![crate::render::View::Top, crate::render::View::Bird]
+}
+
+fn default_width() -> u32 {
+    1280
+}
+
+fn default_height() -> u32 {
+    720
 }
 
 fn default_checkpoint_every() -> u64 {
@@ -153,6 +183,13 @@ impl Default for OutputSpec {
         OutputSpec {
             dir: None,
             checkpoint_every: default_checkpoint_every(),
+            frames_every: 0,
+            views: default_views(),
+            width: default_width(),
+            height: default_height(),
+            animation: false,
+            particles_every: 0,
+            camera: None,
         }
     }
 }
@@ -225,6 +262,18 @@ impl Scene {
                     "eruption {n}: temperature must be >= 0, got {t}"
                 )));
             }
+        }
+        let o = &self.output;
+        if !(16..=8192).contains(&o.width) || !(16..=8192).contains(&o.height) {
+            return Err(Error::invalid(format!(
+                "[output] width and height must be 16..=8192 pixels, got {} x {}",
+                o.width, o.height
+            )));
+        }
+        if o.views.is_empty() && (o.frames_every > 0 || o.animation) {
+            return Err(Error::invalid(
+                "[output] frames need at least one view in views",
+            ));
         }
         if self.terrain.dem.is_some() == self.terrain.synthetic.is_some() {
             return Err(Error::invalid(

@@ -1,6 +1,7 @@
 //! Command-line interface: one clap parser for every command, one file per command group.
 
 mod dem_commands;
+mod render_command;
 mod run_command;
 
 use std::path::PathBuf;
@@ -53,6 +54,8 @@ enum Command {
         #[arg(long)]
         resume: bool,
     },
+    /// Render a saved state (a run folder or a checkpoint) as a PNG.
+    Render(render_command::RenderArgs),
     /// Generate a synthetic terrain (paper-cone, plane, incline).
     Terrain {
         #[arg(value_enum)]
@@ -97,6 +100,7 @@ pub fn main() -> ExitCode {
             quick,
             resume,
         } => run_command::run(&scene, out.as_ref(), quick, resume, cli.quiet),
+        Command::Render(args) => render_command::render(&args, cli.quiet),
         Command::Terrain { kind, output, opts } => {
             dem_commands::terrain(kind, &output, &opts, cli.quiet)
         }

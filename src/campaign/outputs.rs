@@ -1,0 +1,221 @@
+//! What a campaign writes besides its report: rasters on the DEM's grid, the deposit map,
+//! frames, animations and particle files. Every file is written atomically.
+
+use std::path::{Path, PathBuf};
+
+use crate::campaign::scene::Scene;
+use crate::campaign::units::Units;
+use crate::dem;
+use crate::deposit::Thickness;
+use crate::error::{Error, Result};
+use crate::export::{self, ParticleCloud};
+use crate::particles::{Phase, Simulation};
+use crate::render::{self, ParticleLayer, View};
+use crate::terrain::Heightfield;
+
+/// A raster on `dem`'s grid: `value(col, row)` at valid nodes, nodata where `dem` has none.
+pub fn raster_like(dem: &Heightfield, value: impl Fn(usize, usize) -> f32) -> Result<Heightfield> {
+    let mut z = Vec::with_capacity(dem.rows() * dem.cols());
+    for r in 0..dem.rows() {
+        for c in 0..dem.cols() {
+            z.push(if dem.is_valid(c, r) {
+                value(c, r)
+            } else {
+                f32::NAN
+            });
+        }
+    }
+    let nodata = dem
+        .nodata_value
+        .or_else(|| (dem.nodata_count() > 0).then_some(-9999.0));
+    let mut h = Heightfield::new(
+        dem.rows(),
+        dem.cols(),
+        z,
+        dem.transform,
+        dem.crs.clone(),
+        None,
+    )?;
+    h.nodata_value = nodata;
+    Ok(h)
+}
+
+/// `DIR/eruption_K/{dem,thickness,footprint}.tif`; adds the thickness to `total`.
+pub fn write_eruption_rasters(
+    dir: &Path,
+    k: usize,
+    dem: &Heightfield,
+    t: Option<&Thickness>,
+    threshold: f64,
+    total: &mut [f32],
+) -> Result<()> {
+    let sub = eruption_dir(dir, k)?;
+    let at = |c: usize, r: usize| t.map_or(0.0, |t| t.at(c, r));
+    for r in 0..dem.rows() {
+        for c in 0..dem.cols() {
+            total[r * dem.cols() + c] += at(c, r) as f32;
+        }
+    }
+    dem::write_dem(dem, &sub.join("dem.tif"))?;
+    dem::write_dem(
+        &raster_like(dem, |c, r| at(c, r) as f32)?,
+        &sub.join("thickness.tif"),
+    )?;
+    dem::write_dem(
+        &raster_like(dem, |c, r| if at(c, r) > threshold { 1.0 } else { 0.0 })?,
+        &sub.join("footprint.tif"),
+    )?;
+    Ok(())
+}
+
+/// `DIR/eruption_K/`, created.
+pub fn eruption_dir(dir: &Path, k: usize) -> Result<PathBuf> {
+    let sub = dir.join(format!("eruption_{}", k + 1));
+    std::fs::create_dir_all(&sub).map_err(|e| Error::io(&sub, e))?;
+    Ok(sub)
+}
+
+/// Writes an RGB image as PNG, atomically.
+pub fn write_png(path: &Path, img: &image::RgbImage) -> Result<()> {
+    let mut buf = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut buf, image::ImageFormat::Png)
+        .map_err(|e| Error::format(path, format!("could not encode PNG: {e}")))?;
+    dem::atomic::write_bytes_atomic(path, buf.get_ref())
+}
+
+/// `DIR/deposits.png`: the final DEM's hillshade, each node in the colour of the eruption
+/// that laid the most lava there (read back from `eruption_K/thickness.tif`, so a resumed
+/// campaign draws the eruptions before the resume too).
+pub fn write_deposit_map(
+    dir: &Path,
+    dem: &Heightfield,
+    eruptions: usize,
+    threshold: f64,
+) -> Result<()> {
+    let mut deposits = Vec::with_capacity(eruptions);
+    for k in 1..=eruptions {
+        let p = dir.join(format!("eruption_{k}/thickness.tif"));
+        let t = dem::read_dem(&p, &dem::ReadOptions::default())?.dem;
+        deposits.push(
+            t.values()
+                .iter()
+                .map(|v| if v.is_nan() { 0.0 } else { *v })
+                .collect(),
+        );
+    }
+    let scale = (1200 / dem.cols().max(dem.rows())).clamp(1, 4) as u32;
+    let img = render::maps::deposit_map(dem, &deposits, threshold as f32, scale);
+    write_png(&dir.join("deposits.png"), &img)
+}
+
+/// The simulation's particles in the export frame (metres from the DEM's lower-left corner).
+pub fn particle_cloud(sim: &Simulation, units: &Units) -> ParticleCloud {
+    let l = units.length_m;
+    let v = l / units.time_s;
+    let dem = sim.ground.dem();
+    let (x0, y0, _, _) = dem.bounds();
+    let p = &sim.particles;
+    ParticleCloud {
+        origin: [x0, y0],
+        epsg: dem.crs.epsg,
+        t_max: sim.params.t_max,
+        spacing_m: l,
+        pos: p.pos.iter().map(|q| q.map(|c| (c * l) as f32)).collect(),
+        vel: p.vel.iter().map(|q| q.map(|c| (c * v) as f32)).collect(),
+        temp: p.temp.iter().map(|&t| t as f32).collect(),
+        state: p.phase.iter().map(|&s| (s == Phase::Solid) as u8).collect(),
+    }
+}
+
+/// Renders `view` of the simulation (its DEM and particles).
+pub fn render_sim(sim: &Simulation, units: &Units, scene: &Scene, view: View) -> image::RgbImage {
+    let cloud = particle_cloud(sim, units);
+    let pos = cloud.map_positions();
+    let temp: Vec<f64> = sim.particles.temp.clone();
+    let layer = ParticleLayer {
+        pos: &pos,
+        temp: &temp,
+        radius_m: 0.5 * units.length_m,
+        t_max: sim.params.t_max,
+    };
+    let o = &scene.output;
+    render::render_view(
+        sim.ground.dem(),
+        Some(&layer),
+        view,
+        o.width,
+        o.height,
+        o.camera.as_ref(),
+    )
+}
+
+/// Frames of every view at a global step: `DIR/frames/VIEW_NNNNNN.png`.
+pub fn write_frames(
+    dir: &Path,
+    sim: &Simulation,
+    units: &Units,
+    scene: &Scene,
+    global_step: u64,
+) -> Result<()> {
+    let frames = dir.join("frames");
+    std::fs::create_dir_all(&frames).map_err(|e| Error::io(&frames, e))?;
+    for &view in &scene.output.views {
+        let img = render_sim(sim, units, scene, view);
+        write_png(
+            &frames.join(format!("{}_{global_step:06}.png", view.name())),
+            &img,
+        )?;
+    }
+    Ok(())
+}
+
+/// `DIR/particles/NNNNNN.ply`.
+pub fn write_particle_snapshot(
+    dir: &Path,
+    sim: &Simulation,
+    units: &Units,
+    global_step: u64,
+) -> Result<()> {
+    let d = dir.join("particles");
+    std::fs::create_dir_all(&d).map_err(|e| Error::io(&d, e))?;
+    export::write_particles(
+        &d.join(format!("{global_step:06}.ply")),
+        &particle_cloud(sim, units),
+    )
+}
+
+/// `DIR/animation_VIEW.gif` from the frames of `view`, in step order.
+pub fn write_animation(dir: &Path, view: View) -> Result<()> {
+    let frames_dir = dir.join("frames");
+    let mut names: Vec<PathBuf> = match std::fs::read_dir(&frames_dir) {
+        Ok(rd) => rd
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.file_name().and_then(|n| n.to_str()).is_some_and(|n| {
+                    n.starts_with(&format!("{}_", view.name())) && n.ends_with(".png")
+                })
+            })
+            .collect(),
+        Err(_) => return Ok(()),
+    };
+    names.sort();
+    if names.is_empty() {
+        return Ok(());
+    }
+    let path = dir.join(format!("animation_{}.gif", view.name()));
+    dem::atomic::write_atomic(&path, |w| {
+        let mut enc = image::codecs::gif::GifEncoder::new_with_speed(w, 10);
+        enc.set_repeat(image::codecs::gif::Repeat::Infinite)
+            .map_err(|e| Error::format(&path, e.to_string()))?;
+        for n in &names {
+            let img = image::open(n)
+                .map_err(|e| Error::format(n, e.to_string()))?
+                .to_rgba8();
+            let frame =
+                image::Frame::from_parts(img, 0, 0, image::Delay::from_numer_denom_ms(100, 1));
+            enc.encode_frame(frame)
+                .map_err(|e| Error::format(&path, e.to_string()))?;
+        }
+        Ok(())
+    })
+}

@@ -1,0 +1,96 @@
+//! `render`: a saved state as a PNG.
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use lavascape::campaign::checkpoint::Checkpoint;
+use lavascape::dem::{self, ReadOptions};
+use lavascape::render::{self, ParticleLayer, View};
+
+#[derive(clap::Args, Debug)]
+pub struct RenderArgs {
+    /// A run folder (its checkpoint.bin, else dem_final.tif) or a checkpoint file.
+    path: PathBuf,
+    #[arg(long, value_enum, default_value = "bird")]
+    view: View,
+    /// Output PNG.
+    #[arg(long)]
+    out: PathBuf,
+    /// Particles to draw instead of the checkpoint's (a lavascape PLY).
+    #[arg(long)]
+    particles: Option<PathBuf>,
+    #[arg(long, default_value_t = 1280)]
+    width: u32,
+    #[arg(long, default_value_t = 720)]
+    height: u32,
+}
+
+pub fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
+    if !(16..=8192).contains(&a.width) || !(16..=8192).contains(&a.height) {
+        bail!("--width and --height must be 16..=8192 pixels");
+    }
+    dem::atomic::check_output_path(&a.out, &[&a.path])?;
+    let ckpt = if a.path.is_dir() {
+        a.path.join("checkpoint.bin")
+    } else {
+        a.path.clone()
+    };
+    let (terrain, mut pos, mut temp, mut spacing, mut t_max) = if ckpt.is_file() {
+        let c = Checkpoint::load(&ckpt)?;
+        let (pos, temp) = match &c.in_progress {
+            Some(p) => {
+                let (x0, y0, _, _) = c.dem.bounds();
+                let l = c.spacing_m;
+                let ps = &p.sim.particles;
+                (
+                    ps.pos
+                        .iter()
+                        .map(|q| [x0 + q[0] * l, y0 + q[1] * l, q[2] * l])
+                        .collect(),
+                    ps.temp.clone(),
+                )
+            }
+            None => (Vec::new(), Vec::new()),
+        };
+        (c.dem, pos, temp, c.spacing_m, c.t_max)
+    } else if a.path.is_dir() {
+        let d = dem::read_dem(&a.path.join("dem_final.tif"), &ReadOptions::default())?.dem;
+        (d, Vec::new(), Vec::new(), 1.0, 1000.0)
+    } else {
+        bail!(
+            "{}: neither a run folder nor a checkpoint",
+            a.path.display()
+        );
+    };
+    if let Some(ply) = &a.particles {
+        let cloud = lavascape::export::read_particles(ply)?;
+        pos = cloud.map_positions();
+        temp = cloud.temp.iter().map(|&t| t as f64).collect();
+        spacing = cloud.spacing_m;
+        t_max = cloud.t_max;
+    }
+    let layer = ParticleLayer {
+        pos: &pos,
+        temp: &temp,
+        radius_m: 0.5 * spacing,
+        t_max,
+    };
+    let img = render::render_view(
+        &terrain,
+        (!pos.is_empty()).then_some(&layer),
+        a.view,
+        a.width,
+        a.height,
+        None,
+    );
+    lavascape::campaign::outputs::write_png(&a.out, &img)?;
+    if !quiet {
+        println!(
+            "wrote {} ({} particles, {} view)",
+            a.out.display(),
+            pos.len(),
+            a.view.name()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,226 @@
+//! Binary little-endian PLY: particles (x, y, z, vx, vy, vz, temperature, state) and the
+//! terrain as a triangle mesh.
+
+use std::io::{BufRead, Read, Write};
+use std::path::Path;
+
+use crate::dem::atomic;
+use crate::error::{Error, Result};
+use crate::terrain::Heightfield;
+
+/// Particles in the export frame: metres from the DEM's lower-left corner, m/s.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ParticleCloud {
+    pub origin: [f64; 2],
+    pub epsg: Option<u32>,
+    pub t_max: f64,
+    pub spacing_m: f64,
+    pub pos: Vec<[f32; 3]>,
+    pub vel: Vec<[f32; 3]>,
+    pub temp: Vec<f32>,
+    /// 0 fluid, 1 solid.
+    pub state: Vec<u8>,
+}
+
+impl ParticleCloud {
+    /// Map coordinates (metres) of every particle.
+    pub fn map_positions(&self) -> Vec<[f64; 3]> {
+        self.pos
+            .iter()
+            .map(|p| {
+                [
+                    self.origin[0] + p[0] as f64,
+                    self.origin[1] + p[1] as f64,
+                    p[2] as f64,
+                ]
+            })
+            .collect()
+    }
+}
+
+fn header_comments(w: &mut Vec<u8>, what: &str, origin: [f64; 2], epsg: Option<u32>) {
+    let _ = writeln!(w, "comment lavascape {what}");
+    let _ = writeln!(
+        w,
+        "comment x, y: metres east and north of (origin_x, origin_y), the DEM's lower-left corner, in the DEM's CRS; z: metres of elevation"
+    );
+    let _ = writeln!(w, "comment origin_x {}", origin[0]);
+    let _ = writeln!(w, "comment origin_y {}", origin[1]);
+    match epsg {
+        Some(e) => {
+            let _ = writeln!(w, "comment epsg {e}");
+        }
+        None => {
+            let _ = writeln!(w, "comment epsg none");
+        }
+    }
+}
+
+/// Writes particles as binary little-endian PLY, atomically.
+pub fn write_particles(path: &Path, cloud: &ParticleCloud) -> Result<()> {
+    let n = cloud.pos.len();
+    let mut b = Vec::with_capacity(256 + n * 29);
+    let _ = writeln!(b, "ply\nformat binary_little_endian 1.0");
+    header_comments(&mut b, "particles", cloud.origin, cloud.epsg);
+    let _ = writeln!(b, "comment t_max {}", cloud.t_max);
+    let _ = writeln!(b, "comment spacing_m {}", cloud.spacing_m);
+    let _ = writeln!(
+        b,
+        "comment vx, vy, vz: m/s; temperature: the model's scale (eq. 12 uses t_max); state: 0 fluid, 1 solid"
+    );
+    let _ = writeln!(b, "element vertex {n}");
+    for p in ["x", "y", "z", "vx", "vy", "vz", "temperature"] {
+        let _ = writeln!(b, "property float {p}");
+    }
+    let _ = writeln!(b, "property uchar state\nend_header");
+    for i in 0..n {
+        for v in cloud.pos[i]
+            .iter()
+            .chain(&cloud.vel[i])
+            .chain(std::iter::once(&cloud.temp[i]))
+        {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
+        b.push(cloud.state[i]);
+    }
+    atomic::write_bytes_atomic(path, &b)
+}
+
+/// Reads a particle PLY written by [`write_particles`].
+pub fn read_particles(path: &Path) -> Result<ParticleCloud> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut r = std::io::BufReader::new(file);
+    let mut cloud = ParticleCloud::default();
+    let mut n = None;
+    let mut line = String::new();
+    let bad = |m: &str| Error::format(path, m.to_string());
+    loop {
+        line.clear();
+        if r.read_line(&mut line).map_err(|e| Error::io(path, e))? == 0 {
+            return Err(bad("the PLY header has no end_header"));
+        }
+        let t = line.trim();
+        let mut parts = t.split_whitespace();
+        match (parts.next(), parts.next(), parts.next()) {
+            (Some("end_header"), _, _) => break,
+            (Some("format"), Some(f), _) if f != "binary_little_endian" => {
+                return Err(bad(
+                    "only binary_little_endian PLY written by lavascape is read",
+                ));
+            }
+            (Some("element"), Some("vertex"), Some(c)) => n = c.parse::<usize>().ok(),
+            (Some("comment"), Some("origin_x"), Some(v)) => {
+                cloud.origin[0] = v.parse().map_err(|_| bad("bad origin_x"))?
+            }
+            (Some("comment"), Some("origin_y"), Some(v)) => {
+                cloud.origin[1] = v.parse().map_err(|_| bad("bad origin_y"))?
+            }
+            (Some("comment"), Some("epsg"), Some(v)) => cloud.epsg = v.parse().ok(),
+            (Some("comment"), Some("t_max"), Some(v)) => {
+                cloud.t_max = v.parse().map_err(|_| bad("bad t_max"))?
+            }
+            (Some("comment"), Some("spacing_m"), Some(v)) => {
+                cloud.spacing_m = v.parse().map_err(|_| bad("bad spacing_m"))?
+            }
+            _ => {}
+        }
+    }
+    let n = n.ok_or_else(|| bad("the PLY has no vertex element"))?;
+    let mut rec = [0u8; 29];
+    for _ in 0..n {
+        r.read_exact(&mut rec)
+            .map_err(|_| bad("the PLY is truncated"))?;
+        let f = |i: usize| {
+            f32::from_le_bytes([rec[4 * i], rec[4 * i + 1], rec[4 * i + 2], rec[4 * i + 3]])
+        };
+        cloud.pos.push([f(0), f(1), f(2)]);
+        cloud.vel.push([f(3), f(4), f(5)]);
+        cloud.temp.push(f(6));
+        cloud.state.push(rec[28]);
+    }
+    Ok(cloud)
+}
+
+/// Writes the terrain as a PLY triangle mesh (two triangles per cell between valid nodes),
+/// in the same local frame as the particles.
+pub fn write_terrain_mesh(path: &Path, dem: &Heightfield) -> Result<()> {
+    let (x0, y0, _, _) = dem.bounds();
+    let (cols, rows) = (dem.cols(), dem.rows());
+    let mut index = vec![u32::MAX; cols * rows];
+    let mut verts = Vec::new();
+    for r in 0..rows {
+        for c in 0..cols {
+            if let Some(z) = dem.get(c, r) {
+                let (x, y) = dem.node_xy(c, r);
+                index[r * cols + c] = verts.len() as u32;
+                verts.push([(x - x0) as f32, (y - y0) as f32, z as f32]);
+            }
+        }
+    }
+    let mut faces = Vec::new();
+    for r in 0..rows.saturating_sub(1) {
+        for c in 0..cols.saturating_sub(1) {
+            let q = [
+                index[r * cols + c],
+                index[r * cols + c + 1],
+                index[(r + 1) * cols + c],
+                index[(r + 1) * cols + c + 1],
+            ];
+            // Counter-clockwise seen from above (normals up).
+            for t in [[q[0], q[2], q[1]], [q[1], q[2], q[3]]] {
+                if t.iter().all(|&i| i != u32::MAX) {
+                    faces.push(t);
+                }
+            }
+        }
+    }
+    let mut b = Vec::with_capacity(256 + verts.len() * 12 + faces.len() * 13);
+    let _ = writeln!(b, "ply\nformat binary_little_endian 1.0");
+    header_comments(&mut b, "terrain mesh", [x0, y0], dem.crs.epsg);
+    let _ = writeln!(
+        b,
+        "element vertex {}\nproperty float x\nproperty float y\nproperty float z",
+        verts.len()
+    );
+    let _ = writeln!(
+        b,
+        "element face {}\nproperty list uchar int vertex_indices\nend_header",
+        faces.len()
+    );
+    for v in &verts {
+        for c in v {
+            b.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for f in &faces {
+        b.push(3);
+        for &i in f {
+            b.extend_from_slice(&(i as i32).to_le_bytes());
+        }
+    }
+    atomic::write_bytes_atomic(path, &b)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn particles_round_trip() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let p = dir.path().join("p.ply");
+        let cloud = ParticleCloud {
+            origin: [561194.5, 5115054.25],
+            epsg: Some(26910),
+            t_max: 1000.0,
+            spacing_m: 10.0,
+            pos: vec![[1.0, 2.0, 3.0], [4.5, 5.5, 6.5]],
+            vel: vec![[0.1, 0.2, 0.3], [0.0, 0.0, -1.0]],
+            temp: vec![1000.0, 12.5],
+            state: vec![0, 1],
+        };
+        write_particles(&p, &cloud).expect("write");
+        assert_eq!(read_particles(&p).expect("read"), cloud);
+        assert_eq!(cloud.map_positions()[1], [561199.0, 5115059.75, 6.5]);
+    }
+}

@@ -1,0 +1,176 @@
+//! The renderer: known particles land where and how they should; terrain hides what is behind
+//! it; PLY exports are read by an independent reader.
+
+mod common;
+
+use lavascape::render::colour::{lava_colour, to_bytes};
+use lavascape::render::{ParticleLayer, View, render_view};
+use lavascape::terrain::{Crs, GeoTransform, Heightfield, synthetic};
+
+#[test]
+fn a_known_particle_lands_on_its_pixel_with_the_equation_12_colour() {
+    let dem = synthetic::plane(100, 1.0, 0.0).expect("dem");
+    let pos = [[25.0, 75.0, 1.0]];
+    let temp = [900.0];
+    let layer = ParticleLayer {
+        pos: &pos,
+        temp: &temp,
+        radius_m: 2.0,
+        t_max: 1000.0,
+    };
+    let img = render_view(&dem, Some(&layer), View::Top, 400, 400, None);
+    // Top view: the 100 m square fills 400 px less a 4 % margin, centred: 400 / 104 px per m.
+    let s = 400.0 / 100.0 / 1.04;
+    let (px, py) = (200.0 + (25.0 - 50.0) * s, 200.0 - (75.0 - 50.0) * s);
+    let want = to_bytes(lava_colour(900.0, 1000.0));
+    assert_eq!(want, [230, 122, 0]);
+    assert_eq!(img.get_pixel(px as u32, py as u32).0, want, "centre pixel");
+    // The disk is 2 m in radius: 7.7 px. Inside at 6 px, terrain at 10 px.
+    assert_eq!(img.get_pixel((px + 6.0) as u32, py as u32).0, want);
+    assert_ne!(img.get_pixel((px + 10.0) as u32, py as u32).0, want);
+}
+
+#[test]
+fn terrain_hides_particles_behind_it() {
+    // A 20 m wall along y = 50 (rows 45..55) on a flat plane; seen from the south (side view).
+    let n = 100;
+    let z: Vec<f32> = (0..n * n)
+        .map(|i| {
+            if (45..55).contains(&(i / n)) {
+                20.0
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let dem = Heightfield::new(
+        n,
+        n,
+        z,
+        GeoTransform::new(0.0, n as f64, 1.0, 1.0).expect("t"),
+        Crs::default(),
+        None,
+    )
+    .expect("dem");
+    // Rows 45..55 are y = 45..55 from the top (north edge y = 100): the wall is at y 45..55.
+    let hidden = [[30.0, 80.0, 5.0]]; // north of the wall, below its top: hidden
+    let seen = [[70.0, 20.0, 5.0]]; // south of the wall: visible
+    let count = |pos: &[[f64; 3]], t: f64| {
+        let temp = vec![t; pos.len()];
+        let layer = ParticleLayer {
+            pos,
+            temp: &temp,
+            radius_m: 2.0,
+            t_max: 1000.0,
+        };
+        let img = render_view(&dem, Some(&layer), View::Side, 400, 300, None);
+        let c = to_bytes(lava_colour(t, 1000.0));
+        img.pixels().filter(|p| p.0 == c).count()
+    };
+    assert_eq!(count(&hidden, 950.0), 0, "a particle behind the wall shows");
+    assert!(
+        count(&seen, 950.0) > 20,
+        "a particle in front of the wall is drawn"
+    );
+}
+
+#[test]
+fn an_empty_scene_renders_only_terrain() {
+    let dem = synthetic::PaperCone::default().build().expect("dem");
+    let empty: [[f64; 3]; 0] = [];
+    let layer = ParticleLayer {
+        pos: &empty,
+        temp: &[],
+        radius_m: 0.5,
+        t_max: 1000.0,
+    };
+    for view in [View::Top, View::Side, View::Front, View::Bird] {
+        let a = render_view(&dem, None, view, 320, 200, None);
+        let b = render_view(&dem, Some(&layer), view, 320, 200, None);
+        assert_eq!(a, b, "{view:?}");
+        // Terrain and sky only: no pixel has the red-over-blue of lava.
+        let max_red = a
+            .pixels()
+            .map(|p| p.0[0] as i32 - p.0[2] as i32)
+            .max()
+            .expect("pixels");
+        assert!(max_red < 60, "{view:?}: a lava-coloured pixel ({max_red})");
+        let terrain = a
+            .pixels()
+            .filter(|p| p.0 != to_bytes(lavascape::render::SKY))
+            .count();
+        assert!(
+            terrain > 320 * 200 / 10,
+            "{view:?}: the terrain is in the picture"
+        );
+    }
+}
+
+#[test]
+fn particle_ply_files_read_in_python_plyfile() {
+    let ok = std::process::Command::new("python3")
+        .args(["-c", "import plyfile"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must install plyfile (.ci/run does)"
+        );
+        eprintln!("SKIPPED: python3 with plyfile not found (pip install plyfile)");
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/paper_fig4.toml");
+    let out = dir.path().join("run");
+    let o = common::lavascape(&[
+        "run",
+        scene,
+        "--quick",
+        "--out",
+        out.to_str().expect("u"),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ply = out.join("particles_final.ply");
+    let ours = lavascape::export::read_particles(&ply).expect("our reader");
+    let script = format!(
+        "import plyfile\nd = plyfile.PlyData.read({:?})\nv = d['vertex']\nprint(len(v))\nprint(v['x'][0], v['y'][0], v['z'][0], v['temperature'][0], v['state'][0])\nprint(float(v['temperature'].max()), int(v['state'].sum()))\nprint(len(d.comments))",
+        ply.to_str().expect("u")
+    );
+    let text = common::run_ok(std::process::Command::new("python3").args(["-c", &script]));
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0].parse::<usize>().expect("count"), ours.pos.len());
+    let first: Vec<f32> = lines[1]
+        .split_whitespace()
+        .map(|t| t.parse().expect("number"))
+        .collect();
+    assert_eq!(
+        &first[..5],
+        &[
+            ours.pos[0][0],
+            ours.pos[0][1],
+            ours.pos[0][2],
+            ours.temp[0],
+            ours.state[0] as f32
+        ]
+    );
+    let tmax: f64 = lines[2]
+        .split_whitespace()
+        .next()
+        .expect("max")
+        .parse()
+        .expect("number");
+    assert!((tmax - ours.temp.iter().cloned().fold(0.0, f32::max) as f64).abs() < 1e-3);
+    assert!(
+        lines[3].parse::<usize>().expect("comments") >= 5,
+        "coordinates documented in comments"
+    );
+    // The terrain mesh too.
+    let mesh = format!(
+        "import plyfile\nd = plyfile.PlyData.read({:?})\nprint(len(d['vertex']), len(d['face']))",
+        out.join("terrain_final.ply").to_str().expect("u")
+    );
+    let text = common::run_ok(std::process::Command::new("python3").args(["-c", &mesh]));
+    assert_eq!(text.trim(), format!("{} {}", 200 * 200, 2 * 199 * 199));
+}
