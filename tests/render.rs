@@ -174,3 +174,60 @@ fn particle_ply_files_read_in_python_plyfile() {
     let text = common::run_ok(std::process::Command::new("python3").args(["-c", &mesh]));
     assert_eq!(text.trim(), format!("{} {}", 200 * 200, 2 * 199 * 199));
 }
+
+#[test]
+fn the_render_command_draws_a_saved_run() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/paper_fig4.toml");
+    let out = dir.path().join("run");
+    let o = common::lavascape(&[
+        "run",
+        scene,
+        "--quick",
+        "--out",
+        out.to_str().expect("u"),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let lava_pixels = |png: &std::path::Path| {
+        let img = image::open(png).expect("png").to_rgb8();
+        assert_eq!(img.dimensions(), (640, 360));
+        img.pixels()
+            .filter(|p| p.0[0] as i32 - p.0[2] as i32 > 100)
+            .count()
+    };
+    let with = dir.path().join("with.png");
+    let ply = out.join("particles_final.ply");
+    let args = [
+        "render",
+        out.to_str().expect("u"),
+        "--view",
+        "top",
+        "--width",
+        "640",
+        "--height",
+        "360",
+    ];
+    let o = common::lavascape(
+        &[
+            &args[..],
+            &[
+                "--particles",
+                ply.to_str().expect("u"),
+                "--out",
+                with.to_str().expect("u"),
+            ],
+        ]
+        .concat(),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(lava_pixels(&with) > 100, "the particles are drawn");
+    let without = dir.path().join("without.png");
+    let o = common::lavascape(&[&args[..], &["--out", without.to_str().expect("u")]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        lava_pixels(&without),
+        0,
+        "the finished run's checkpoint holds the terrain only"
+    );
+}

@@ -110,6 +110,7 @@ pub fn run_campaign(
             &cloud,
         )?;
         crate::export::write_particles(&dir.join("particles_final.ply"), &cloud)?;
+        outputs::write_surface_temperature(dir, k, &sim, &units)?;
         for &view in &o.views {
             let img = outputs::render_sim(&sim, &units, scene, view);
             outputs::write_png(
@@ -182,6 +183,7 @@ pub fn run_campaign(
     {
         outputs::write_animation(dir, view)?;
     }
+    outputs::write_final_maps(dir, &dem, &total, footprint_threshold)?;
     let total_raster = outputs::raster_like(&dem, |c, r| total[r * dem.cols() + c])?;
     dem::write_dem(&total_raster, &dir.join("thickness.tif"))?;
     let report = RunReport {

@@ -103,9 +103,56 @@ pub fn write_deposit_map(
                 .collect(),
         );
     }
-    let scale = (1200 / dem.cols().max(dem.rows())).clamp(1, 4) as u32;
-    let img = render::maps::deposit_map(dem, &deposits, threshold as f32, scale);
+    let img = render::maps::deposit_map(dem, &deposits, threshold as f32, map_scale(dem));
     write_png(&dir.join("deposits.png"), &img)
+}
+
+fn map_scale(dem: &Heightfield) -> u32 {
+    (1200 / dem.cols().max(dem.rows())).clamp(1, 4) as u32
+}
+
+/// `DIR/maps/{elevation,thickness,footprint}.png` for the final DEM and total thickness.
+pub fn write_final_maps(
+    dir: &Path,
+    dem: &Heightfield,
+    total: &[f32],
+    threshold: f64,
+) -> Result<()> {
+    let maps = dir.join("maps");
+    std::fs::create_dir_all(&maps).map_err(|e| Error::io(&maps, e))?;
+    let s = map_scale(dem);
+    write_png(
+        &maps.join("elevation.png"),
+        &render::maps::elevation_map(dem, s),
+    )?;
+    write_png(
+        &maps.join("thickness.png"),
+        &render::maps::thickness_map(dem, total, threshold as f32, s),
+    )?;
+    write_png(
+        &maps.join("footprint.png"),
+        &render::maps::footprint_map(dem, total, threshold as f32, s),
+    )
+}
+
+/// `DIR/eruption_K/surface_temperature.png`: the top-most particle's temperature per node.
+pub fn write_surface_temperature(
+    dir: &Path,
+    k: usize,
+    sim: &Simulation,
+    units: &Units,
+) -> Result<()> {
+    let cloud = particle_cloud(sim, units);
+    let pos = cloud.map_positions();
+    let dem = sim.ground.dem();
+    let img = render::maps::surface_temperature_map(
+        dem,
+        &pos,
+        &sim.particles.temp,
+        sim.params.t_max,
+        map_scale(dem),
+    );
+    write_png(&eruption_dir(dir, k)?.join("surface_temperature.png"), &img)
 }
 
 /// The simulation's particles in the export frame (metres from the DEM's lower-left corner).

@@ -19,10 +19,34 @@ pub struct RenderArgs {
     /// Particles to draw instead of the checkpoint's (a lavascape PLY).
     #[arg(long)]
     particles: Option<PathBuf>,
+    /// The terrain to draw instead of the saved one (any DEM lavascape reads).
+    #[arg(long)]
+    dem: Option<PathBuf>,
+    /// Bird's-eye camera position "X,Y,Z" (map coordinates, metres).
+    #[arg(long, value_parser = parse_xyz, requires = "target")]
+    eye: Option<[f64; 3]>,
+    /// Bird's-eye camera target "X,Y,Z".
+    #[arg(long, value_parser = parse_xyz, requires = "eye")]
+    target: Option<[f64; 3]>,
+    /// Bird's-eye vertical field of view, degrees.
+    #[arg(long, default_value_t = 40.0)]
+    fov: f64,
     #[arg(long, default_value_t = 1280)]
     width: u32,
     #[arg(long, default_value_t = 720)]
     height: u32,
+}
+
+fn parse_xyz(s: &str) -> std::result::Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|t| {
+            t.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("'{t}' is not a number"))
+        })
+        .collect::<std::result::Result<_, _>>()?;
+    <[f64; 3]>::try_from(v).map_err(|_| "expected X,Y,Z".to_string())
 }
 
 pub fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
@@ -35,7 +59,7 @@ pub fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
     } else {
         a.path.clone()
     };
-    let (terrain, mut pos, mut temp, mut spacing, mut t_max) = if ckpt.is_file() {
+    let (mut terrain, mut pos, mut temp, mut spacing, mut t_max) = if ckpt.is_file() {
         let c = Checkpoint::load(&ckpt)?;
         let (pos, temp) = match &c.in_progress {
             Some(p) => {
@@ -69,6 +93,17 @@ pub fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
         spacing = cloud.spacing_m;
         t_max = cloud.t_max;
     }
+    if let Some(d) = &a.dem {
+        terrain = dem::read_dem(d, &ReadOptions::default())?.dem;
+    }
+    let bird = match (a.eye, a.target) {
+        (Some(eye), Some(target)) => Some(render::BirdCamera {
+            eye,
+            target,
+            fov_deg: a.fov,
+        }),
+        _ => None,
+    };
     let layer = ParticleLayer {
         pos: &pos,
         temp: &temp,
@@ -81,7 +116,7 @@ pub fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
         a.view,
         a.width,
         a.height,
-        None,
+        bird.as_ref(),
     );
     lavascape::campaign::outputs::write_png(&a.out, &img)?;
     if !quiet {

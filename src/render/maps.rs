@@ -5,6 +5,8 @@
 
 use image::{Rgb, RgbImage};
 
+use crate::render::legend;
+
 use crate::terrain::Heightfield;
 
 /// Colours for eruptions 1, 2, ... (repeating).
@@ -64,7 +66,7 @@ pub fn deposit_map(
             let px = if s.is_nan() {
                 [255, 255, 255]
             } else {
-                let g = (40.0 + 200.0 * s) as u8;
+                let g = grey(s)[0];
                 let thickest = deposits
                     .iter()
                     .enumerate()
@@ -87,6 +89,116 @@ pub fn deposit_map(
         }
     }
     img
+}
+
+fn grey(s: f32) -> [u8; 3] {
+    if s.is_nan() {
+        [255, 255, 255]
+    } else {
+        let g = (40.0 + 200.0 * s) as u8;
+        [g, g, g]
+    }
+}
+
+fn blend(c: [u8; 3], under: [u8; 3], a: f32) -> [u8; 3] {
+    [0, 1, 2].map(|k| (a * c[k] as f32 + (1.0 - a) * under[k] as f32) as u8)
+}
+
+/// Paints a node-sized block per node with `pixel(k)`.
+fn node_image(dem: &Heightfield, scale: u32, pixel: impl Fn(usize) -> [u8; 3]) -> RgbImage {
+    let (w, h) = (dem.cols() as u32, dem.rows() as u32);
+    let mut img = RgbImage::new(w * scale, h * scale);
+    for (x, y, px) in img.enumerate_pixels_mut() {
+        let k = (y / scale) as usize * dem.cols() + (x / scale) as usize;
+        *px = Rgb(pixel(k));
+    }
+    img
+}
+
+/// The DEM as hillshade with elevations in a ramp, and a colour bar in metres.
+pub fn elevation_map(dem: &Heightfield, scale: u32) -> RgbImage {
+    let shade = hillshade(dem);
+    let (lo, hi) = dem.min_max().unwrap_or((0.0, 1.0));
+    let span = (hi - lo).max(1e-9);
+    let img = node_image(dem, scale, |k| {
+        let z = dem.values()[k];
+        if z.is_nan() {
+            return [255, 255, 255];
+        }
+        blend(
+            legend::ramp(((z as f64 - lo) / span) as f32),
+            grey(shade[k]),
+            0.55,
+        )
+    });
+    legend::with_colour_bar(&img, lo, hi, "m", legend::ramp)
+}
+
+/// Thickness (metres) in a ramp over the hillshade (zero left bare), with a colour bar.
+pub fn thickness_map(dem: &Heightfield, thickness: &[f32], threshold: f32, scale: u32) -> RgbImage {
+    let shade = hillshade(dem);
+    let hi = thickness
+        .iter()
+        .copied()
+        .filter(|v| !v.is_nan())
+        .fold(0.0f32, f32::max)
+        .max(1e-6);
+    let img = node_image(dem, scale, |k| {
+        let t = thickness[k];
+        if t > threshold {
+            blend(legend::ramp(t / hi), grey(shade[k]), 0.85)
+        } else {
+            grey(shade[k])
+        }
+    });
+    legend::with_colour_bar(&img, 0.0, hi as f64, "m", legend::ramp)
+}
+
+/// The footprint (thickness above `threshold`) in red over the hillshade.
+pub fn footprint_map(dem: &Heightfield, thickness: &[f32], threshold: f32, scale: u32) -> RgbImage {
+    let shade = hillshade(dem);
+    node_image(dem, scale, |k| {
+        let g = grey(shade[k]);
+        if thickness[k] > threshold {
+            blend([220, 30, 20], g, 0.6)
+        } else {
+            g
+        }
+    })
+}
+
+/// The temperature of the top-most particle over each node (eq. 12 colours) over the
+/// hillshade, with a colour bar of temperatures.
+pub fn surface_temperature_map(
+    dem: &Heightfield,
+    pos: &[[f64; 3]],
+    temp: &[f64],
+    t_max: f64,
+    scale: u32,
+) -> RgbImage {
+    let shade = hillshade(dem);
+    let mut top: Vec<(f64, f64)> = vec![(f64::NEG_INFINITY, 0.0); dem.rows() * dem.cols()];
+    for (p, &t) in pos.iter().zip(temp) {
+        let (gc, gr) = dem.map_to_grid(p[0], p[1]);
+        let (c, r) = (gc.round(), gr.round());
+        if c >= 0.0 && r >= 0.0 && (c as usize) < dem.cols() && (r as usize) < dem.rows() {
+            let k = r as usize * dem.cols() + c as usize;
+            if p[2] > top[k].0 {
+                top[k] = (p[2], t);
+            }
+        }
+    }
+    let lava =
+        |t: f32| crate::render::colour::to_bytes(crate::render::colour::lava_colour(t as f64, 1.0));
+    let img = node_image(dem, scale, |k| {
+        let (z, t) = top[k];
+        if z.is_finite() {
+            lava((t / t_max) as f32)
+        } else {
+            grey(shade[k])
+        }
+    });
+    legend::with_colour_bar(&img, 0.0, t_max, "", lava)
 }
 
 #[cfg(test)]

@@ -3,10 +3,12 @@
 //! Reads: a heightfield (metres) and particles in map coordinates (metres) with their
 //! temperatures. Returns: images; callers write them atomically. Files: `colour` (eq. 12),
 //! `camera` (the paper's views), `raster` (depth-buffered terrain and particle disks),
-//! `maps` (2-D hillshade and deposit maps).
+//! `maps` (2-D elevation, thickness, footprint, surface-temperature and deposit maps) and
+//! `legend` (colour ramps, colour bars).
 
 pub mod camera;
 pub mod colour;
+pub mod legend;
 pub mod maps;
 pub mod raster;
 

@@ -1,0 +1,138 @@
+//! Colour ramps and a colour bar with numeric labels (a 3 x 5 bitmap font for digits, '.',
+//! '-', 'm' and 'C'), so maps are readable without a font library.
+
+use image::{Rgb, RgbImage};
+
+/// A perceptually ordered ramp (dark purple - blue - green - yellow, viridis-like), t in [0, 1].
+pub fn ramp(t: f32) -> [u8; 3] {
+    const STOPS: [[f32; 3]; 5] = [
+        [68.0, 1.0, 84.0],
+        [59.0, 82.0, 139.0],
+        [33.0, 145.0, 140.0],
+        [94.0, 201.0, 98.0],
+        [253.0, 231.0, 37.0],
+    ];
+    let t = t.clamp(0.0, 1.0) * 4.0;
+    let i = (t.floor() as usize).min(3);
+    let f = t - i as f32;
+    [0, 1, 2].map(|k| (STOPS[i][k] + (STOPS[i + 1][k] - STOPS[i][k]) * f) as u8)
+}
+
+const GLYPHS: &[(char, [u8; 5])] = &[
+    ('0', [0b111, 0b101, 0b101, 0b101, 0b111]),
+    ('1', [0b010, 0b110, 0b010, 0b010, 0b111]),
+    ('2', [0b111, 0b001, 0b111, 0b100, 0b111]),
+    ('3', [0b111, 0b001, 0b111, 0b001, 0b111]),
+    ('4', [0b101, 0b101, 0b111, 0b001, 0b001]),
+    ('5', [0b111, 0b100, 0b111, 0b001, 0b111]),
+    ('6', [0b111, 0b100, 0b111, 0b101, 0b111]),
+    ('7', [0b111, 0b001, 0b010, 0b010, 0b010]),
+    ('8', [0b111, 0b101, 0b111, 0b101, 0b111]),
+    ('9', [0b111, 0b101, 0b111, 0b001, 0b111]),
+    ('.', [0b000, 0b000, 0b000, 0b000, 0b010]),
+    ('-', [0b000, 0b000, 0b111, 0b000, 0b000]),
+    ('m', [0b000, 0b000, 0b111, 0b111, 0b101]),
+    ('T', [0b111, 0b010, 0b010, 0b010, 0b010]),
+    (' ', [0, 0, 0, 0, 0]),
+];
+
+/// Draws `text` with its top-left corner at (x, y), each font pixel `scale` x `scale`.
+pub fn draw_text(img: &mut RgbImage, x: u32, y: u32, text: &str, scale: u32, colour: [u8; 3]) {
+    let mut cx = x;
+    for ch in text.chars() {
+        let Some((_, rows)) = GLYPHS.iter().find(|(c, _)| *c == ch) else {
+            cx += 4 * scale;
+            continue;
+        };
+        for (ry, bits) in rows.iter().enumerate() {
+            for rx in 0..3 {
+                if bits & (0b100 >> rx) != 0 {
+                    for dy in 0..scale {
+                        for dx in 0..scale {
+                            let (px, py) = (cx + rx * scale + dx, y + ry as u32 * scale + dy);
+                            if px < img.width() && py < img.height() {
+                                img.put_pixel(px, py, Rgb(colour));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        cx += 4 * scale;
+    }
+}
+
+/// Adds a vertical colour bar to the right of `map`, labelled `lo` at the bottom and `hi` at
+/// the top (with `unit`), and returns the wider image.
+pub fn with_colour_bar(
+    map: &RgbImage,
+    lo: f64,
+    hi: f64,
+    unit: &str,
+    colour: impl Fn(f32) -> [u8; 3],
+) -> RgbImage {
+    let (w, h) = map.dimensions();
+    let scale = (h / 160).clamp(1, 4);
+    let bar_w = 12 * scale;
+    let label_w = 4 * scale * 9;
+    let mut out = RgbImage::from_pixel(w + bar_w + label_w + 6 * scale, h, Rgb([255, 255, 255]));
+    image::imageops::replace(&mut out, map, 0, 0);
+    let (top, bottom) = (4 * scale, h.saturating_sub(4 * scale));
+    let x0 = w + 3 * scale;
+    for y in top..bottom {
+        let t = 1.0 - (y - top) as f32 / (bottom - top).max(1) as f32;
+        for x in x0..x0 + bar_w {
+            out.put_pixel(x, y, Rgb(colour(t)));
+        }
+    }
+    let fmt = |v: f64| {
+        if v.abs() >= 100.0 || v == 0.0 {
+            format!("{v:.0}{unit}")
+        } else {
+            format!("{v:.2}{unit}")
+        }
+    };
+    let lx = x0 + bar_w + 2 * scale;
+    draw_text(&mut out, lx, top, &fmt(hi), scale, [0, 0, 0]);
+    draw_text(
+        &mut out,
+        lx,
+        bottom.saturating_sub(5 * scale),
+        &fmt(lo),
+        scale,
+        [0, 0, 0],
+    );
+    draw_text(
+        &mut out,
+        lx,
+        (top + bottom) / 2,
+        &fmt((lo + hi) / 2.0),
+        scale,
+        [0, 0, 0],
+    );
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ramp_ends_and_text_pixels() {
+        assert_eq!(ramp(0.0), [68, 1, 84]);
+        assert_eq!(ramp(1.0), [253, 231, 37]);
+        let mut img = RgbImage::new(20, 10);
+        draw_text(&mut img, 0, 0, "1", 1, [255, 0, 0]);
+        // '1' is 010 / 110 / 010 / 010 / 111.
+        assert_eq!(img.get_pixel(1, 0).0, [255, 0, 0]);
+        assert_eq!(img.get_pixel(0, 0).0, [0, 0, 0]);
+        assert_eq!(img.get_pixel(0, 4).0, [255, 0, 0]);
+        let bar = with_colour_bar(&RgbImage::new(100, 200), 0.0, 5.0, "m", ramp);
+        assert!(bar.width() > 100);
+        assert_eq!(
+            bar.get_pixel(100 + 3 * 1 + 2, 195).0,
+            ramp(0.0),
+            "bottom of the bar is lo"
+        );
+    }
+}
