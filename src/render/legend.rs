@@ -130,7 +130,7 @@ mod tests {
         let bar = with_colour_bar(&RgbImage::new(100, 200), 0.0, 5.0, "m", ramp);
         assert!(bar.width() > 100);
         assert_eq!(
-            bar.get_pixel(100 + 3 * 1 + 2, 195).0,
+            bar.get_pixel(105, 195).0,
             ramp(0.0),
             "bottom of the bar is lo"
         );
