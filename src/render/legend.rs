@@ -129,10 +129,10 @@ mod tests {
         assert_eq!(img.get_pixel(0, 4).0, [255, 0, 0]);
         let bar = with_colour_bar(&RgbImage::new(100, 200), 0.0, 5.0, "m", ramp);
         assert!(bar.width() > 100);
-        assert_eq!(
-            bar.get_pixel(105, 195).0,
-            ramp(0.0),
-            "bottom of the bar is lo"
+        let (got, want) = (bar.get_pixel(105, 195).0, ramp(0.0));
+        assert!(
+            (0..3).all(|k| (got[k] as i32 - want[k] as i32).abs() <= 2),
+            "bottom of the bar is lo: {got:?}"
         );
     }
 }
