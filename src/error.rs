@@ -10,11 +10,10 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// A file could not be read or written.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {error}", path.display())]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A file was read but its contents are not what lavascape can use.
     #[error("{}: {message}", path.display())]
@@ -22,6 +21,9 @@ pub enum Error {
     /// A parameter, option or scene value is out of range.
     #[error("{0}")]
     Invalid(String),
+    /// The run was interrupted (Ctrl-C or SIGTERM) after saving a checkpoint.
+    #[error("interrupted: the campaign's state is saved in {}; continue with --resume", checkpoint.display())]
+    Interrupted { checkpoint: PathBuf },
 }
 
 impl Error {
@@ -34,10 +36,10 @@ impl Error {
     }
 
     /// An I/O error for `path`.
-    pub fn io(path: &Path, source: std::io::Error) -> Self {
+    pub fn io(path: &Path, error: std::io::Error) -> Self {
         Error::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         }
     }
 

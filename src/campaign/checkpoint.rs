@@ -70,6 +70,11 @@ impl Checkpoint {
     /// Reads a checkpoint, refusing other files, other versions and corrupt data.
     pub fn load(path: &Path) -> Result<Checkpoint> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        Self::from_bytes(path, &bytes)
+    }
+
+    /// Decodes a checkpoint from bytes; `path` names it in messages.
+    pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Checkpoint> {
         if bytes.len() < 12 || &bytes[..8] != MAGIC {
             return Err(Error::format(path, "not a lavascape checkpoint"));
         }

@@ -31,6 +31,9 @@ pub struct CampaignOptions {
     pub run: RunOptions,
     /// Continue from `DIR/checkpoint.bin`.
     pub resume: bool,
+    /// Set (by a signal handler) to stop: the campaign saves a checkpoint at the next step
+    /// and returns [`Error::Interrupted`].
+    pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// Runs the campaign and returns its report.
@@ -62,6 +65,7 @@ pub fn run_campaign(
         let n = dem.rows() * dem.cols();
         (dem, vec![0.0f32; n], Vec::new(), 0, None)
     };
+    crate::campaign::run::preflight(scene, &dem)?;
     let units = units(scene, &dem)?;
     let mut fitter = FitSolver::new(scene.fit.clone());
     let footprint_threshold = 0.01 * units.length_m;
@@ -83,7 +87,12 @@ pub fn run_campaign(
                 if o.particles_every > 0 && step.is_multiple_of(o.particles_every) {
                     outputs::write_particle_snapshot(dir, sim, &units, prior_steps + step)?;
                 }
-                if o.checkpoint_every == 0 || !step.is_multiple_of(o.checkpoint_every) {
+                let interrupted = opts
+                    .interrupt
+                    .as_ref()
+                    .is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed));
+                let due = o.checkpoint_every > 0 && step.is_multiple_of(o.checkpoint_every);
+                if !(due || interrupted) {
                     return Ok(());
                 }
                 Checkpoint {
@@ -100,7 +109,13 @@ pub fn run_campaign(
                     spacing_m: units.length_m,
                     t_max: sim.params.t_max,
                 }
-                .save(&ckpt_path)
+                .save(&ckpt_path)?;
+                if interrupted {
+                    return Err(Error::Interrupted {
+                        checkpoint: ckpt_path.clone(),
+                    });
+                }
+                Ok(())
             },
         )?;
         // The eruption's last state, for other tools and eyes.

@@ -184,6 +184,56 @@ pub fn emitter(
     ))
 }
 
+/// Bytes one particle costs while it flows: its arrays (about 100 B) and the per-step
+/// gather buffers (about 130 B).
+pub const BYTES_PER_PARTICLE: u64 = 256;
+
+/// The most particles an eruption's schedule can emit.
+pub fn max_particles(e: &EruptionSpec, units: &Units) -> f64 {
+    let emit = e.emission_steps.unwrap_or(e.steps).min(e.steps);
+    match (e.particles_per_burst, e.burst_interval_steps, e.rate_m3_s) {
+        (Some(n), Some(k), _) => n as f64 * (emit / k).ceil(),
+        (_, _, Some(r)) => {
+            let vents = e.vents.as_ref().map_or(1, Vec::len) as f64;
+            units.particle_rate(r) * emit * vents
+        }
+        _ => 0.0,
+    }
+}
+
+/// Everything that can be checked before any work starts: a DEM of at least 2 x 2 nodes,
+/// every eruption's vent on data, and enough memory for the largest eruption.
+pub fn preflight(scene: &Scene, dem: &Heightfield) -> Result<()> {
+    if dem.cols() < 2 || dem.rows() < 2 {
+        return Err(Error::invalid(format!(
+            "the DEM is {} x {} nodes; lava needs at least 2 x 2 to flow on",
+            dem.cols(),
+            dem.rows()
+        )));
+    }
+    let params = scene.model_params()?;
+    let units = units(scene, dem)?;
+    let ground = GroundModel::new(dem.clone(), units.length_m, params.ground.spacing);
+    let dem_bytes = crate::dem::dem_bytes((dem.rows() * dem.cols()) as u64);
+    for (k, e) in scene.eruption.iter().enumerate() {
+        emitter(e, &ground, &units, params.t_max, k)?;
+        let n = max_particles(e, &units);
+        let need = n * BYTES_PER_PARTICLE as f64 + dem_bytes as f64;
+        if let Some(avail) = crate::dem::available_memory()
+            && need > avail as f64
+        {
+            let gib = |b: f64| b / (1u64 << 30) as f64;
+            return Err(Error::invalid(format!(
+                "eruption {}: its schedule emits up to {n:.0} particles and needs about {:.1} GiB, the machine has {:.1} GiB available; lower particles_per_burst or steps, raise burst_interval_steps, or raise [model] spacing_m",
+                k + 1,
+                gib(need),
+                gib(avail as f64)
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// A hook called after every step, except the last, with the simulation, its emitter and the
 /// wall time spent so far (the campaign saves checkpoints, frames and particle files).
 pub type StepHook<'a> = dyn FnMut(&Simulation, &Emitter, f64) -> Result<()> + 'a;

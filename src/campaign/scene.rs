@@ -194,12 +194,49 @@ impl Default for OutputSpec {
     }
 }
 
+/// Levenshtein distance (for "did you mean").
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, cb) in b.iter().enumerate() {
+            cur[j + 1] = (prev[j] + usize::from(ca != *cb))
+                .min(prev[j + 1] + 1)
+                .min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// Adds "did you mean `x`?" to serde's "unknown field `y`, expected one of ..." messages.
+pub fn with_suggestion(message: &str) -> String {
+    let Some(rest) = message.split("unknown field `").nth(1) else {
+        return message.to_string();
+    };
+    let Some(unknown) = rest.split('`').next() else {
+        return message.to_string();
+    };
+    let expected: Vec<&str> = rest.split('`').skip(2).step_by(2).collect();
+    match expected.iter().min_by_key(|k| edit_distance(unknown, k)) {
+        Some(best) if edit_distance(unknown, best) <= 3.max(unknown.len() / 2) => {
+            format!("{}; did you mean `{best}`?", message.trim_end())
+        }
+        _ => message.to_string(),
+    }
+}
+
 impl Scene {
     /// Reads and checks a scene file.
     pub fn load(path: &Path) -> Result<Scene> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let mut scene: Scene = toml::from_str(&text)
-            .map_err(|e| Error::format(path, format!("invalid scene: {}", e.message())))?;
+        let mut scene: Scene = toml::from_str(&text).map_err(|e| {
+            Error::format(
+                path,
+                format!("invalid scene: {}", with_suggestion(e.message())),
+            )
+        })?;
         scene.base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         scene.source = text;
         scene
@@ -210,8 +247,9 @@ impl Scene {
 
     /// Parses a scene from text (paths relative to `base_dir`).
     pub fn from_toml(text: &str, base_dir: &Path) -> Result<Scene> {
-        let mut scene: Scene = toml::from_str(text)
-            .map_err(|e| Error::invalid(format!("invalid scene: {}", e.message())))?;
+        let mut scene: Scene = toml::from_str(text).map_err(|e| {
+            Error::invalid(format!("invalid scene: {}", with_suggestion(e.message())))
+        })?;
         scene.base_dir = base_dir.to_path_buf();
         scene.source = text.to_string();
         scene.validate()?;
@@ -301,9 +339,9 @@ impl Scene {
                 }
             }
         }
-        let p: ModelParams = table
-            .try_into()
-            .map_err(|e: toml::de::Error| Error::invalid(format!("[model]: {}", e.message())))?;
+        let p: ModelParams = table.try_into().map_err(|e: toml::de::Error| {
+            Error::invalid(format!("[model]: {}", with_suggestion(e.message())))
+        })?;
         p.validate()?;
         Ok(p)
     }
@@ -339,6 +377,20 @@ mod tests {
         assert_eq!(p.r_cut, 1.6);
         assert_eq!(p.ground.k_hg, 7e-6);
         assert_eq!(p.ground.a_d, 0.0055, "fig6 preset kept");
+    }
+
+    #[test]
+    fn unknown_keys_suggest_the_nearest_one() {
+        let e = Scene::from_toml(
+            &BASE.replace("steps = 1000", "stpes = 1000"),
+            Path::new("."),
+        )
+        .expect_err("typo");
+        assert!(e.to_string().contains("did you mean `steps`?"), "{e}");
+        let e = Scene::from_toml(&format!("{BASE}[model]\nk_hs = 1e-6\n"), Path::new("."))
+            .expect_err("typo");
+        assert!(e.to_string().contains("did you mean `k_h"), "{e}");
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
     }
 
     #[test]

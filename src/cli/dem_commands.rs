@@ -47,6 +47,7 @@ impl ReadArgs {
             epsg: self.epsg,
             z_scale: self.z_scale,
             z_offset: self.z_offset,
+            max_cells: None,
         }
     }
 }

@@ -10,6 +10,17 @@ use lavascape::campaign::{CampaignOptions, RunOptions, Scene, run::output_dir, r
 /// Model time that `--quick` caps each eruption at.
 pub const QUICK_MODEL_TIME: f64 = 5000.0;
 
+/// A flag set by Ctrl-C (SIGINT) or SIGTERM; the campaign checks it after every step.
+fn interrupt_flag() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
+    let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let f = flag.clone();
+    if let Err(e) = ctrlc::set_handler(move || f.store(true, std::sync::atomic::Ordering::Relaxed))
+    {
+        tracing::warn!("Ctrl-C will not save a checkpoint: {e}");
+    }
+    flag
+}
+
 pub fn run(
     scene_path: &Path,
     out: Option<&PathBuf>,
@@ -24,6 +35,7 @@ pub fn run(
             max_model_time: quick.then_some(QUICK_MODEL_TIME),
         },
         resume,
+        interrupt: Some(interrupt_flag()),
     };
     let bar = ProgressBar::new(1000);
     if quiet || !std::io::stderr().is_terminal() {
@@ -38,8 +50,14 @@ pub fn run(
     let report = run_campaign(&scene, &dir, &opts, &mut |k, f| {
         bar.set_message(format!("eruption {}/{n}", k + 1));
         bar.set_position((f * 1000.0) as u64);
-    })?;
+    })
+    .map_err(|e| match e {
+        // Scene-level problems found while running name the scene file.
+        lavascape::Error::Invalid(m) => lavascape::Error::format(scene_path, m),
+        other => other,
+    });
     bar.finish_and_clear();
+    let report = report?;
     if !quiet {
         for (k, e) in report.eruptions.iter().enumerate() {
             println!(

@@ -27,16 +27,24 @@ pub fn prj_path(path: &Path) -> PathBuf {
     path.with_extension("prj")
 }
 
-/// Reads an ESRI ASCII grid.
+/// Reads an ESRI ASCII grid and the `.prj` beside it.
 pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<String>)> {
-    let text = std::fs::read_to_string(path).map_err(|e| match e.kind() {
-        std::io::ErrorKind::InvalidData => {
-            Error::format(path, "the file is not text (not an ASCII grid)")
-        }
-        _ => Error::io(path, e),
-    })?;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse(path, &bytes, opts, true)
+}
+
+/// Parses an ESRI ASCII grid from bytes; `path` names it in messages and, when `sidecars`,
+/// locates the `.prj`.
+pub fn parse(
+    path: &Path,
+    bytes: &[u8],
+    opts: &ReadOptions,
+    sidecars: bool,
+) -> Result<(Heightfield, Vec<String>)> {
+    let text = std::str::from_utf8(bytes)
+        .map_err(|_| Error::format(path, "the file is not text (not an ASCII grid)"))?;
     let mut h = Header::default();
-    let mut rest = text.as_str();
+    let mut rest = text;
     loop {
         let line_end = rest.find('\n').map_or(rest.len(), |i| i + 1);
         let line = rest[..line_end].trim();
@@ -96,7 +104,7 @@ pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<String>
     let missing = |k: &str| Error::format(path, format!("the header has no '{k}'"));
     let ncols = h.ncols.ok_or_else(|| missing("ncols"))?;
     let nrows = h.nrows.ok_or_else(|| missing("nrows"))?;
-    check_size(path, ncols, nrows)?;
+    check_size(path, ncols, nrows, opts)?;
     let (dx, dy) = match (h.cellsize, h.dx, h.dy) {
         (Some(c), _, _) => (c, c),
         (None, Some(dx), Some(dy)) => (dx, dy),
@@ -145,7 +153,7 @@ pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<String>
     }
     let mut warnings = Vec::new();
     let prj = prj_path(path);
-    let crs = if prj.is_file() {
+    let crs = if sidecars && prj.is_file() {
         let wkt = std::fs::read_to_string(&prj).map_err(|e| Error::io(&prj, e))?;
         let crs = Crs::from_wkt(&wkt);
         if crs.epsg.is_none() {

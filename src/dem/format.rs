@@ -16,6 +16,16 @@ pub enum DemFormat {
     Png,
 }
 
+impl std::fmt::Display for DemFormat {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            DemFormat::GeoTiff => "a GeoTIFF",
+            DemFormat::AsciiGrid => "an ESRI ASCII grid",
+            DemFormat::Png => "a PNG",
+        })
+    }
+}
+
 impl DemFormat {
     /// The format an extension names, for reading or writing.
     pub fn from_extension(path: &Path) -> Result<Self> {
@@ -49,7 +59,11 @@ impl DemFormat {
             Some(DemFormat::GeoTiff)
         } else if head.starts_with(b"\x89PNG") {
             Some(DemFormat::Png)
-        } else if !head.is_empty() && head.iter().all(|b| b.is_ascii()) {
+        } else if !head.is_empty()
+            && head
+                .iter()
+                .all(|b| b.is_ascii_graphic() || b.is_ascii_whitespace())
+        {
             Some(DemFormat::AsciiGrid)
         } else {
             None
@@ -65,7 +79,7 @@ impl DemFormat {
             None if n == 0 => Err(Error::format(path, "the file is empty")),
             None => Err(Error::format(
                 path,
-                format!("the contents are not a {by_ext:?} file (unrecognised first bytes)"),
+                format!("the contents are not {by_ext} (unrecognised first bytes)"),
             )),
         }
     }

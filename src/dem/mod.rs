@@ -33,6 +33,8 @@ pub struct ReadOptions {
     pub z_scale: Option<f64>,
     /// PNG: metres added after scaling (default 0, or the lavascape sidecar's value).
     pub z_offset: Option<f64>,
+    /// Refuse grids with more cells than this (default [`MAX_CELLS`]).
+    pub max_cells: Option<u64>,
 }
 
 /// A DEM as read, with what the reader had to assume.
@@ -75,6 +77,26 @@ pub fn read_dem(path: &Path, opts: &ReadOptions) -> Result<LoadedDem> {
     })
 }
 
+/// Reads a DEM from bytes already in memory, without sidecar files (`.prj`, world file,
+/// `.png.json`); `label` names it in messages. The fuzz targets use this.
+pub fn read_dem_bytes(
+    label: &Path,
+    bytes: &[u8],
+    format: DemFormat,
+    opts: &ReadOptions,
+) -> Result<LoadedDem> {
+    let (dem, warnings) = match format {
+        DemFormat::GeoTiff => geotiff::read_from(label, std::io::Cursor::new(bytes), opts)?,
+        DemFormat::AsciiGrid => ascii_grid::parse(label, bytes, opts, false)?,
+        DemFormat::Png => png::decode(label, bytes, opts, false)?,
+    };
+    Ok(LoadedDem {
+        dem,
+        warnings,
+        format,
+    })
+}
+
 /// Writes a DEM in the format its extension names, atomically.
 pub fn write_dem(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
     atomic::check_output_path(path, &[])?;
@@ -85,8 +107,23 @@ pub fn write_dem(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
     }
 }
 
-/// Checks a header's claimed size before anything is allocated.
-pub(crate) fn check_size(path: &Path, cols: u64, rows: u64) -> Result<()> {
+/// Memory the machine has available now, bytes (Linux `MemAvailable`), if known.
+pub fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Bytes a DEM of `cells` cells needs while being read and used (decoded samples up to 8
+/// bytes each, the f32 heightfield, a working copy).
+pub fn dem_bytes(cells: u64) -> u64 {
+    cells.saturating_mul(16)
+}
+
+/// Checks a header's claimed size before anything is allocated: against `opts.max_cells`
+/// (default [`MAX_CELLS`]) and against the memory the machine has.
+pub(crate) fn check_size(path: &Path, cols: u64, rows: u64, opts: &ReadOptions) -> Result<()> {
     if cols == 0 || rows == 0 {
         return Err(Error::format(
             path,
@@ -94,12 +131,26 @@ pub(crate) fn check_size(path: &Path, cols: u64, rows: u64) -> Result<()> {
         ));
     }
     let cells = cols.saturating_mul(rows);
-    if cells > MAX_CELLS {
+    let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+    let limit = opts.max_cells.unwrap_or(MAX_CELLS);
+    if cells > limit {
         return Err(Error::format(
             path,
             format!(
-                "the header claims {cols} x {rows} cells ({:.1} GiB as f32), more than lavascape's limit of {MAX_CELLS} cells; crop it first (gdal_translate -srcwin)",
-                cells as f64 * 4.0 / (1u64 << 30) as f64
+                "the header claims {cols} x {rows} cells ({:.1} GiB to read), more than the limit of {limit} cells; crop it first (gdal_translate -srcwin) or resample it (gdalwarp -tr)",
+                gib(dem_bytes(cells))
+            ),
+        ));
+    }
+    if let Some(avail) = available_memory()
+        && dem_bytes(cells) > avail
+    {
+        return Err(Error::format(
+            path,
+            format!(
+                "the header claims {cols} x {rows} cells: reading it needs {:.1} GiB, the machine has {:.1} GiB available; crop it (gdal_translate -srcwin) or resample it (gdalwarp -tr)",
+                gib(dem_bytes(cells)),
+                gib(avail)
             ),
         ));
     }

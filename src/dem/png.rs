@@ -67,15 +67,31 @@ fn read_world_file(path: &Path) -> Result<GeoTransform> {
         .map_err(|e| Error::format(path, e.to_string()))
 }
 
-/// Reads a grayscale PNG heightmap.
+/// Reads a grayscale PNG heightmap and its sidecars.
 pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<String>)> {
-    let reader = image::ImageReader::open(path).map_err(|e| Error::io(path, e))?;
-    let (w, h) = reader
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    decode(path, &bytes, opts, true)
+}
+
+/// Decodes a PNG heightmap from bytes; `path` names it in messages and, when `sidecars`,
+/// locates the world file and the `.png.json`.
+pub fn decode(
+    path: &Path,
+    bytes: &[u8],
+    opts: &ReadOptions,
+    sidecars: bool,
+) -> Result<(Heightfield, Vec<String>)> {
+    let reader =
+        || image::ImageReader::with_format(std::io::Cursor::new(bytes), image::ImageFormat::Png);
+    let (w, h) = reader()
         .into_dimensions()
         .map_err(|e| Error::format(path, format!("not a readable PNG: {e}")))?;
-    check_size(path, w as u64, h as u64)?;
-    let img = image::ImageReader::open(path)
-        .map_err(|e| Error::io(path, e))?
+    check_size(path, w as u64, h as u64, opts)?;
+    let mut reader = reader();
+    let mut limits = image::Limits::default();
+    limits.max_alloc = Some((w as u64 * h as u64 * 8).max(1 << 20));
+    reader.limits(limits);
+    let img = reader
         .decode()
         .map_err(|e| Error::format(path, format!("could not decode the PNG: {e}")))?;
     let levels: Vec<u16> = match img {
@@ -93,7 +109,7 @@ pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<String>
     };
     let mut warnings = Vec::new();
     let side_path = sidecar_path(path);
-    let sidecar: Option<PngSidecar> = if side_path.is_file() {
+    let sidecar: Option<PngSidecar> = if sidecars && side_path.is_file() {
         let text = std::fs::read_to_string(&side_path).map_err(|e| Error::io(&side_path, e))?;
         Some(
             serde_json::from_str(&text)
@@ -131,7 +147,7 @@ pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<String>
             }
         })
         .collect();
-    let transform = match world_file(path) {
+    let transform = match world_file(path).filter(|_| sidecars) {
         Some(wf) if opts.cell_size.is_none() => read_world_file(&wf)?,
         _ => {
             let cell = opts.cell_size.unwrap_or(1.0);

@@ -43,7 +43,16 @@ fn compression_name(code: u16) -> &'static str {
 /// Reads a single-band GeoTIFF DEM.
 pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<String>)> {
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut dec = Decoder::new(BufReader::new(file)).map_err(|e| tiff_err(path, e))?;
+    read_from(path, BufReader::new(file), opts)
+}
+
+/// Reads a single-band GeoTIFF DEM from any seekable reader; `path` names it in messages.
+pub fn read_from<R: std::io::Read + std::io::Seek>(
+    path: &Path,
+    reader: R,
+    opts: &ReadOptions,
+) -> Result<(Heightfield, Vec<String>)> {
+    let mut dec = Decoder::new(reader).map_err(|e| tiff_err(path, e))?;
     let mut warnings = Vec::new();
 
     let compression: u16 = dec
@@ -87,10 +96,14 @@ pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<String>
         );
     }
     let (cols, rows) = dec.dimensions().map_err(|e| tiff_err(path, e))?;
-    check_size(path, cols as u64, rows as u64)?;
+    check_size(path, cols as u64, rows as u64, opts)?;
+    // Nothing the file says may make the decoder allocate more than the grid itself needs.
+    let grid_bytes = (cols as usize)
+        .saturating_mul(rows as usize)
+        .saturating_mul(8);
     let mut limits = Limits::default();
-    limits.decoding_buffer_size = usize::MAX;
-    limits.intermediate_buffer_size = usize::MAX;
+    limits.decoding_buffer_size = grid_bytes.max(1 << 20);
+    limits.intermediate_buffer_size = grid_bytes.max(1 << 20);
     dec = dec.with_limits(limits);
 
     // The tiff crate inverts MINISWHITE samples (v -> MAX - v, or 1 - v for floats); a DEM's
