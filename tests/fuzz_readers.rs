@@ -100,6 +100,15 @@ fn fuzz(
 ) -> usize {
     assert!(!seeds.is_empty(), "{name}: no seeds");
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ name.len() as u64);
+    // `LAVASCAPE_FUZZ_SECONDS=N` turns the bounded CI run into a long one:
+    // N seconds per target, no iteration cap (docs/robustness.md).
+    let (iterations, budget) = match std::env::var("LAVASCAPE_FUZZ_SECONDS")
+        .ok()
+        .and_then(|s| s.parse::<u64>().ok())
+    {
+        Some(secs) => (usize::MAX, Duration::from_secs(secs)),
+        None => (iterations, budget),
+    };
     let start = Instant::now();
     let mut n = 0;
     for s in seeds {

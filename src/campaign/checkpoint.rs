@@ -18,7 +18,7 @@ use crate::terrain::Heightfield;
 
 const MAGIC: &[u8; 8] = b"LAVACKPT";
 /// Bumped whenever the layout below changes.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 
 /// An eruption interrupted mid-way.
 #[derive(Clone, Debug, Serialize, Deserialize)]

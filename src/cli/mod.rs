@@ -1,5 +1,6 @@
 //! Command-line interface: one clap parser for every command, one file per command group.
 
+mod bench_command;
 mod dem_commands;
 mod render_command;
 mod run_command;
@@ -56,6 +57,8 @@ enum Command {
     },
     /// Render a saved state (a run folder or a checkpoint) as a PNG.
     Render(render_command::RenderArgs),
+    /// Time the step kernel on a block of hot lava: ns per pair, particle-steps per second.
+    Bench(bench_command::BenchArgs),
     /// Generate a synthetic terrain (paper-cone, plane, incline).
     Terrain {
         #[arg(value_enum)]
@@ -101,6 +104,7 @@ pub fn main() -> ExitCode {
             resume,
         } => run_command::run(&scene, out.as_ref(), quick, resume, cli.quiet),
         Command::Render(args) => render_command::render(&args, cli.quiet),
+        Command::Bench(args) => bench_command::bench(&args),
         Command::Terrain { kind, output, opts } => {
             dem_commands::terrain(kind, &output, &opts, cli.quiet)
         }

@@ -1,6 +1,12 @@
-//! Neighbour search: a uniform cell grid over the particles' bounding box, rebuilt each step
-//! by a counting sort. The particle arrays are then reordered into cell order, so every
-//! gather reads memory nearly in sequence and the result does not depend on thread count.
+//! Neighbour search: a uniform cell grid over the particles' bounding box, built by a
+//! counting sort; the particle arrays are then reordered into cell order, so every gather
+//! reads memory nearly in sequence and the result does not depend on thread count.
+//!
+//! [`VerletLists`] keep, for every fluid particle, the particles within `R + skin` (in
+//! ascending index order); they stay valid while no particle has moved more than `skin / 2`
+//! since they were built (the standard Verlet-list bound), so the grid, the reordering and the
+//! 27-cell scan happen only every few steps, and the per-step gather visits about 1.7
+//! candidates per real neighbour instead of 6.5.
 
 /// A uniform grid of cells at least `R` wide over the particles.
 #[derive(Clone, Debug, Default)]
@@ -96,6 +102,112 @@ impl CellGrid {
     }
 }
 
+/// Per-particle neighbour candidates within `R + skin`, in CSR form.
+#[derive(Clone, Debug, Default)]
+pub struct VerletLists {
+    /// `start[i]..start[i + 1]` index `idx` for particle i (empty for solid particles).
+    start: Vec<u32>,
+    idx: Vec<u32>,
+    /// Positions when the lists were built.
+    built_at: Vec<[f64; 3]>,
+    /// Which particles got a list.
+    wanted: Vec<bool>,
+    skin: f64,
+}
+
+impl VerletLists {
+    /// Builds the lists for particles `pos` (already in cell order for `grid`, whose cells
+    /// are at least `radius + skin` wide); only particles with `wants[i]` get a list.
+    pub fn build(
+        grid: &CellGrid,
+        pos: &[[f64; 3]],
+        wants: &[bool],
+        radius: f64,
+        skin: f64,
+    ) -> Self {
+        use rayon::prelude::*;
+        let reach2 = (radius + skin) * (radius + skin);
+        let lists: Vec<Vec<u32>> = (0..pos.len())
+            .into_par_iter()
+            .map(|i| {
+                let mut l = Vec::new();
+                if !wants[i] {
+                    return l;
+                }
+                let p = pos[i];
+                grid.for_each_near(&p, |j| {
+                    let q = pos[j];
+                    let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                    if j != i && d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach2 {
+                        l.push(j as u32);
+                    }
+                });
+                l
+            })
+            .collect();
+        let mut start = Vec::with_capacity(pos.len() + 1);
+        start.push(0u32);
+        let mut total = 0u32;
+        for l in &lists {
+            total += l.len() as u32;
+            start.push(total);
+        }
+        let mut idx = Vec::with_capacity(total as usize);
+        for l in lists {
+            idx.extend_from_slice(&l);
+        }
+        VerletLists {
+            start,
+            idx,
+            built_at: pos.to_vec(),
+            wanted: wants.to_vec(),
+            skin,
+        }
+    }
+
+    /// The candidates of particle i.
+    #[inline]
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.idx[self.start[i] as usize..self.start[i + 1] as usize]
+    }
+
+    /// Whether the lists still hold every pair within the radius they were built for: same
+    /// particles, every particle in `wants` has a list, and none has moved more than
+    /// `skin / 2`.
+    pub fn valid_for(&self, pos: &[[f64; 3]], wants: impl Fn(usize) -> bool + Sync) -> bool {
+        use rayon::prelude::*;
+        if pos.len() != self.built_at.len() || self.start.len() != pos.len() + 1 {
+            return false;
+        }
+        let half2 = 0.25 * self.skin * self.skin;
+        (0..pos.len()).into_par_iter().all(|i| {
+            let (p, q) = (pos[i], self.built_at[i]);
+            let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+            d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= half2 && (self.wanted[i] || !wants(i))
+        })
+    }
+
+    /// Positions the lists were built at (saved in checkpoints so that a resumed run rebuilds
+    /// the very same lists).
+    pub fn built_at(&self) -> &[[f64; 3]] {
+        &self.built_at
+    }
+
+    /// Which particles have a list.
+    pub fn wanted(&self) -> &[bool] {
+        &self.wanted
+    }
+
+    /// Number of stored candidates.
+    pub fn len(&self) -> usize {
+        self.idx.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.idx.is_empty()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -134,6 +246,52 @@ mod tests {
             found.sort_unstable();
             assert_eq!(found, brute, "particle {i}");
         }
+    }
+
+    #[test]
+    fn verlet_lists_hold_every_pair_until_a_particle_moves_half_the_skin() {
+        let mut pos = Vec::new();
+        let mut s = 777u64;
+        let mut next = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..400 {
+            pos.push([next() * 8.0, next() * 8.0, next() * 3.0]);
+        }
+        let (r, skin) = (1.5, 0.3);
+        let (grid, order) = CellGrid::build(&pos, r + skin);
+        let mut sorted: Vec<[f64; 3]> = order.iter().map(|&i| pos[i as usize]).collect();
+        let wants = vec![true; sorted.len()];
+        let lists = VerletLists::build(&grid, &sorted, &wants, r, skin);
+        // Move every particle by just under skin / 2 in a pseudo-random direction.
+        for p in sorted.iter_mut() {
+            let a = next() * std::f64::consts::TAU;
+            p[0] += 0.149 * a.cos();
+            p[1] += 0.149 * a.sin();
+        }
+        assert!(lists.valid_for(&sorted, |_| true));
+        for i in 0..sorted.len() {
+            let mut brute: Vec<u32> = (0..sorted.len())
+                .filter(|&j| {
+                    j != i
+                        && (0..3)
+                            .map(|k| (sorted[i][k] - sorted[j][k]).powi(2))
+                            .sum::<f64>()
+                            < r * r
+                })
+                .map(|j| j as u32)
+                .collect();
+            brute.retain(|j| !lists.of(i).contains(j));
+            assert!(brute.is_empty(), "particle {i} misses {brute:?}");
+        }
+        sorted[7][2] += 0.2;
+        assert!(
+            !lists.valid_for(&sorted, |_| true),
+            "a move past skin / 2 invalidates"
+        );
     }
 
     #[test]

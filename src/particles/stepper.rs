@@ -20,7 +20,7 @@ use rayon::prelude::*;
 use crate::particles::forces;
 use crate::particles::ground::GroundModel;
 use crate::particles::heat;
-use crate::particles::neighbours::CellGrid;
+use crate::particles::neighbours::{CellGrid, VerletLists};
 use crate::particles::params::{ModelParams, SolidParams};
 use crate::particles::state::{Particles, Phase};
 
@@ -85,14 +85,21 @@ fn coincident_direction(id_i: u64, id_j: u64) -> [f64; 3] {
 }
 
 /// What a checkpoint needs to continue a simulation bit for bit (the ground is rebuilt
-/// from the DEM, the neighbour grid from the particles).
+/// from the DEM, the neighbour lists from the positions they were built at).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SimState {
     pub particles: Particles,
     pub time: f64,
     pub counters: Counters,
     pub dt_next: f64,
+    /// Positions and list owners of the current neighbour lists; None when they are due for
+    /// a rebuild anyway.
+    pub lists_built_at: Option<(Vec<[f64; 3]>, Vec<bool>)>,
 }
+
+/// Verlet skin as a fraction of the spacing c: lists hold neighbours within R + skin and
+/// are rebuilt once a particle has moved skin / 2 (benchmarked in docs/performance.md).
+pub const SKIN_FRACTION: f64 = 0.3;
 
 /// The simulation state of one eruption.
 pub struct Simulation {
@@ -104,7 +111,11 @@ pub struct Simulation {
     pub counters: Counters,
     pub dt_mode: TimeStep,
     dt_next: f64,
-    grid: CellGrid,
+    lists: VerletLists,
+    /// Particles were added, removed or woken: rebuild the lists at the next step.
+    lists_dirty: bool,
+    /// Times the neighbour lists were rebuilt (a diagnostic).
+    pub list_builds: u64,
 }
 
 impl Simulation {
@@ -126,7 +137,9 @@ impl Simulation {
             },
             dt_mode,
             dt_next: 0.1,
-            grid: CellGrid::default(),
+            lists: VerletLists::default(),
+            lists_dirty: true,
+            list_builds: 0,
         }
     }
 
@@ -137,6 +150,8 @@ impl Simulation {
             time: self.time,
             counters: self.counters.clone(),
             dt_next: self.dt_next,
+            lists_built_at: (!self.lists_dirty)
+                .then(|| (self.lists.built_at().to_vec(), self.lists.wanted().to_vec())),
         }
     }
 
@@ -146,6 +161,69 @@ impl Simulation {
         self.time = state.time;
         self.counters = state.counters;
         self.dt_next = state.dt_next;
+        self.lists_dirty = true;
+        if let Some((at, wanted)) = state.lists_built_at
+            && at.len() == self.particles.len()
+            && wanted.len() == at.len()
+        {
+            // The particles are still in the order the lists were built in: the grid over
+            // the same positions sorts them to themselves, and the lists come out the same.
+            let reach = self.params.r_cut + self.skin();
+            let (grid, order) = CellGrid::build(&at, reach);
+            if order.iter().enumerate().all(|(k, &i)| k == i as usize) {
+                self.ground.ensure_tiles(
+                    at.iter().zip(&wanted).filter(|(_, w)| **w).map(|(x, _)| x),
+                    reach,
+                );
+                self.lists =
+                    VerletLists::build(&grid, &at, &wanted, self.params.r_cut, self.skin());
+                self.lists_dirty = false;
+            }
+        }
+    }
+
+    fn skin(&self) -> f64 {
+        SKIN_FRACTION * self.params.c
+    }
+
+    /// Rebuilds the cell order and the neighbour lists when particles changed or moved more
+    /// than half the skin since the last build.
+    fn refresh_lists(&mut self) {
+        let parts = &self.particles;
+        if !self.lists_dirty
+            && self
+                .lists
+                .valid_for(&parts.pos, |i| parts.phase[i] == Phase::Fluid)
+        {
+            return;
+        }
+        let reach = self.params.r_cut + self.skin();
+        self.ground.ensure_tiles(
+            parts
+                .pos
+                .iter()
+                .zip(&parts.phase)
+                .filter(|(_, ph)| **ph == Phase::Fluid)
+                .map(|(x, _)| x),
+            reach,
+        );
+        let (grid, order) = CellGrid::build(&self.particles.pos, reach);
+        self.particles.permute(&order);
+        let wants: Vec<bool> = self
+            .particles
+            .phase
+            .iter()
+            .map(|p| *p == Phase::Fluid)
+            .collect();
+        self.lists = VerletLists::build(
+            &grid,
+            &self.particles.pos,
+            &wants,
+            self.params.r_cut,
+            self.skin(),
+        );
+        self.lists_dirty = false;
+        self.list_builds += 1;
     }
 
     /// The dt the next step will take.
@@ -161,19 +239,7 @@ impl Simulation {
         let dt = self.next_dt();
         let n = self.particles.len();
         if n > 0 {
-            let reach = self.params.r_cut;
-            let p = &self.particles;
-            self.ground.ensure_tiles(
-                p.pos
-                    .iter()
-                    .zip(&p.phase)
-                    .filter(|(_, ph)| **ph == Phase::Fluid)
-                    .map(|(x, _)| x),
-                reach,
-            );
-            let (grid, order) = CellGrid::build(&self.particles.pos, reach);
-            self.particles.permute(&order);
-            self.grid = grid;
+            self.refresh_lists();
             let sums = self.gather();
             self.integrate(&sums, dt);
             self.wake(&sums);
@@ -191,7 +257,7 @@ impl Simulation {
     fn gather(&self) -> Vec<Gather> {
         let p = &self.params;
         let parts = &self.particles;
-        let grid = &self.grid;
+        let lists = &self.lists;
         let ground = &self.ground;
         let r2max = p.r_cut * p.r_cut;
         (0..parts.len())
@@ -203,10 +269,8 @@ impl Simulation {
                 }
                 let xi = parts.pos[i];
                 let ti = parts.temp[i];
-                grid.for_each_near(&xi, |j| {
-                    if j == i {
-                        return;
-                    }
+                lists.of(i).iter().for_each(|&j| {
+                    let j = j as usize;
                     let xj = parts.pos[j];
                     let d = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
                     let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
@@ -337,70 +401,107 @@ impl Simulation {
                     self.particles.phase[j] = Phase::Fluid;
                     self.particles.slow_steps[j] = 0;
                     self.counters.woken += 1;
+                    self.lists_dirty = true;
                 }
             }
         }
     }
 
+    /// The ground constraint and solidification, per particle in parallel; the counters are
+    /// summed afterwards (integer sums and a max: the same for any thread count).
     fn constrain_and_solidify(&mut self) {
+        #[derive(Default)]
+        struct Tally {
+            nonfinite: u64,
+            lost: u64,
+            below: u64,
+            solidified: u64,
+            max_speed: f64,
+        }
         let escape = self.ground.top() + 1000.0 * self.params.c;
-        let n = self.particles.len();
-        let mut keep = vec![true; n];
-        let mut removed = false;
-        for (i, k) in keep.iter_mut().enumerate() {
-            let parts = &mut self.particles;
-            let x = parts.pos[i];
-            let v = parts.vel[i];
-            if !(x.iter().chain(v.iter()).all(|c| c.is_finite()) && parts.temp[i].is_finite()) {
-                self.counters.nonfinite_events += 1;
-                *k = false;
-                removed = true;
-                continue;
-            }
-            let Some(h) = self.ground.surface(x[0], x[1]) else {
-                self.counters.lost += 1;
-                *k = false;
-                removed = true;
-                continue;
-            };
-            if x[2] > escape {
-                self.counters.lost += 1;
-                *k = false;
-                removed = true;
-                continue;
-            }
-            if x[2] < h {
-                parts.pos[i][2] = h;
-                if let Some(nrm) = self.ground.normal(x[0], x[1]) {
-                    let vn = v[0] * nrm[0] + v[1] * nrm[1] + v[2] * nrm[2];
-                    if vn < 0.0 {
-                        for c in 0..3 {
-                            parts.vel[i][c] -= vn * nrm[c];
+        let ground = &self.ground;
+        let solid = &self.solid;
+        let parts = &mut self.particles;
+        let mut keep = vec![true; parts.len()];
+        let tally = parts
+            .pos
+            .par_iter_mut()
+            .zip(parts.vel.par_iter_mut())
+            .zip(parts.temp.par_iter())
+            .zip(
+                parts
+                    .phase
+                    .par_iter_mut()
+                    .zip(parts.slow_steps.par_iter_mut()),
+            )
+            .zip(keep.par_iter_mut())
+            .fold(
+                Tally::default,
+                |mut t, ((((x, v), temp), (phase, slow)), k)| {
+                    if *phase == Phase::Solid {
+                        // Frozen: it stays where it froze, on or above the terrain.
+                        return t;
+                    }
+                    if !(x.iter().chain(v.iter()).all(|c| c.is_finite()) && temp.is_finite()) {
+                        t.nonfinite += 1;
+                        *k = false;
+                        return t;
+                    }
+                    let Some(h) = ground.surface(x[0], x[1]) else {
+                        t.lost += 1;
+                        *k = false;
+                        return t;
+                    };
+                    if x[2] > escape {
+                        t.lost += 1;
+                        *k = false;
+                        return t;
+                    }
+                    if x[2] < h {
+                        x[2] = h;
+                        if let Some(nrm) = ground.normal(x[0], x[1]) {
+                            let vn = v[0] * nrm[0] + v[1] * nrm[1] + v[2] * nrm[2];
+                            if vn < 0.0 {
+                                for c in 0..3 {
+                                    v[c] -= vn * nrm[c];
+                                }
+                            }
                         }
                     }
-                }
-            }
-            if parts.pos[i][2] < h - 1e-9 {
-                self.counters.below_ground += 1;
-            }
-            if parts.phase[i] == Phase::Fluid {
-                let v = parts.vel[i];
-                let speed = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-                self.counters.max_speed = self.counters.max_speed.max(speed);
-                if parts.temp[i] < self.solid.temperature && speed < self.solid.speed {
-                    parts.slow_steps[i] += 1;
-                    if parts.slow_steps[i] >= self.solid.steps {
-                        parts.phase[i] = Phase::Solid;
-                        parts.vel[i] = [0.0; 3];
-                        self.counters.solidified += 1;
+                    if x[2] < h - 1e-9 {
+                        t.below += 1;
                     }
-                } else {
-                    parts.slow_steps[i] = 0;
-                }
-            }
-        }
-        if removed {
+                    let speed = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                    t.max_speed = t.max_speed.max(speed);
+                    if *temp < solid.temperature && speed < solid.speed {
+                        *slow += 1;
+                        if *slow >= solid.steps {
+                            *phase = Phase::Solid;
+                            *v = [0.0; 3];
+                            t.solidified += 1;
+                        }
+                    } else {
+                        *slow = 0;
+                    }
+                    t
+                },
+            )
+            .reduce(Tally::default, |a, b| Tally {
+                nonfinite: a.nonfinite + b.nonfinite,
+                lost: a.lost + b.lost,
+                below: a.below + b.below,
+                solidified: a.solidified + b.solidified,
+                max_speed: a.max_speed.max(b.max_speed),
+            });
+        let c = &mut self.counters;
+        c.nonfinite_events += tally.nonfinite;
+        c.lost += tally.lost;
+        c.below_ground += tally.below;
+        c.solidified += tally.solidified;
+        c.max_speed = c.max_speed.max(tally.max_speed);
+        if tally.nonfinite + tally.lost > 0 {
             self.particles.retain(&keep);
+            self.lists_dirty = true;
         }
     }
 
@@ -410,14 +511,17 @@ impl Simulation {
         }
         let parts = &self.particles;
         // sums were gathered before removals; use the stiffness maximum over all of them.
-        let k_max = sums.iter().map(|g| g.stiffness).fold(0.0, f64::max);
+        let k_max = sums
+            .par_iter()
+            .map(|g| g.stiffness)
+            .reduce(|| 0.0, f64::max);
         let v_max = parts
             .vel
-            .iter()
-            .zip(&parts.phase)
+            .par_iter()
+            .zip(parts.phase.par_iter())
             .filter(|(_, ph)| **ph == Phase::Fluid)
             .map(|(v, _)| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
-            .fold(0.0, f64::max);
+            .reduce(|| 0.0, f64::max);
         let omega = (k_max / self.params.m).sqrt();
         let mut dt = STABLE_DT;
         if omega > 0.0 {
@@ -461,5 +565,6 @@ impl Simulation {
     /// Adds a fluid particle at a model position.
     pub fn add_particle(&mut self, pos: [f64; 3], temp: f64, id: u64) {
         self.particles.push(pos, temp, id);
+        self.lists_dirty = true;
     }
 }

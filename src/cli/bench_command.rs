@@ -1,0 +1,105 @@
+//! `lavascape bench`: the step kernel's figures on the benchmark block
+//! ([`lavascape::particles::block`]), as text or JSON.
+
+use std::time::Instant;
+
+use anyhow::Result;
+use clap::Args;
+use lavascape::particles::block::{BlockSpec, hot_block};
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Fluid particles in the block.
+    #[arg(long, default_value_t = 100_000)]
+    particles: usize,
+    /// Timed steps (after three warm-up steps).
+    #[arg(long, default_value_t = 20)]
+    steps: u64,
+    /// Solid particles in a bed beside the block (out of the fluid's reach).
+    #[arg(long, default_value_t = 0)]
+    solid: usize,
+    /// DEM side in cells (1 m cells); default: what the particles need.
+    #[arg(long)]
+    dem_size: Option<usize>,
+    /// Machine-readable output.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Peak resident memory of this process, bytes (Linux; None elsewhere).
+fn peak_rss() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+pub fn bench(a: &BenchArgs) -> Result<()> {
+    if a.steps == 0 {
+        anyhow::bail!("--steps must be at least 1");
+    }
+    let mut sim = hot_block(BlockSpec {
+        fluid: a.particles,
+        solid: a.solid,
+        dem_size: a.dem_size,
+    })?;
+    let pairs = sim.directed_pairs();
+    let builds0 = sim.list_builds;
+    let start = Instant::now();
+    for _ in 0..a.steps {
+        sim.step();
+    }
+    let secs = start.elapsed().as_secs_f64();
+    let rebuilds = sim.list_builds - builds0;
+    let pairs_after = sim.directed_pairs();
+    let pairs_per_step = (pairs + pairs_after) as f64 / 2.0;
+    let threads = rayon::current_num_threads();
+    let step_s = secs / a.steps as f64;
+    let ns_pair_core = step_s * 1e9 * threads as f64 / pairs_per_step.max(1.0);
+    let total = sim.particles.len();
+    let fluid = total - sim.particles.solid_count();
+    let psteps = fluid as f64 * a.steps as f64 / secs;
+    let dem = sim.ground.dem();
+    let rss = peak_rss();
+    if a.json {
+        let v = serde_json::json!({
+            "ns_per_pair_per_core": ns_pair_core,
+            "particle_steps_per_s": psteps,
+            "threads": threads,
+            "particles": total,
+            "fluid_particles": fluid,
+            "solid_particles": total - fluid,
+            "pairs_per_step": pairs_per_step,
+            "steps": a.steps,
+            "ms_per_step": step_s * 1e3,
+            "list_rebuilds": rebuilds,
+            "dem_cols": dem.cols(),
+            "dem_rows": dem.rows(),
+            "peak_rss_bytes": rss,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "{total} particles ({fluid} fluid), DEM {} x {}, {threads} threads, {} steps",
+            dem.cols(),
+            dem.rows(),
+            a.steps
+        );
+        println!("  {:.3} ms per step", step_s * 1e3);
+        println!(
+            "  {:.0} directed pairs per step ({:.1} per fluid particle)",
+            pairs_per_step,
+            pairs_per_step / fluid.max(1) as f64
+        );
+        println!("  {ns_pair_core:.1} ns per directed pair per core");
+        println!(
+            "  neighbour lists rebuilt {rebuilds} times in {} steps",
+            a.steps
+        );
+        println!("  {psteps:.3e} particle-steps per second");
+        if let Some(b) = rss {
+            println!("  peak memory {:.1} MiB", b as f64 / 1048576.0);
+        }
+    }
+    Ok(())
+}
