@@ -150,7 +150,7 @@ fn a_second_eruption_flows_over_the_first_ones_deposit() {
     )
     .expect("eruption 2");
     assert_eq!(rep.particles_below_ground, 0);
-    for p in &sim.particles.pos {
+    for p in &sim.all_particles().pos {
         let (x, y) = sim.ground.to_map(p[0], p[1]);
         let z = updated.height_at(x, y).expect("on the DEM") / sim.ground.length_m();
         assert!(p[2] >= z - 1e-9, "a particle passed into the first deposit");
@@ -213,7 +213,7 @@ fn a_crust_wall_across_a_valley_deflects_the_flow() {
         )
         .expect("eruption");
         let beyond: Vec<[f64; 2]> = sim
-            .particles
+            .all_particles()
             .pos
             .iter()
             .map(|p| {
@@ -223,7 +223,7 @@ fn a_crust_wall_across_a_valley_deflects_the_flow() {
             .filter(|p| p[0] > 33.0)
             .collect();
         let mean_y = beyond.iter().map(|p| p[1]).sum::<f64>() / beyond.len().max(1) as f64;
-        (beyond.len(), mean_y, sim.particles.len())
+        (beyond.len(), mean_y, sim.len())
     };
     let (n0, y0, total0) = run(&pristine);
     let (n1, y1, total1) = run(&walled);

@@ -57,3 +57,70 @@ fn steps_are_identical_on_one_and_two_threads() {
     };
     assert_eq!(go(1), go(2));
 }
+
+/// The block with its solid bed set aside as dormant after the first rebuild.
+fn block_with_dormant_bed() -> Simulation {
+    let mut s = block();
+    s.dormant_batch = 64;
+    // A probe particle far from everything marks the lists dirty.
+    s.add_particle([5.0, 5.0, 3.0], 1000.0, 1_000_000);
+    s.step();
+    s
+}
+
+#[test]
+fn solid_lava_out_of_reach_goes_dormant_and_comes_back_under_new_lava() {
+    let mut s = block_with_dormant_bed();
+    assert_eq!(
+        s.dormant_count(),
+        200,
+        "the whole bed is out of the lava's reach"
+    );
+    let total = s.len();
+    // Drop a hot particle onto the bed: the bed must come back and hold it up.
+    let bed = s.all_particles();
+    let k = (0..bed.len())
+        .find(|&k| bed.id[k] == 3000 + 100)
+        .expect("a bed particle");
+    let p = bed.pos[k];
+    s.add_particle([p[0], p[1], p[2] + 1.2], 1000.0, 2_000_000);
+    for _ in 0..300 {
+        s.step();
+    }
+    assert!(s.dormant_count() < 200, "bed particles returned");
+    assert_eq!(s.len(), total + 1, "no particle lost between the stores");
+    let all = s.all_particles();
+    let q = (0..all.len())
+        .find(|&k| all.id[k] == 2_000_000)
+        .expect("the dropped particle");
+    assert!(
+        all.pos[q][2] > p[2] + 0.5,
+        "it rests on the bed ({} vs bed {})",
+        all.pos[q][2],
+        p[2]
+    );
+}
+
+#[test]
+fn a_state_with_dormant_particles_resumes_bit_for_bit_on_any_thread_count() {
+    let go = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool")
+            .install(|| {
+                let mut a = block_with_dormant_bed();
+                run(&mut a, 30);
+                let snap = a.snapshot();
+                assert!(snap.dormant.particles.len() >= 200);
+                let mut b = block();
+                b.dormant_batch = 64;
+                b.restore(snap);
+                run(&mut a, 50);
+                run(&mut b, 50);
+                assert_eq!(a.all_particles(), b.all_particles(), "resume diverged");
+                a.all_particles().into_owned()
+            })
+    };
+    assert_eq!(go(1), go(2));
+}

@@ -34,25 +34,28 @@ fn settled_lava_packs_at_the_documented_volume_per_particle() {
     }
     // The thick centre of the pile: a 6 x 6 column. Bulk volume per particle between the
     // centres of the bottom and top layers: area x height / (particles between them, the two
-    // boundary layers counted half).
-    let zs: Vec<f64> = s
-        .particles
+    // boundary layers counted half). The top layer is found at the 95th percentile of height,
+    // so that a particle or two perched on the pile does not move it; particles above the top
+    // layer are outside the slab.
+    let mut zs: Vec<f64> = s
+        .all_particles()
         .pos
         .iter()
         .filter(|q| (q[0] - 60.0).abs() < 3.0 && (q[1] - 60.0).abs() < 3.0)
         .map(|q| q[2])
         .collect();
-    let (zlo, zhi) = zs
-        .iter()
-        .fold((f64::INFINITY, 0.0f64), |(a, b), &z| (a.min(z), b.max(z)));
+    zs.sort_by(f64::total_cmp);
+    let zlo = zs[0];
+    let zhi = zs[(zs.len() * 95) / 100];
     let bottom = zs.iter().filter(|&&z| z < zlo + 0.3).count() as f64;
-    let top = zs.iter().filter(|&&z| z > zhi - 0.3).count() as f64;
-    let between = zs.len() as f64 - 0.5 * (bottom + top);
-    let top_mean = zs.iter().filter(|&&z| z > zhi - 0.3).sum::<f64>() / top;
+    let top = zs.iter().filter(|&&z| (z - zhi).abs() < 0.3).count() as f64;
+    let above = zs.iter().filter(|&&z| z >= zhi + 0.3).count() as f64;
+    let between = zs.len() as f64 - above - 0.5 * (bottom + top);
+    let top_mean = zs.iter().filter(|&&z| (z - zhi).abs() < 0.3).sum::<f64>() / top;
     let bottom_mean = zs.iter().filter(|&&z| z < zlo + 0.3).sum::<f64>() / bottom;
     let volume = 36.0 * (top_mean - bottom_mean) / between;
     eprintln!(
-        "{} particles in the column, layers {bottom_mean:.2}..{top_mean:.2}: {volume:.3} c^3 per particle",
+        "{} particles in the column ({above} perched above the top layer), layers {bottom_mean:.2}..{top_mean:.2}: {volume:.3} c^3 per particle",
         zs.len()
     );
     assert!(zs.len() > 100, "a thick pile");

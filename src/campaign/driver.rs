@@ -136,7 +136,7 @@ pub fn run_campaign(
         // The particle stage returned particles; the fit returns a thickness.
         let fit_start = Instant::now();
         let xy: Vec<[f64; 2]> = sim
-            .particles
+            .all_particles()
             .pos
             .iter()
             .map(|p| {

@@ -6,6 +6,7 @@ pub mod driver;
 pub mod outputs;
 pub mod run;
 pub mod scene;
+pub mod tradeoff;
 pub mod units;
 
 pub use driver::{CampaignOptions, run_campaign};

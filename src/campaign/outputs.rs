@@ -148,7 +148,7 @@ pub fn write_surface_temperature(
     let img = render::maps::surface_temperature_map(
         dem,
         &pos,
-        &sim.particles.temp,
+        &sim.all_particles().temp,
         sim.params.t_max,
         map_scale(dem),
     );
@@ -161,7 +161,7 @@ pub fn particle_cloud(sim: &Simulation, units: &Units) -> ParticleCloud {
     let v = l / units.time_s;
     let dem = sim.ground.dem();
     let (x0, y0, _, _) = dem.bounds();
-    let p = &sim.particles;
+    let p = sim.all_particles();
     ParticleCloud {
         origin: [x0, y0],
         epsg: dem.crs.epsg,
@@ -178,7 +178,7 @@ pub fn particle_cloud(sim: &Simulation, units: &Units) -> ParticleCloud {
 pub fn render_sim(sim: &Simulation, units: &Units, scene: &Scene, view: View) -> image::RgbImage {
     let cloud = particle_cloud(sim, units);
     let pos = cloud.map_positions();
-    let temp: Vec<f64> = sim.particles.temp.clone();
+    let temp: Vec<f64> = sim.all_particles().temp.clone();
     let layer = ParticleLayer {
         pos: &pos,
         temp: &temp,

@@ -281,7 +281,7 @@ pub fn run_eruption(
             progress(sim.time / t_end);
         }
         if emitter.finished(sim.time)
-            && !sim.particles.is_empty()
+            && !sim.is_empty()
             && sim.particles.phase.iter().all(|&p| p == Phase::Solid)
         {
             break;
@@ -302,7 +302,7 @@ pub fn run_eruption(
 
 fn report(sim: &Simulation, emitter: &Emitter, units: &Units, wall_s: f64) -> EruptionReport {
     let c = &sim.counters;
-    let p = &sim.particles;
+    let p = sim.all_particles();
     let dem = sim.ground.dem();
     let mut cells: Vec<u64> = p
         .pos

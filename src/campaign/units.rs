@@ -6,7 +6,7 @@
 //! cubic metres, `PACKING` = 0.77 measured on settled deposits.
 
 /// Volume per particle in units of c^3: the bulk packing the paper's lava settles at,
-/// measured by `tests/packing.rs` (0.768 on a settled pile: layers about 0.75 c apart, about
+/// measured by `tests/packing.rs` (0.77-0.78 on a settled pile: layers about 0.75 c apart, about
 /// one particle per c^2 in each layer).
 pub const PACKING: f64 = 0.77;
 

@@ -56,8 +56,9 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
     let threads = rayon::current_num_threads();
     let step_s = secs / a.steps as f64;
     let ns_pair_core = step_s * 1e9 * threads as f64 / pairs_per_step.max(1.0);
-    let total = sim.particles.len();
-    let fluid = total - sim.particles.solid_count();
+    let all = sim.all_particles();
+    let total = all.len();
+    let fluid = total - all.solid_count();
     let psteps = fluid as f64 * a.steps as f64 / secs;
     let dem = sim.ground.dem();
     let rss = peak_rss();
@@ -73,6 +74,7 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
             "steps": a.steps,
             "ms_per_step": step_s * 1e3,
             "list_rebuilds": rebuilds,
+            "dormant_particles": sim.dormant_count(),
             "dem_cols": dem.cols(),
             "dem_rows": dem.rows(),
             "peak_rss_bytes": rss,

@@ -4,6 +4,7 @@ mod bench_command;
 mod dem_commands;
 mod render_command;
 mod run_command;
+mod tradeoff_command;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -59,6 +60,9 @@ enum Command {
     Render(render_command::RenderArgs),
     /// Time the step kernel on a block of hot lava: ns per pair, particle-steps per second.
     Bench(bench_command::BenchArgs),
+    /// Run a scene at several particle spacings and time steps: wall time against error
+    /// (DIR/tradeoff.csv, DIR/tradeoff.png).
+    Tradeoff(tradeoff_command::TradeoffArgs),
     /// Generate a synthetic terrain (paper-cone, plane, incline).
     Terrain {
         #[arg(value_enum)]
@@ -105,6 +109,7 @@ pub fn main() -> ExitCode {
         } => run_command::run(&scene, out.as_ref(), quick, resume, cli.quiet),
         Command::Render(args) => render_command::render(&args, cli.quiet),
         Command::Bench(args) => bench_command::bench(&args),
+        Command::Tradeoff(args) => tradeoff_command::tradeoff(&args, cli.quiet),
         Command::Terrain { kind, output, opts } => {
             dem_commands::terrain(kind, &output, &opts, cli.quiet)
         }

@@ -50,6 +50,18 @@ pub fn viscosity_kv(p: &ModelParams, t_ij: f64) -> f64 {
     p.b_v * (-p.a_v * t_ij).exp()
 }
 
+/// k2 (eq. 4) and k_v (eq. 6) of one pair: a single exp when a_d = a_v (the paper's values),
+/// with the same result as [`cohesion_k2`] and [`viscosity_kv`] bit for bit.
+#[inline]
+pub fn cohesion_and_viscosity(p: &ModelParams, t_ij: f64) -> (f64, f64) {
+    if p.a_d == p.a_v {
+        let e = (-p.a_d * t_ij).exp();
+        (p.b_d * e, p.b_v * e)
+    } else {
+        (cohesion_k2(p, t_ij), viscosity_kv(p, t_ij))
+    }
+}
+
 /// Distance weight w_ij = b_w exp(-a_w r) (eq. 7); zero at and beyond R.
 #[inline]
 pub fn weight(p: &ModelParams, r: f64) -> f64 {
@@ -135,6 +147,22 @@ mod tests {
         assert!((cohesion_k2(&p, 0.0) / cohesion_k2(&p, 1000.0) - 244.69).abs() < 0.01);
         assert_eq!(viscosity_kv(&p, 0.0), 0.5);
         assert!(viscosity_kv(&p, 1000.0) < viscosity_kv(&p, 500.0));
+    }
+
+    #[test]
+    fn one_exp_gives_both_coefficients_exactly() {
+        let mut p = p();
+        for t in [0.0, 123.4, 707.1, 1000.0] {
+            assert_eq!(
+                cohesion_and_viscosity(&p, t),
+                (cohesion_k2(&p, t), viscosity_kv(&p, t))
+            );
+        }
+        p.a_v = 0.004;
+        assert_eq!(
+            cohesion_and_viscosity(&p, 500.0),
+            (cohesion_k2(&p, 500.0), viscosity_kv(&p, 500.0))
+        );
     }
 
     #[test]

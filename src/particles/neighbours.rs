@@ -129,6 +129,7 @@ impl VerletLists {
         let reach2 = (radius + skin) * (radius + skin);
         let lists: Vec<Vec<u32>> = (0..pos.len())
             .into_par_iter()
+            .with_min_len(crate::particles::stepper::MIN_CHUNK)
             .map(|i| {
                 let mut l = Vec::new();
                 if !wants[i] {
@@ -180,11 +181,14 @@ impl VerletLists {
             return false;
         }
         let half2 = 0.25 * self.skin * self.skin;
-        (0..pos.len()).into_par_iter().all(|i| {
-            let (p, q) = (pos[i], self.built_at[i]);
-            let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-            d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= half2 && (self.wanted[i] || !wants(i))
-        })
+        (0..pos.len())
+            .into_par_iter()
+            .with_min_len(crate::particles::stepper::MIN_CHUNK)
+            .all(|i| {
+                let (p, q) = (pos[i], self.built_at[i]);
+                let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= half2 && (self.wanted[i] || !wants(i))
+            })
     }
 
     /// Positions the lists were built at (saved in checkpoints so that a resumed run rebuilds

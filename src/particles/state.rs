@@ -47,6 +47,30 @@ impl Particles {
         self.id.push(id);
     }
 
+    /// Appends particle `i` of `other`.
+    pub fn push_from(&mut self, other: &Particles, i: usize) {
+        self.pos.push(other.pos[i]);
+        self.vel.push(other.vel[i]);
+        self.temp.push(other.temp[i]);
+        self.phase.push(other.phase[i]);
+        self.slow_steps.push(other.slow_steps[i]);
+        self.exposed.push(other.exposed[i]);
+        self.contact.push(other.contact[i]);
+        self.id.push(other.id[i]);
+    }
+
+    /// Appends all of `other`.
+    pub fn append(&mut self, mut other: Particles) {
+        self.pos.append(&mut other.pos);
+        self.vel.append(&mut other.vel);
+        self.temp.append(&mut other.temp);
+        self.phase.append(&mut other.phase);
+        self.slow_steps.append(&mut other.slow_steps);
+        self.exposed.append(&mut other.exposed);
+        self.contact.append(&mut other.contact);
+        self.id.append(&mut other.id);
+    }
+
     /// Keeps the particles for which `keep` is true, in order.
     pub fn retain(&mut self, keep: &[bool]) {
         fn filter<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
@@ -61,6 +85,18 @@ impl Particles {
         filter(&mut self.exposed, keep);
         filter(&mut self.contact, keep);
         filter(&mut self.id, keep);
+    }
+
+    /// Removes the particles for which `keep` is false and returns them, both in order.
+    pub fn split_off_where(&mut self, keep: &[bool]) -> Particles {
+        let mut out = Particles::default();
+        for (i, k) in keep.iter().enumerate() {
+            if !k {
+                out.push_from(self, i);
+            }
+        }
+        self.retain(keep);
+        out
     }
 
     /// Reorders every array by `order` (new index k holds old index order[k]).

@@ -17,6 +17,7 @@
 
 use rayon::prelude::*;
 
+use crate::particles::dormant::Dormant;
 use crate::particles::forces;
 use crate::particles::ground::GroundModel;
 use crate::particles::heat;
@@ -37,6 +38,9 @@ pub enum TimeStep {
 /// hot particles off and dt = 0.5 and 0.25 agreeing.
 pub const STABLE_DT: f64 = 0.5;
 const DT_FLOOR: f64 = 0.01;
+/// Particles per parallel task at least: below a few thousand particles, splitting the
+/// per-step loops over threads costs more than it saves.
+pub(crate) const MIN_CHUNK: usize = 128;
 
 /// Running totals of one simulation.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -95,11 +99,16 @@ pub struct SimState {
     /// Positions and list owners of the current neighbour lists; None when they are due for
     /// a rebuild anyway.
     pub lists_built_at: Option<(Vec<[f64; 3]>, Vec<bool>)>,
+    /// Solid particles set aside (see [`crate::particles::dormant`]).
+    pub dormant: Dormant,
 }
 
 /// Verlet skin as a fraction of the spacing c: lists hold neighbours within R + skin and
 /// are rebuilt once a particle has moved skin / 2 (benchmarked in docs/performance.md).
 pub const SKIN_FRACTION: f64 = 0.3;
+
+/// Default [`Simulation::dormant_batch`].
+pub const DORMANT_BATCH: usize = 1024;
 
 /// The simulation state of one eruption.
 pub struct Simulation {
@@ -116,6 +125,11 @@ pub struct Simulation {
     lists_dirty: bool,
     /// Times the neighbour lists were rebuilt (a diagnostic).
     pub list_builds: u64,
+    /// Solid particles out of the flow's reach, out of the per-step work.
+    dormant: Dormant,
+    /// Set idle solid particles aside once at least this many (and an eighth of the dormant
+    /// store, so re-sorting the store stays amortised) are idle.
+    pub dormant_batch: usize,
 }
 
 impl Simulation {
@@ -140,6 +154,8 @@ impl Simulation {
             lists: VerletLists::default(),
             lists_dirty: true,
             list_builds: 0,
+            dormant: Dormant::default(),
+            dormant_batch: DORMANT_BATCH,
         }
     }
 
@@ -152,6 +168,7 @@ impl Simulation {
             dt_next: self.dt_next,
             lists_built_at: (!self.lists_dirty)
                 .then(|| (self.lists.built_at().to_vec(), self.lists.wanted().to_vec())),
+            dormant: self.dormant.clone(),
         }
     }
 
@@ -162,6 +179,11 @@ impl Simulation {
         self.counters = state.counters;
         self.dt_next = state.dt_next;
         self.lists_dirty = true;
+        self.dormant = state.dormant;
+        if !self.dormant.particles.is_empty() {
+            // Sorted when it was last built: the same grid comes back.
+            self.dormant.reindex(self.params.r_cut + self.skin());
+        }
         if let Some((at, wanted)) = state.lists_built_at
             && at.len() == self.particles.len()
             && wanted.len() == at.len()
@@ -198,6 +220,47 @@ impl Simulation {
             return;
         }
         let reach = self.params.r_cut + self.skin();
+        let (k_ha, k_hg) = (self.params.k_ha, self.params.ground.k_hg);
+        // Solid lava the flow has come back to returns to the active set.
+        if !self.dormant.is_empty() {
+            let fluid: Vec<[f64; 3]> = parts
+                .pos
+                .iter()
+                .zip(&parts.phase)
+                .filter(|(_, ph)| **ph == Phase::Fluid)
+                .map(|(x, _)| *x)
+                .collect();
+            let near = self.dormant.near(&fluid);
+            if !near.is_empty() {
+                let back = self.dormant.take(&near, self.time, k_ha, k_hg);
+                self.particles.append(back);
+            }
+        }
+        self.build_lists(reach);
+        // Solid lava out of every fluid particle's reach is set aside, in batches: each
+        // batch re-sorts the dormant store, so a batch is at least an eighth of it.
+        let n = self.particles.len();
+        let mut active = vec![false; n];
+        for i in 0..n {
+            if self.particles.phase[i] == Phase::Fluid {
+                active[i] = true;
+                for &j in self.lists.of(i) {
+                    active[j as usize] = true;
+                }
+            }
+        }
+        let idle = active.iter().filter(|a| !**a).count();
+        if idle > 0 && idle >= self.dormant_batch.max(self.dormant.len() / 8) {
+            let out = self.particles.split_off_where(&active);
+            self.dormant.add(out, self.time, reach);
+            self.build_lists(reach);
+        }
+        self.lists_dirty = false;
+        self.list_builds += 1;
+    }
+
+    fn build_lists(&mut self, reach: f64) {
+        let parts = &self.particles;
         self.ground.ensure_tiles(
             parts
                 .pos
@@ -222,8 +285,34 @@ impl Simulation {
             self.params.r_cut,
             self.skin(),
         );
-        self.lists_dirty = false;
-        self.list_builds += 1;
+    }
+
+    /// Every particle, active and dormant (dormant ones cooled to the current time), in
+    /// that order. Borrowed when nothing is dormant.
+    pub fn all_particles(&self) -> std::borrow::Cow<'_, Particles> {
+        if self.dormant.is_empty() {
+            return std::borrow::Cow::Borrowed(&self.particles);
+        }
+        let mut all = self.particles.clone();
+        all.append(
+            self.dormant
+                .snapshot_at(self.time, self.params.k_ha, self.params.ground.k_hg),
+        );
+        std::borrow::Cow::Owned(all)
+    }
+
+    /// Number of particles, active and dormant.
+    pub fn len(&self) -> usize {
+        self.particles.len() + self.dormant.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Particles set aside as dormant (a diagnostic).
+    pub fn dormant_count(&self) -> usize {
+        self.dormant.len()
     }
 
     /// The dt the next step will take.
@@ -262,6 +351,7 @@ impl Simulation {
         let r2max = p.r_cut * p.r_cut;
         (0..parts.len())
             .into_par_iter()
+            .with_min_len(MIN_CHUNK)
             .map(|i| {
                 let mut g = Gather::default();
                 if parts.phase[i] == Phase::Solid {
@@ -279,16 +369,17 @@ impl Simulation {
                     }
                     let r = r2.sqrt();
                     let e = if r > 1e-12 {
-                        [d[0] / r, d[1] / r, d[2] / r]
+                        let inv = 1.0 / r;
+                        [d[0] * inv, d[1] * inv, d[2] * inv]
                     } else {
                         coincident_direction(parts.id[i], parts.id[j])
                     };
                     let tj = parts.temp[j];
                     let t_ij = forces::pair_temperature(ti, tj);
-                    let k2 = forces::cohesion_k2(p, t_ij);
+                    let (k2, kv) = forces::cohesion_and_viscosity(p, t_ij);
                     let fd = forces::pressure(p, r, k2);
                     let w = forces::weight(p, r);
-                    let kw = forces::viscosity_kv(p, t_ij) * w;
+                    let kw = kv * w;
                     let vj = parts.vel[j];
                     for k in 0..3 {
                         g.force[k] += fd * e[k];
@@ -356,6 +447,7 @@ impl Simulation {
                     .zip(parts.contact.par_iter_mut()),
             )
             .zip(parts.phase.par_iter().zip(sums.par_iter()))
+            .with_min_len(MIN_CHUNK)
             .map(|((((x, v), t), (exposed, contact)), (phase, g))| {
                 if *phase == Phase::Solid {
                     // Frozen in place; it still cools to air and ground at its last exposure.
@@ -435,6 +527,7 @@ impl Simulation {
                     .zip(parts.slow_steps.par_iter_mut()),
             )
             .zip(keep.par_iter_mut())
+            .with_min_len(MIN_CHUNK)
             .fold(
                 Tally::default,
                 |mut t, ((((x, v), temp), (phase, slow)), k)| {

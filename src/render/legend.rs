@@ -1,5 +1,6 @@
-//! Colour ramps and a colour bar with numeric labels (a 3 x 5 bitmap font for digits, '.',
-//! '-', 'm' and 'C'), so maps are readable without a font library.
+//! Colour ramps and a colour bar with numeric labels (a 3 x 5 bitmap font for digits, capital
+//! letters, 'm' and a little punctuation; other lower-case letters are drawn as capitals), so
+//! maps and plots are readable without a font library.
 
 use image::{Rgb, RgbImage};
 
@@ -32,15 +33,57 @@ const GLYPHS: &[(char, [u8; 5])] = &[
     ('.', [0b000, 0b000, 0b000, 0b000, 0b010]),
     ('-', [0b000, 0b000, 0b111, 0b000, 0b000]),
     ('m', [0b000, 0b000, 0b111, 0b111, 0b101]),
+    ('A', [0b010, 0b101, 0b111, 0b101, 0b101]),
+    ('B', [0b110, 0b101, 0b110, 0b101, 0b110]),
+    ('C', [0b011, 0b100, 0b100, 0b100, 0b011]),
+    ('D', [0b110, 0b101, 0b101, 0b101, 0b110]),
+    ('E', [0b111, 0b100, 0b110, 0b100, 0b111]),
+    ('F', [0b111, 0b100, 0b110, 0b100, 0b100]),
+    ('G', [0b011, 0b100, 0b101, 0b101, 0b011]),
+    ('H', [0b101, 0b101, 0b111, 0b101, 0b101]),
+    ('I', [0b111, 0b010, 0b010, 0b010, 0b111]),
+    ('J', [0b001, 0b001, 0b001, 0b101, 0b010]),
+    ('K', [0b101, 0b101, 0b110, 0b101, 0b101]),
+    ('L', [0b100, 0b100, 0b100, 0b100, 0b111]),
+    ('M', [0b101, 0b111, 0b111, 0b101, 0b101]),
+    ('N', [0b110, 0b101, 0b101, 0b101, 0b101]),
+    ('O', [0b010, 0b101, 0b101, 0b101, 0b010]),
+    ('P', [0b110, 0b101, 0b110, 0b100, 0b100]),
+    ('Q', [0b010, 0b101, 0b101, 0b110, 0b011]),
+    ('R', [0b110, 0b101, 0b110, 0b101, 0b101]),
+    ('S', [0b011, 0b100, 0b010, 0b001, 0b110]),
     ('T', [0b111, 0b010, 0b010, 0b010, 0b010]),
+    ('U', [0b101, 0b101, 0b101, 0b101, 0b111]),
+    ('V', [0b101, 0b101, 0b101, 0b101, 0b010]),
+    ('W', [0b101, 0b101, 0b111, 0b111, 0b101]),
+    ('X', [0b101, 0b101, 0b010, 0b101, 0b101]),
+    ('Y', [0b101, 0b101, 0b010, 0b010, 0b010]),
+    ('Z', [0b111, 0b001, 0b010, 0b100, 0b111]),
+    ('=', [0b000, 0b111, 0b000, 0b111, 0b000]),
+    ('/', [0b001, 0b001, 0b010, 0b100, 0b100]),
+    (',', [0b000, 0b000, 0b000, 0b010, 0b100]),
+    (':', [0b000, 0b010, 0b000, 0b010, 0b000]),
+    ('(', [0b010, 0b100, 0b100, 0b100, 0b010]),
+    (')', [0b010, 0b001, 0b001, 0b001, 0b010]),
+    ('%', [0b101, 0b001, 0b010, 0b100, 0b101]),
     (' ', [0, 0, 0, 0, 0]),
 ];
+
+fn glyph(ch: char) -> Option<&'static [u8; 5]> {
+    let find = |c: char| GLYPHS.iter().find(|(g, _)| *g == c).map(|(_, rows)| rows);
+    find(ch).or_else(|| find(ch.to_ascii_uppercase()))
+}
+
+/// Width in pixels of `text` drawn at `scale`.
+pub fn text_width(text: &str, scale: u32) -> u32 {
+    text.chars().count() as u32 * 4 * scale
+}
 
 /// Draws `text` with its top-left corner at (x, y), each font pixel `scale` x `scale`.
 pub fn draw_text(img: &mut RgbImage, x: u32, y: u32, text: &str, scale: u32, colour: [u8; 3]) {
     let mut cx = x;
     for ch in text.chars() {
-        let Some((_, rows)) = GLYPHS.iter().find(|(c, _)| *c == ch) else {
+        let Some(rows) = glyph(ch) else {
             cx += 4 * scale;
             continue;
         };

@@ -4,12 +4,14 @@
 //! temperatures. Returns: images; callers write them atomically. Files: `colour` (eq. 12),
 //! `camera` (the paper's views), `raster` (depth-buffered terrain and particle disks),
 //! `maps` (2-D elevation, thickness, footprint, surface-temperature and deposit maps) and
-//! `legend` (colour ramps, colour bars).
+//! `legend` (colour ramps, colour bars, the bitmap font), `plot` (a scatter plot for
+//! `lavascape tradeoff`).
 
 pub mod camera;
 pub mod colour;
 pub mod legend;
 pub mod maps;
+pub mod plot;
 pub mod raster;
 
 pub use camera::{BirdCamera, Camera, View};

@@ -1,0 +1,325 @@
+//! Speed against accuracy: one scene at several particle spacings and time steps, each run
+//! compared with the finest.
+//!
+//! Reads: a [`Scene`]. Writes: one campaign per setting under `DIR/runs/`, `DIR/tradeoff.csv`
+//! and `DIR/tradeoff.png` (wall time against footprint Jaccard). Every run keeps the scene's
+//! physical eruption: the spacing `L` changes the particle volume (L^3 x packing) and the
+//! model time unit (sqrt(g L / 9.81) s, see [`crate::campaign::units`]), so each run emits
+//! the same cubic metres over the same seconds:
+//! - bursts: `particles_per_burst` x (L0 / L)^3 particles every
+//!   `burst_interval_steps` x sqrt(L0 / L) units; a rate in m^3/s is already physical;
+//! - `steps` and `emission_steps` x sqrt(L0 / L).
+//!
+//! Level k has spacing L0 2^(-k/3): twice the particles of level k - 1. The reference is
+//! the finest spacing with the smallest fixed dt. Errors against it: footprint Jaccard
+//! (nodes with total thickness above 1 % of L0), runout-length error (relative, largest over
+//! the eruptions), thickness RMSE (metres, over the union of the two footprints) and
+//! deposited-volume error (relative).
+
+use std::path::{Path, PathBuf};
+
+use crate::campaign::driver::{CampaignOptions, run_campaign};
+use crate::campaign::run::{RunReport, load_terrain, units};
+use crate::campaign::scene::{DtSpec, Scene};
+use crate::dem;
+use crate::error::{Error, Result};
+
+/// Which settings to run.
+#[derive(Clone, Debug)]
+pub struct TradeoffPlan {
+    /// Spacing levels (level k: the scene's spacing x 2^(-k/3)); at least 1.
+    pub levels: usize,
+    /// Time-step settings ("auto" or fixed numbers).
+    pub dts: Vec<DtSpec>,
+    /// Cap every eruption at this much model time at the scene's own spacing (`--quick`).
+    pub max_model_time: Option<f64>,
+}
+
+impl Default for TradeoffPlan {
+    fn default() -> Self {
+        TradeoffPlan {
+            levels: 4,
+            dts: vec![
+                DtSpec::Fixed(0.5),
+                DtSpec::Word("auto".into()),
+                DtSpec::Fixed(0.25),
+            ],
+            max_model_time: None,
+        }
+    }
+}
+
+/// One setting's result (errors against the reference).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TradeoffRow {
+    pub level: usize,
+    pub spacing_m: f64,
+    pub dt: String,
+    pub particles: u64,
+    pub steps: u64,
+    /// Simulation and fit wall time, summed over the eruptions.
+    pub wall_s: f64,
+    pub speedup: f64,
+    pub footprint_jaccard: f64,
+    pub runout_m: f64,
+    pub runout_error: f64,
+    pub thickness_rmse_m: f64,
+    pub volume_m3: f64,
+    pub volume_error: f64,
+}
+
+/// `scene` with spacing `spacing_m` and time step `dt`, the same eruption in physical units.
+pub fn variant(
+    scene: &Scene,
+    base_spacing: f64,
+    spacing_m: f64,
+    dt: &DtSpec,
+    cap: Option<f64>,
+) -> Scene {
+    let mut s = scene.clone();
+    let ratio = base_spacing / spacing_m;
+    let time = ratio.sqrt();
+    s.model.spacing_m = Some(spacing_m);
+    s.time.dt = dt.clone();
+    for e in &mut s.eruption {
+        let steps = cap.map_or(e.steps, |c| e.steps.min(c));
+        e.emission_steps = e.emission_steps.map(|m| m.min(steps) * time);
+        e.steps = steps * time;
+        if let (Some(n), Some(k)) = (e.particles_per_burst, e.burst_interval_steps) {
+            e.particles_per_burst = Some((n as f64 * ratio.powi(3)).round().max(1.0) as u32);
+            e.burst_interval_steps = Some(k * time);
+        }
+    }
+    s.output.views.clear();
+    s.output.frames_every = 0;
+    s.output.animation = false;
+    s.output.particles_every = 0;
+    s.output.checkpoint_every = 0;
+    s.source = format!(
+        "{}\n# tradeoff: spacing {spacing_m} dt {dt:?}",
+        scene.source
+    );
+    s
+}
+
+fn dt_name(dt: &DtSpec) -> String {
+    match dt {
+        DtSpec::Fixed(v) => format!("{v}"),
+        DtSpec::Word(w) => w.clone(),
+    }
+}
+
+struct Done {
+    level: usize,
+    spacing_m: f64,
+    dt: DtSpec,
+    report: RunReport,
+    thickness: Vec<f32>,
+}
+
+/// Runs the plan; `progress(k, n, label)` is called before run k of n.
+pub fn run_tradeoff(
+    scene: &Scene,
+    dir: &Path,
+    plan: &TradeoffPlan,
+    progress: &mut dyn FnMut(usize, usize, &str),
+) -> Result<Vec<TradeoffRow>> {
+    if plan.levels == 0 || plan.dts.is_empty() {
+        return Err(Error::invalid(
+            "the trade-off needs at least one spacing level and one dt",
+        ));
+    }
+    let dem = load_terrain(scene)?;
+    let base = units(scene, &dem)?.length_m;
+    let total = plan.levels * plan.dts.len();
+    let mut done = Vec::with_capacity(total);
+    // Coarse first: the cheap runs report early.
+    for level in (0..plan.levels).rev() {
+        let spacing = base * 2f64.powf(-(level as f64) / 3.0);
+        for dt in &plan.dts {
+            let label = format!("spacing {spacing:.3} m, dt {}", dt_name(dt));
+            progress(done.len(), total, &label);
+            let v = variant(scene, base, spacing, dt, plan.max_model_time);
+            let run_dir: PathBuf = dir
+                .join("runs")
+                .join(format!("level{level}_dt{}", dt_name(dt)));
+            std::fs::create_dir_all(&run_dir).map_err(|e| Error::io(&run_dir, e))?;
+            let report = run_campaign(&v, &run_dir, &CampaignOptions::default(), &mut |_, _| {})?;
+            let t = dem::read_dem(&run_dir.join("thickness.tif"), &Default::default())?.dem;
+            let thickness = (0..t.rows())
+                .flat_map(|r| (0..t.cols()).map(move |c| (r, c)))
+                .map(|(r, c)| t.get(c, r).unwrap_or(0.0) as f32)
+                .collect();
+            done.push(Done {
+                level,
+                spacing_m: spacing,
+                dt: dt.clone(),
+                report,
+                thickness,
+            });
+        }
+    }
+    let fixed = |d: &DtSpec| match d {
+        DtSpec::Fixed(v) => *v,
+        DtSpec::Word(_) => f64::INFINITY,
+    };
+    let reference = done
+        .iter()
+        .filter(|d| d.level == plan.levels - 1)
+        .min_by(|a, b| fixed(&a.dt).total_cmp(&fixed(&b.dt)))
+        .ok_or_else(|| Error::invalid("no reference run"))?;
+    let threshold = 0.01 * base as f32;
+    let wall = |d: &Done| -> f64 { d.report.eruptions.iter().map(|e| e.wall_s + e.fit_s).sum() };
+    let runout = |d: &Done| -> f64 {
+        d.report
+            .eruptions
+            .iter()
+            .map(|e| e.runout_m)
+            .fold(0.0, f64::max)
+    };
+    let volume = |d: &Done| -> f64 {
+        d.report
+            .eruptions
+            .iter()
+            .map(|e| e.deposited_volume_m3)
+            .sum()
+    };
+    let (ref_wall, ref_runout, ref_volume) =
+        (wall(reference), runout(reference), volume(reference));
+    let rows = done
+        .iter()
+        .map(|d| {
+            let (mut both, mut either, mut sq) = (0u64, 0u64, 0.0f64);
+            for (a, b) in d.thickness.iter().zip(&reference.thickness) {
+                let (ia, ib) = (*a > threshold, *b > threshold);
+                if ia || ib {
+                    either += 1;
+                    sq += ((a - b) as f64).powi(2);
+                }
+                if ia && ib {
+                    both += 1;
+                }
+            }
+            TradeoffRow {
+                level: d.level,
+                spacing_m: d.spacing_m,
+                dt: dt_name(&d.dt),
+                particles: d.report.eruptions.iter().map(|e| e.particles_emitted).sum(),
+                steps: d.report.eruptions.iter().map(|e| e.steps).sum(),
+                wall_s: wall(d),
+                speedup: ref_wall / wall(d).max(1e-9),
+                footprint_jaccard: if either > 0 {
+                    both as f64 / either as f64
+                } else {
+                    1.0
+                },
+                runout_m: runout(d),
+                runout_error: (runout(d) - ref_runout).abs() / ref_runout.max(1e-12),
+                thickness_rmse_m: if either > 0 {
+                    (sq / either as f64).sqrt()
+                } else {
+                    0.0
+                },
+                volume_m3: volume(d),
+                volume_error: (volume(d) - ref_volume).abs() / ref_volume.max(1e-12),
+            }
+        })
+        .collect();
+    Ok(rows)
+}
+
+/// The CSV of `rows` (a header line, then one line per setting).
+pub fn to_csv(rows: &[TradeoffRow]) -> String {
+    let mut s = String::from(
+        "level,spacing_m,dt,particles,steps,wall_s,speedup,footprint_jaccard,runout_m,runout_error,thickness_rmse_m,volume_m3,volume_error\n",
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "{},{:.4},{},{},{},{:.3},{:.2},{:.4},{:.3},{:.4},{:.4},{:.3},{:.5}\n",
+            r.level,
+            r.spacing_m,
+            r.dt,
+            r.particles,
+            r.steps,
+            r.wall_s,
+            r.speedup,
+            r.footprint_jaccard,
+            r.runout_m,
+            r.runout_error,
+            r.thickness_rmse_m,
+            r.volume_m3,
+            r.volume_error
+        ));
+    }
+    s
+}
+
+/// The plot: wall time (log) against footprint Jaccard, one colour per dt setting, each
+/// point labelled with its particle count.
+pub fn plot(rows: &[TradeoffRow], title: &str) -> image::RgbImage {
+    use crate::render::plot::{Axes, Series, scatter_log_x};
+    const COLOURS: [[u8; 3]; 6] = [
+        [215, 48, 39],
+        [69, 117, 180],
+        [26, 152, 80],
+        [152, 78, 163],
+        [255, 127, 0],
+        [120, 120, 120],
+    ];
+    let mut names: Vec<&str> = Vec::new();
+    for r in rows {
+        if !names.contains(&r.dt.as_str()) {
+            names.push(&r.dt);
+        }
+    }
+    let series: Vec<Series> = names
+        .iter()
+        .enumerate()
+        .map(|(k, n)| Series {
+            name: format!("DT {n}"),
+            colour: COLOURS[k % COLOURS.len()],
+            points: rows
+                .iter()
+                .filter(|r| r.dt == *n)
+                .map(|r| (r.wall_s, r.footprint_jaccard, format!("{}", r.particles)))
+                .collect(),
+        })
+        .collect();
+    scatter_log_x(
+        &series,
+        &Axes {
+            title: title.to_string(),
+            x_label: "WALL TIME S (LOG)".into(),
+            y_label: "FOOTPRINT JACCARD VS FINEST".into(),
+            y_range: (0.0, 1.0),
+        },
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_variant_keeps_the_physical_eruption() {
+        let text = "[terrain]\nsynthetic = \"plane\"\nsize = 40\n[[eruption]]\nvent_cell = [20, 20]\nparticles_per_burst = 25\nburst_interval_steps = 250\nsteps = 8000\nemission_steps = 4000\n";
+        let s = Scene::from_toml(text, Path::new(".")).expect("scene");
+        let half = variant(&s, 1.0, 0.5, &DtSpec::Fixed(0.25), Some(5000.0));
+        let e = &half.eruption[0];
+        // Half the spacing: 8 x the particles per burst, time unit sqrt(1/2) as long.
+        assert_eq!(e.particles_per_burst, Some(200));
+        let t = 2f64.sqrt();
+        assert!((e.burst_interval_steps.expect("interval") - 250.0 * t).abs() < 1e-9);
+        assert!((e.steps - 5000.0 * t).abs() < 1e-9, "capped, then rescaled");
+        assert!((e.emission_steps.expect("emission") - 4000.0 * t).abs() < 1e-9);
+        assert_eq!(half.model.spacing_m, Some(0.5));
+        assert_eq!(half.time.dt, DtSpec::Fixed(0.25));
+        // Same volume per second: particles x L^3 per (interval x time unit).
+        let units = |l: f64| crate::campaign::units::Units::new(l, 0.005, 0.77);
+        let rate = |n: f64, k: f64, l: f64| n * units(l).particle_volume_m3 / (k * units(l).time_s);
+        let r0 = rate(25.0, 250.0, 1.0);
+        let r1 = rate(200.0, 250.0 * t, 0.5);
+        assert!((r0 - r1).abs() / r0 < 1e-12);
+        assert!(half.output.views.is_empty());
+    }
+}

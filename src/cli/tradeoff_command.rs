@@ -1,0 +1,106 @@
+//! `tradeoff`: a scene at several particle spacings and time steps, each compared with the
+//! finest (see [`lavascape::campaign::tradeoff`]); writes DIR/tradeoff.csv and DIR/tradeoff.png.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use lavascape::campaign::Scene;
+use lavascape::campaign::scene::DtSpec;
+use lavascape::campaign::tradeoff::{TradeoffPlan, plot, run_tradeoff, to_csv};
+
+use crate::cli::run_command::QUICK_MODEL_TIME;
+
+#[derive(Args, Debug)]
+pub struct TradeoffArgs {
+    scene: PathBuf,
+    /// Output folder (runs/, tradeoff.csv, tradeoff.png).
+    #[arg(long)]
+    out: PathBuf,
+    /// Spacing levels: level k runs at the scene's spacing x 2^(-k/3) (2^k x the particles).
+    #[arg(long, default_value_t = 4)]
+    levels: usize,
+    /// Time-step settings, comma-separated: "auto" or numbers (model time units).
+    #[arg(long, value_delimiter = ',', default_value = "0.5,auto,0.25")]
+    dts: Vec<String>,
+    /// Cap each eruption at 5000 model time units of the scene's own spacing.
+    #[arg(long)]
+    quick: bool,
+}
+
+fn parse_dt(s: &str) -> Result<DtSpec> {
+    if s == "auto" {
+        return Ok(DtSpec::Word(s.into()));
+    }
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(DtSpec::Fixed(v)),
+        _ => anyhow::bail!("--dts: '{s}' is neither \"auto\" nor a positive number"),
+    }
+}
+
+pub fn tradeoff(a: &TradeoffArgs, quiet: bool) -> Result<()> {
+    let scene = Scene::load(&a.scene)?;
+    let dts = a
+        .dts
+        .iter()
+        .map(|s| parse_dt(s))
+        .collect::<Result<Vec<_>>>()?;
+    if a.levels == 0 || a.levels > 8 {
+        anyhow::bail!("--levels must be 1..=8, got {}", a.levels);
+    }
+    if a.out.is_file() {
+        anyhow::bail!(
+            "{}: the output folder is a file; choose another --out",
+            a.out.display()
+        );
+    }
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let plan = TradeoffPlan {
+        levels: a.levels,
+        dts,
+        max_model_time: a.quick.then_some(QUICK_MODEL_TIME),
+    };
+    let bar = ProgressBar::new((plan.levels * plan.dts.len()) as u64);
+    if quiet || !std::io::stderr().is_terminal() {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} runs, elapsed {elapsed}")
+            .context("progress style")?
+            .progress_chars("=> "),
+    );
+    let rows = run_tradeoff(&scene, &a.out, &plan, &mut |k, _, label| {
+        bar.set_position(k as u64);
+        bar.set_message(label.to_string());
+    })
+    .map_err(|e| match e {
+        lavascape::Error::Invalid(m) => lavascape::Error::format(&a.scene, m),
+        other => other,
+    });
+    bar.finish_and_clear();
+    let rows = rows?;
+    let csv = a.out.join("tradeoff.csv");
+    let text = to_csv(&rows);
+    lavascape::dem::atomic::write_atomic(&csv, |w| {
+        std::io::Write::write_all(w, text.as_bytes()).map_err(|e| lavascape::Error::io(&csv, e))
+    })?;
+    let name = scene_name(&a.scene);
+    let png = a.out.join("tradeoff.png");
+    lavascape::campaign::outputs::write_png(
+        &png,
+        &plot(&rows, &format!("SPEED VS ACCURACY: {name}")),
+    )?;
+    if !quiet {
+        print!("{text}");
+        println!("wrote {} and {}", csv.display(), png.display());
+    }
+    Ok(())
+}
+
+fn scene_name(p: &Path) -> String {
+    p.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}

@@ -1,0 +1,184 @@
+//! Dormant particles: solid lava out of reach of every fluid particle, kept out of the
+//! per-step work ("model only what a scene requires"), so a step costs what the flowing lava
+//! costs however much solid lava lies around.
+//!
+//! A solid particle exchanges nothing with its neighbours (it does not gather) and cools at
+//! its frozen exposure: dT/dt = -k T with k = (n/8) k_ha + [contact] k_hg (eqs. 9-10). A
+//! dormant particle therefore only needs its temperature when it returns, and gets the exact
+//! solution T exp(-k dt_elapsed) then; the stepper's explicit Euler step for the same law
+//! differs by O((k dt)^2) per step: about 1e-9 relative at the paper's values, 2e-5 after
+//! 10,000 model time units (tested below).
+//!
+//! The set has its own cell grid, built when particles are set aside; particles that return
+//! to the active set are marked gone and dropped at the next rebuild.
+
+use serde::{Deserialize, Serialize};
+
+use crate::particles::neighbours::CellGrid;
+use crate::particles::state::Particles;
+
+/// The dormant store.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Dormant {
+    pub particles: Particles,
+    /// Model time at which each was set aside.
+    pub since: Vec<f64>,
+    /// Returned to the active set (skipped until the next rebuild).
+    pub gone: Vec<bool>,
+    #[serde(skip)]
+    grid: Option<CellGrid>,
+    #[serde(skip)]
+    reach: f64,
+}
+
+impl PartialEq for Dormant {
+    fn eq(&self, other: &Self) -> bool {
+        self.particles == other.particles && self.since == other.since && self.gone == other.gone
+    }
+}
+
+/// The cooling rate of a solid particle at its frozen exposure (eqs. 9-10 without T).
+#[inline]
+pub fn cooling_rate(k_ha: f64, k_hg: f64, exposed: u8, contact: bool) -> f64 {
+    (exposed as f64 / 8.0) * k_ha + if contact { k_hg } else { 0.0 }
+}
+
+impl Dormant {
+    /// Particles still dormant.
+    pub fn len(&self) -> usize {
+        self.gone.iter().filter(|g| !**g).count()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.gone.iter().all(|g| *g)
+    }
+
+    /// Adds particles (solid, at model time `now`) and rebuilds the grid for queries within
+    /// `reach`; gone entries are dropped first.
+    pub fn add(&mut self, incoming: Particles, now: f64, reach: f64) {
+        let keep: Vec<bool> = self.gone.iter().map(|g| !g).collect();
+        self.particles.retain(&keep);
+        let mut k = keep.iter();
+        self.since.retain(|_| *k.next().unwrap_or(&true));
+        let n = incoming.len();
+        self.particles.append(incoming);
+        self.since.extend(std::iter::repeat_n(now, n));
+        self.gone = vec![false; self.particles.len()];
+        self.reindex(reach);
+    }
+
+    /// Sorts the store into cell order and builds its grid (also after a restore).
+    pub fn reindex(&mut self, reach: f64) {
+        let (grid, order) = CellGrid::build(&self.particles.pos, reach);
+        if order.iter().enumerate().any(|(k, &i)| k != i as usize) {
+            self.particles.permute(&order);
+            self.since = order.iter().map(|&i| self.since[i as usize]).collect();
+            self.gone = order.iter().map(|&i| self.gone[i as usize]).collect();
+        }
+        self.grid = Some(grid);
+        self.reach = reach;
+    }
+
+    /// Indices (ascending) of dormant particles within `reach` of any of `points`.
+    pub fn near(&self, points: &[[f64; 3]]) -> Vec<usize> {
+        use rayon::prelude::*;
+        let Some(grid) = &self.grid else {
+            return Vec::new();
+        };
+        let r2 = self.reach * self.reach;
+        let pos = &self.particles.pos;
+        let mut found: Vec<usize> = points
+            .par_iter()
+            .with_min_len(256)
+            .flat_map_iter(|p| {
+                let mut v = Vec::new();
+                grid.for_each_near(p, |j| {
+                    let q = pos[j];
+                    let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                    if !self.gone[j] && d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r2 {
+                        v.push(j);
+                    }
+                });
+                v
+            })
+            .collect();
+        found.sort_unstable();
+        found.dedup();
+        found
+    }
+
+    /// Takes particles `idx` out (marking them gone) with their temperatures cooled to `now`.
+    pub fn take(&mut self, idx: &[usize], now: f64, k_ha: f64, k_hg: f64) -> Particles {
+        let mut out = Particles::default();
+        for &i in idx {
+            let p = &self.particles;
+            let k = cooling_rate(k_ha, k_hg, p.exposed[i], p.contact[i]);
+            let t = p.temp[i] * (-k * (now - self.since[i])).exp();
+            out.push_from(p, i);
+            let last = out.len() - 1;
+            out.temp[last] = t;
+            self.gone[i] = true;
+        }
+        out
+    }
+
+    /// The dormant particles as they are at `now` (temperatures cooled), for outputs.
+    pub fn snapshot_at(&self, now: f64, k_ha: f64, k_hg: f64) -> Particles {
+        let idx: Vec<usize> = (0..self.gone.len()).filter(|&i| !self.gone[i]).collect();
+        let mut copy = self.clone();
+        copy.take(&idx, now, k_ha, k_hg)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::particles::Phase;
+
+    fn solid(points: &[[f64; 3]]) -> Particles {
+        let mut p = Particles::default();
+        for (k, x) in points.iter().enumerate() {
+            p.push(*x, 800.0, k as u64);
+            p.phase[k] = Phase::Solid;
+        }
+        p
+    }
+
+    #[test]
+    fn finds_only_particles_in_reach_and_cools_them_exactly() {
+        let mut d = Dormant::default();
+        d.add(
+            solid(&[[0.0, 0.0, 0.0], [5.0, 0.0, 0.0], [10.0, 0.0, 0.0]]),
+            100.0,
+            1.8,
+        );
+        assert_eq!(d.len(), 3);
+        let near = d.near(&[[4.0, 0.5, 0.0]]);
+        assert_eq!(near.len(), 1);
+        assert_eq!(d.particles.pos[near[0]], [5.0, 0.0, 0.0]);
+        let k = cooling_rate(8e-5, 1e-6, d.particles.exposed[near[0]], false);
+        let back = d.take(&near, 1100.0, 8e-5, 1e-6);
+        assert_eq!(back.len(), 1);
+        assert!((back.temp[0] - 800.0 * (-k * 1000.0).exp()).abs() < 1e-9);
+        assert_eq!(d.len(), 2);
+        assert!(d.near(&[[4.0, 0.5, 0.0]]).is_empty(), "gone is gone");
+        // The snapshot holds the two still dormant, cooled to the time asked.
+        let s = d.snapshot_at(100.0, 8e-5, 1e-6);
+        assert_eq!(s.len(), 2);
+        assert!(s.temp.iter().all(|&t| t == 800.0));
+        // Adding more drops the gone entry.
+        d.add(solid(&[[20.0, 0.0, 0.0]]), 200.0, 1.8);
+        assert_eq!((d.len(), d.particles.len()), (3, 3));
+    }
+
+    #[test]
+    fn euler_and_exact_cooling_agree_at_the_papers_rates() {
+        let k = cooling_rate(8e-5, 1e-6, 8, true);
+        let (mut t, dt) = (1000.0f64, 0.5);
+        for _ in 0..20_000 {
+            t += dt * (-k * t);
+        }
+        let exact = 1000.0 * (-k * 10_000.0).exp();
+        assert!((t - exact).abs() / exact < 1e-4, "{t} vs {exact}");
+    }
+}

@@ -1,0 +1,100 @@
+//! `lavascape tradeoff`: every setting keeps the physical eruption (same erupted volume), the
+//! finest run is the reference, and the CSV and plot are written. It also exercises `bench`.
+
+mod common;
+
+use common::lavascape;
+
+const SCENE: &str = "[terrain]\nsynthetic = \"incline\"\nsize = 60\nslope = 12\n[[eruption]]\nvent_cell = [15, 30]\nparticles_per_burst = 4\nburst_interval_steps = 200\nsteps = 2500\n";
+
+#[test]
+fn tradeoff_keeps_the_volume_and_compares_with_the_finest_run() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = dir.path().join("s.toml");
+    std::fs::write(&scene, SCENE).expect("write");
+    let out = dir.path().join("to");
+    let o = lavascape(&[
+        "tradeoff",
+        scene.to_str().expect("u"),
+        "--out",
+        out.to_str().expect("u"),
+        "--levels",
+        "3",
+        "--dts",
+        "0.5,0.25",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("tradeoff.csv")).expect("csv");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    assert_eq!(rows.len(), 6, "3 levels x 2 dts");
+    let f = |r: &Vec<String>, name: &str| -> f64 { r[col(name)].parse().expect(name) };
+    let reference = rows
+        .iter()
+        .find(|r| r[col("level")] == "2" && r[col("dt")] == "0.25")
+        .expect("reference row");
+    assert_eq!(f(reference, "footprint_jaccard"), 1.0);
+    assert_eq!(f(reference, "runout_error"), 0.0);
+    assert_eq!(f(reference, "thickness_rmse_m"), 0.0);
+    let p0 = rows
+        .iter()
+        .find(|r| r[col("level")] == "0")
+        .map(|r| f(r, "particles"))
+        .expect("level 0");
+    for r in &rows {
+        let j = f(r, "footprint_jaccard");
+        assert!((0.0..=1.0).contains(&j), "jaccard {j}");
+        // Every setting erupts the same cubic metres.
+        assert!(
+            f(r, "volume_error") < 1e-3,
+            "volume error {}",
+            f(r, "volume_error")
+        );
+        // Level k has 2^k times the particles of level 0.
+        let k: i32 = r[col("level")].parse().expect("level");
+        assert_eq!(f(r, "particles"), p0 * 2f64.powi(k));
+        assert!(f(r, "wall_s") > 0.0);
+    }
+    let png = image::open(out.join("tradeoff.png"))
+        .expect("plot")
+        .to_rgb8();
+    assert_eq!((png.width(), png.height()), (960, 600));
+    // The plot shows coloured points (not only the white background and grey grid).
+    let coloured = png
+        .pixels()
+        .filter(|p| {
+            let [r, g, b] = p.0;
+            r.max(g).max(b) - r.min(g).min(b) > 80
+        })
+        .count();
+    assert!(coloured > 6 * 50, "{coloured} coloured pixels");
+}
+
+#[test]
+fn bench_prints_the_kernel_figures_as_json() {
+    let o = lavascape(&[
+        "bench",
+        "--particles",
+        "4000",
+        "--steps",
+        "5",
+        "--solid",
+        "1000",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["particles"], 5000);
+    assert_eq!(v["solid_particles"], 1000);
+    let pairs = v["pairs_per_step"].as_f64().expect("pairs");
+    // The block at spacing 0.95 c has about 15 neighbours per particle within R.
+    assert!((4000.0 * 8.0..4000.0 * 20.0).contains(&pairs), "{pairs}");
+    assert!(v["ns_per_pair_per_core"].as_f64().expect("ns") > 0.0);
+    assert!(v["particle_steps_per_s"].as_f64().expect("rate") > 0.0);
+    assert!(v["threads"].as_u64().expect("threads") >= 1);
+}
