@@ -21,6 +21,8 @@ pub struct BlockSpec {
 
 const LAYERS: usize = 8;
 const SPACING: f64 = 0.95;
+/// Elevation of the plane, metres (= model lengths: 1 m per length).
+const BASE: f64 = 1.0;
 
 /// Builds the block and takes three warm-up steps (grid order, ground tiles).
 pub fn hot_block(spec: BlockSpec) -> Result<Simulation> {
@@ -32,7 +34,9 @@ pub fn hot_block(spec: BlockSpec) -> Result<Simulation> {
     let needed = (side as f64 * SPACING) as usize + solid_side + 60;
     let size = spec.dem_size.unwrap_or(needed).max(needed);
     let p = ModelParams::paper();
-    let ground = GroundModel::new(synthetic::plane(size, 1.0, 0.0)?, 1.0, p.ground.spacing);
+    // At 1 m (not 0) so that the heightfield's pages are really written: the benchmark's
+    // peak memory then includes the whole DEM.
+    let ground = GroundModel::new(synthetic::plane(size, 1.0, BASE)?, 1.0, p.ground.spacing);
     let mut s = Simulation::new(p, SolidParams::default(), ground, TimeStep::Auto);
     let mut id = 0u64;
     'fill: for k in 0..LAYERS {
@@ -42,7 +46,7 @@ pub fn hot_block(spec: BlockSpec) -> Result<Simulation> {
                     break 'fill;
                 }
                 let (x, y) = (20.0 + i as f64 * SPACING, 20.0 + j as f64 * SPACING);
-                s.add_particle([x, y, 0.9 + k as f64 * SPACING], 1000.0, id);
+                s.add_particle([x, y, BASE + 0.9 + k as f64 * SPACING], 1000.0, id);
                 id += 1;
             }
         }
@@ -52,7 +56,11 @@ pub fn hot_block(spec: BlockSpec) -> Result<Simulation> {
     for n in 0..spec.solid {
         let (i, j) = (n % solid_side.max(1), n / solid_side.max(1));
         s.add_particle(
-            [x0 + i as f64 * SPACING, 20.0 + j as f64 * SPACING, 0.9],
+            [
+                x0 + i as f64 * SPACING,
+                20.0 + j as f64 * SPACING,
+                BASE + 0.9,
+            ],
             100.0,
             id,
         );
