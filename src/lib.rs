@@ -16,5 +16,6 @@ pub mod export;
 pub mod particles;
 pub mod render;
 pub mod terrain;
+pub mod validation;
 
 pub use error::{Error, Result};

@@ -4,6 +4,7 @@ mod bench_command;
 mod dem_commands;
 mod render_command;
 mod run_command;
+mod score_command;
 mod tradeoff_command;
 
 use std::path::PathBuf;
@@ -63,6 +64,8 @@ enum Command {
     /// Run a scene at several particle spacings and time steps: wall time against error
     /// (DIR/tradeoff.csv, DIR/tradeoff.png).
     Tradeoff(tradeoff_command::TradeoffArgs),
+    /// Score a simulated footprint against a mapped lava flow: Jaccard, Dice, areas.
+    Score(score_command::ScoreArgs),
     /// Generate a synthetic terrain (paper-cone, plane, incline).
     Terrain {
         #[arg(value_enum)]
@@ -109,6 +112,7 @@ pub fn main() -> ExitCode {
         } => run_command::run(&scene, out.as_ref(), quick, resume, cli.quiet),
         Command::Render(args) => render_command::render(&args, cli.quiet),
         Command::Bench(args) => bench_command::bench(&args),
+        Command::Score(args) => score_command::run(&args),
         Command::Tradeoff(args) => tradeoff_command::tradeoff(&args, cli.quiet),
         Command::Terrain { kind, output, opts } => {
             dem_commands::terrain(kind, &output, &opts, cli.quiet)

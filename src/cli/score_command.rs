@@ -1,0 +1,67 @@
+//! `score`: a simulated footprint or thickness against a mapped lava flow
+//! ([`lavascape::validation::score`]).
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+use lavascape::validation::{ScoreOptions, score};
+
+use crate::cli::dem_commands::load;
+
+#[derive(Args, Debug)]
+pub struct ScoreArgs {
+    /// The simulated raster (e.g. a run's thickness.tif or eruption_K/footprint.tif).
+    sim: PathBuf,
+    /// The mapped flow: a 0/1 mask (e.g. lavaflow_mask.asc) or a thickness raster.
+    real: PathBuf,
+    /// A simulated cell is lava where its value exceeds this (metres for a thickness).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    sim_threshold: f64,
+    /// A mapped cell is lava where its value exceeds this.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    real_threshold: f64,
+    /// Machine-readable output.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: &ScoreArgs) -> Result<()> {
+    let sim = load(&a.sim, &Default::default())?.dem;
+    let real = load(&a.real, &Default::default())?.dem;
+    let s = score(
+        &sim,
+        &real,
+        &ScoreOptions {
+            sim_threshold: a.sim_threshold,
+            real_threshold: a.real_threshold,
+        },
+    )
+    .map_err(|e| anyhow::anyhow!("{} vs {}: {e}", a.sim.display(), a.real.display()))?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&s)?);
+        return Ok(());
+    }
+    println!(
+        "Jaccard {:.4} (Q-LavHA fitting index), Dice {:.4}, sensitivity {:.4}, precision {:.4}",
+        s.jaccard, s.dice, s.sensitivity, s.precision
+    );
+    println!(
+        "cells: {} lava in both, {} simulated only, {} mapped only, {} neither ({} compared{})",
+        s.true_positive,
+        s.false_positive,
+        s.false_negative,
+        s.true_negative,
+        s.cells_compared,
+        if s.resampled {
+            ", simulation resampled onto the mapped grid"
+        } else {
+            ""
+        }
+    );
+    println!(
+        "areas: simulated {:.0} m^2, mapped {:.0} m^2, overlap {:.0} m^2; underestimation {:.4}, overestimation {:.4}",
+        s.sim_area_m2, s.real_area_m2, s.overlap_area_m2, s.underestimation, s.overestimation
+    );
+    Ok(())
+}

@@ -1,0 +1,9 @@
+//! The validation stage: simulated lava against mapped lava flows.
+//!
+//! Reads: rasters (a simulated thickness or footprint, a mapped outline as a 0/1 mask).
+//! Returns: scores; writes nothing. Files: `score` (Jaccard and friends, resampling onto the
+//! mapped grid).
+
+pub mod score;
+
+pub use score::{Score, ScoreOptions, score};

@@ -1,0 +1,71 @@
+//! `lavascape score` through the CLI: hand-made ASCII grids on different grids with known
+//! answers, the JSON fields, and the real Piton mask against itself.
+
+mod common;
+
+use common::lavascape;
+
+/// An ESRI ASCII grid from rows of 0/1 (first row north).
+fn asc(xll: f64, yll: f64, cell: f64, rows: &[&str]) -> String {
+    let mut s = format!(
+        "ncols {}\nnrows {}\nxllcorner {xll}\nyllcorner {yll}\ncellsize {cell}\nNODATA_value -9999\n",
+        rows[0].len(),
+        rows.len()
+    );
+    for r in rows {
+        let line: Vec<String> = r.chars().map(|c| c.to_string()).collect();
+        s.push_str(&line.join(" "));
+        s.push('\n');
+    }
+    s
+}
+
+#[test]
+fn score_resamples_a_finer_simulation_and_reports_json() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    // Mapped: 3 x 3 cells of 10 m from (0, 0); lava in an L shape (5 cells).
+    let real = asc(0.0, 0.0, 10.0, &["100", "100", "111"]);
+    // Simulated: 6 x 6 cells of 5 m over the same area; lava covering the west column and
+    // the centre cell of the real grid (each real cell centre falls in a sim cell).
+    let sim = asc(
+        0.0,
+        0.0,
+        5.0,
+        &["110000", "110000", "111100", "111100", "110000", "110000"],
+    );
+    let (rp, sp) = (dir.path().join("real.asc"), dir.path().join("sim.asc"));
+    std::fs::write(&rp, real).expect("write");
+    std::fs::write(&sp, sim).expect("write");
+    let o = lavascape(&[
+        "score",
+        sp.to_str().expect("u"),
+        rp.to_str().expect("u"),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    // Real lava: (0,0), (0,1), (0,2), (1,2), (2,2). Sim at real centres: west column and
+    // the centre (1,1). TP 3, FP 1 (centre), FN 2 ((1,2), (2,2)), TN 3.
+    assert_eq!(v["true_positive"], 3);
+    assert_eq!(v["false_positive"], 1);
+    assert_eq!(v["false_negative"], 2);
+    assert_eq!(v["true_negative"], 3);
+    assert_eq!(v["resampled"], true);
+    assert_eq!(v["jaccard"].as_f64(), Some(0.5));
+    assert_eq!(v["real_area_m2"].as_f64(), Some(500.0));
+}
+
+#[test]
+fn the_mapped_piton_flow_scores_one_against_itself() {
+    let Some(t) = common::terrains() else {
+        return;
+    };
+    let mask = t.join("piton-de-la-fournaise/lavaflow_mask.asc");
+    let m = mask.to_str().expect("u");
+    let o = lavascape(&["score", m, m, "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["jaccard"].as_f64(), Some(1.0));
+    assert!(v["real_area_m2"].as_f64().expect("area") > 1e5, "{v}");
+    assert_eq!(v["false_positive"], 0);
+}
