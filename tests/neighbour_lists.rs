@@ -124,3 +124,40 @@ fn a_state_with_dormant_particles_resumes_bit_for_bit_on_any_thread_count() {
     };
     assert_eq!(go(1), go(2));
 }
+
+#[test]
+fn a_vent_under_dormant_crust_emits_on_top_of_it() {
+    use lavascape::particles::{Emitter, Schedule, VentShape};
+    let mut s = block_with_dormant_bed();
+    assert_eq!(s.dormant_count(), 200);
+    let bed = s.all_particles();
+    let k = (0..bed.len())
+        .find(|&k| bed.id[k] == 3000 + 50)
+        .expect("a bed particle");
+    let p = bed.pos[k];
+    let mut e = Emitter::new(
+        VentShape::Points(vec![[p[0], p[1]]]),
+        Schedule::Bursts {
+            per_burst: 1,
+            interval: 1000.0,
+        },
+        1000.0,
+        1.0,
+        5_000_000,
+    );
+    assert_eq!(e.emit(&mut s, 0.5), 1);
+    let all = s.all_particles();
+    let q = (0..all.len())
+        .find(|&k| all.id[k] == 5_000_000)
+        .expect("emitted");
+    let nearest = (0..all.len())
+        .filter(|&k| k != q)
+        .map(|k| {
+            (0..3)
+                .map(|d| (all.pos[k][d] - all.pos[q][d]).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .fold(f64::INFINITY, f64::min);
+    assert!(nearest >= 0.9, "placed {nearest} from a dormant particle");
+}

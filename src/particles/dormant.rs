@@ -107,6 +107,21 @@ impl Dormant {
         found
     }
 
+    /// Positions of the dormant particles whose (x, y) lies in the box.
+    pub fn positions_in_box(&self, lo: [f64; 2], hi: [f64; 2]) -> Vec<[f64; 3]> {
+        let mut out = Vec::new();
+        if let Some(grid) = &self.grid {
+            grid.for_each_in_box(lo, hi, |j| {
+                let p = self.particles.pos[j];
+                if !self.gone[j] && p[0] >= lo[0] && p[0] <= hi[0] && p[1] >= lo[1] && p[1] <= hi[1]
+                {
+                    out.push(p);
+                }
+            });
+        }
+        out
+    }
+
     /// Takes particles `idx` out (marking them gone) with their temperatures cooled to `now`.
     pub fn take(&mut self, idx: &[usize], now: f64, k_ha: f64, k_hg: f64) -> Particles {
         let mut out = Particles::default();
@@ -162,6 +177,11 @@ mod tests {
         assert!((back.temp[0] - 800.0 * (-k * 1000.0).exp()).abs() < 1e-9);
         assert_eq!(d.len(), 2);
         assert!(d.near(&[[4.0, 0.5, 0.0]]).is_empty(), "gone is gone");
+        assert_eq!(d.positions_in_box([-1.0, -1.0], [11.0, 1.0]).len(), 2);
+        assert_eq!(
+            d.positions_in_box([9.0, -1.0], [11.0, 1.0]),
+            vec![[10.0, 0.0, 0.0]]
+        );
         // The snapshot holds the two still dormant, cooled to the time asked.
         let s = d.snapshot_at(100.0, 8e-5, 1e-6);
         assert_eq!(s.len(), 2);

@@ -79,6 +79,26 @@ impl CellGrid {
         c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
     }
 
+    /// Calls `f(j)` for every particle index j in the cells that overlap the box
+    /// `lo..=hi` (x, y only; all heights).
+    pub fn for_each_in_box(&self, lo: [f64; 2], hi: [f64; 2], mut f: impl FnMut(usize)) {
+        if self.start.is_empty() {
+            return;
+        }
+        let a = self.coords(&[lo[0], lo[1], self.origin[2]]);
+        let b = self.coords(&[hi[0], hi[1], self.origin[2]]);
+        for z in 0..self.dims[2] {
+            for y in a[1]..=b[1] {
+                let row = self.dims[0] * (y + self.dims[1] * z);
+                let s = self.start[row + a[0]] as usize;
+                let e = self.start[row + b[0] + 1] as usize;
+                for j in s..e {
+                    f(j);
+                }
+            }
+        }
+    }
+
     /// Calls `f(j)` for every particle index j (in sorted order) in the 27 cells around `p`.
     /// Indices refer to the particle arrays *after* they were permuted by `build`'s order.
     #[inline]

@@ -301,6 +301,19 @@ impl Simulation {
         std::borrow::Cow::Owned(all)
     }
 
+    /// Positions of every particle, active or dormant, whose (x, y) lies in the box.
+    pub fn positions_in_box(&self, lo: [f64; 2], hi: [f64; 2]) -> Vec<[f64; 3]> {
+        let mut out: Vec<[f64; 3]> = self
+            .particles
+            .pos
+            .iter()
+            .filter(|p| p[0] >= lo[0] && p[0] <= hi[0] && p[1] >= lo[1] && p[1] <= hi[1])
+            .copied()
+            .collect();
+        out.extend(self.dormant.positions_in_box(lo, hi));
+        out
+    }
+
     /// Number of particles, active and dormant.
     pub fn len(&self) -> usize {
         self.particles.len() + self.dormant.len()

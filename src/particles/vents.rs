@@ -147,13 +147,7 @@ impl Emitter {
                 hi[k] = hi[k].max(s[k] + c);
             }
         }
-        let mut near: Vec<[f64; 3]> = sim
-            .particles
-            .pos
-            .iter()
-            .filter(|p| p[0] >= lo[0] && p[0] <= hi[0] && p[1] >= lo[1] && p[1] <= hi[1])
-            .copied()
-            .collect();
+        let mut near = sim.positions_in_box(lo, hi);
         let min_d2 = (0.9 * c) * (0.9 * c);
         let free = |near: &[[f64; 3]], q: [f64; 3]| {
             near.iter()
