@@ -129,3 +129,77 @@ fn bad_scenes_fail_before_any_work() {
         assert!(!out.join("report.json").exists());
     }
 }
+
+/// Physical schedules: a volume over a duration erupts that volume; a rate schedule emits the
+/// integral of its rates; bad schedules are refused with the key named.
+#[test]
+fn physical_schedules_erupt_their_volume() {
+    use lavascape::campaign::run::{load_terrain, units};
+    use lavascape::campaign::{RunOptions, Scene, run_eruption};
+    let base = std::path::Path::new(".");
+    let run = |eruption: &str| {
+        let text = format!(
+            "[terrain]\nsynthetic = \"plane\"\nsize = 60\n[model]\nspacing_m = 0.5\n[[eruption]]\n{eruption}"
+        );
+        let scene = Scene::from_toml(&text, base).expect("scene");
+        let dem = load_terrain(&scene).expect("dem");
+        let u = units(&scene, &dem).expect("units");
+        let (_, _, r) = run_eruption(
+            &scene,
+            0,
+            &dem,
+            &RunOptions::default(),
+            None,
+            &mut |_| {},
+            &mut |_, _, _| Ok(()),
+        )
+        .expect("run");
+        (r, u)
+    };
+    // 20 m^3 over 20 s from one vent; the run lasts long enough for all of it.
+    let (r, u) = run("vent_cell = [30, 30]\nvolume_m3 = 20.0\nduration_s = 20.0\nsteps = 3000\n");
+    assert!(20.0 / u.time_s < 3000.0, "the run outlasts the emission");
+    assert!(
+        (r.erupted_volume_m3 - 20.0).abs() <= u.particle_volume_m3,
+        "erupted {} m^3",
+        r.erupted_volume_m3
+    );
+    // Two vents, [1, 0, 2] m^3/s for 5 s each, split = "total": 15 m^3 in all.
+    let (r, u) = run(
+        "vents = [[20.0, 30.0], [40.0, 30.0]]\nrate_m3_s = [1.0, 0.0, 2.0]\nrate_interval_s = 5.0\nsplit = \"total\"\nsteps = 3000\n",
+    );
+    assert!(15.0 / u.time_s < 3000.0);
+    assert!(
+        (r.erupted_volume_m3 - 15.0).abs() <= u.particle_volume_m3,
+        "erupted {} m^3",
+        r.erupted_volume_m3
+    );
+    // The same per vent: twice that.
+    let (r, u) = run(
+        "vents = [[20.0, 30.0], [40.0, 30.0]]\nrate_m3_s = [1.0, 0.0, 2.0]\nrate_interval_s = 5.0\nsteps = 3000\n",
+    );
+    assert!((r.erupted_volume_m3 - 30.0).abs() <= u.particle_volume_m3);
+    for (bad, says) in [
+        (
+            "rate_m3_s = [1.0, -2.0]\nrate_interval_s = 5.0\n",
+            "rate_m3_s[1] = -2",
+        ),
+        (
+            "rate_m3_s = [1.0, nan]\nrate_interval_s = 5.0\n",
+            "rate_m3_s[1] = NaN",
+        ),
+        ("rate_m3_s = [1.0, 2.0]\n", "needs rate_interval_s"),
+        ("rate_m3_s = []\nrate_interval_s = 5.0\n", "empty"),
+        ("volume_m3 = 10.0\n", "volume_m3 and duration_s"),
+        (
+            "volume_m3 = 10.0\nduration_s = 5.0\nrate_m3_s = 1.0\n",
+            "one emission schedule",
+        ),
+    ] {
+        let text = format!(
+            "[terrain]\nsynthetic = \"plane\"\n[[eruption]]\nvent_cell = [10, 10]\nsteps = 100\n{bad}"
+        );
+        let e = Scene::from_toml(&text, base).expect_err(bad);
+        assert!(e.to_string().contains(says), "{bad}: {e}");
+    }
+}

@@ -11,7 +11,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::campaign::checkpoint::InProgress;
-use crate::campaign::scene::{EruptionSpec, Scene};
+use crate::campaign::scene::{EruptionSpec, RateSpec, Scene, Split};
 use crate::campaign::units::Units;
 use crate::dem::{self, ReadOptions};
 use crate::error::{Error, Result};
@@ -154,26 +154,11 @@ pub fn emitter(
             )));
         }
     }
-    let schedule = match (e.particles_per_burst, e.burst_interval_steps, e.rate_m3_s) {
-        (Some(n), Some(k), _) => Schedule::Bursts {
-            per_burst: n,
-            interval: k,
-        },
-        (_, _, Some(rate)) => {
-            let per_vent = units.particle_rate(rate);
-            let vents = match &shape {
-                VentShape::Points(p) => p.len() as f64,
-                VentShape::Fissure(..) => 1.0,
-            };
-            Schedule::Rate(per_vent * vents)
-        }
-        _ => {
-            return Err(Error::invalid(format!(
-                "eruption {}: no emission schedule",
-                index + 1
-            )));
-        }
+    let vents = match &shape {
+        VentShape::Points(p) => p.len() as f64,
+        VentShape::Fissure(..) => 1.0,
     };
+    let schedule = schedule(e, units, vents, index)?;
     let until = e.emission_steps.unwrap_or(e.steps).min(e.steps);
     Ok(Emitter::new(
         shape,
@@ -188,16 +173,55 @@ pub fn emitter(
 /// gather buffers (about 130 B).
 pub const BYTES_PER_PARTICLE: u64 = 256;
 
+/// The emission schedule of an eruption in model units (`vents`: how many point vents; a
+/// fissure counts as one). Rates in m^3/s apply to each vent unless `split = "total"`.
+pub fn schedule(e: &EruptionSpec, units: &Units, vents: f64, index: usize) -> Result<Schedule> {
+    let per_vent = |rate: f64| match e.split {
+        Split::Each => units.particle_rate(rate) * vents,
+        Split::Total => units.particle_rate(rate),
+    };
+    if let (Some(n), Some(k)) = (e.particles_per_burst, e.burst_interval_steps) {
+        return Ok(Schedule::Bursts {
+            per_burst: n,
+            interval: k,
+        });
+    }
+    match (&e.rate_m3_s, e.volume_m3, e.duration_s) {
+        (Some(RateSpec::One(r)), _, _) => Ok(Schedule::Rate(per_vent(*r))),
+        (Some(RateSpec::Schedule(rates)), _, _) => Ok(Schedule::Rates {
+            rates: rates.iter().map(|&r| per_vent(r)).collect(),
+            interval: e.rate_interval_s.unwrap_or(1.0) / units.time_s,
+        }),
+        (None, Some(v), Some(d)) => Ok(Schedule::Rates {
+            // A total volume: divided among the vents whatever `split` says.
+            rates: vec![units.particle_rate(v / d)],
+            interval: d / units.time_s,
+        }),
+        _ => Err(Error::invalid(format!(
+            "eruption {}: no emission schedule",
+            index + 1
+        ))),
+    }
+}
+
 /// The most particles an eruption's schedule can emit.
 pub fn max_particles(e: &EruptionSpec, units: &Units) -> f64 {
     let emit = e.emission_steps.unwrap_or(e.steps).min(e.steps);
-    match (e.particles_per_burst, e.burst_interval_steps, e.rate_m3_s) {
-        (Some(n), Some(k), _) => n as f64 * (emit / k).ceil(),
-        (_, _, Some(r)) => {
-            let vents = e.vents.as_ref().map_or(1, Vec::len) as f64;
-            units.particle_rate(r) * emit * vents
+    let vents = e.vents.as_ref().map_or(1, Vec::len) as f64;
+    match schedule(e, units, vents, 0) {
+        Ok(Schedule::Bursts {
+            per_burst,
+            interval,
+        }) => per_burst as f64 * (emit / interval).ceil(),
+        Ok(Schedule::Rate(r)) => r * emit,
+        Ok(Schedule::Rates { rates, interval }) => {
+            let full = (emit / interval).floor() as usize;
+            rates.iter().take(full).sum::<f64>() * interval
+                + rates
+                    .get(full)
+                    .map_or(0.0, |r| r * (emit - full as f64 * interval))
         }
-        _ => 0.0,
+        Err(_) => 0.0,
     }
 }
 

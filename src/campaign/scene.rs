@@ -15,8 +15,12 @@
 //! [[eruption]]
 //! vent = [100.0, 100.0]                   # map coordinates; or vent_cell = [col, row],
 //!                                         # vents = [[x, y], ...], fissure = [[x, y], [x, y]]
-//! particles_per_burst = 25
-//! burst_interval_steps = 250
+//! particles_per_burst = 25               # the paper's schedule; or, in physical units:
+//! burst_interval_steps = 250              #   rate_m3_s = 5.0 (per vent; split = "total"
+//!                                         #   divides it among vents), or a schedule
+//!                                         #   rate_m3_s = [5.0, 12.0, 3.0] with
+//!                                         #   rate_interval_s = 3600, or
+//!                                         #   volume_m3 = 1e5 with duration_s = 7200
 //! steps = 1006000                         # model time units (the paper's steps at dt = 1)
 //! temperature = 1000
 //! [output]
@@ -125,14 +129,44 @@ pub struct EruptionSpec {
     pub fissure: Option<[[f64; 2]; 2]>,
     pub particles_per_burst: Option<u32>,
     pub burst_interval_steps: Option<f64>,
-    /// Volume rate per vent, m^3/s (converted with the unit system of `units`).
-    pub rate_m3_s: Option<f64>,
+    /// Volume rate, m^3/s (converted with the unit system of `units`): one number, or a
+    /// schedule `[r0, r1, ...]` of rates that each last `rate_interval_s` seconds (emission
+    /// ends after the last). Per vent unless `split = "total"`.
+    pub rate_m3_s: Option<RateSpec>,
+    /// Seconds each rate of a `rate_m3_s` schedule lasts.
+    pub rate_interval_s: Option<f64>,
+    /// Erupted volume, m^3, emitted at a steady rate over `duration_s` seconds (instead of
+    /// `rate_m3_s`).
+    pub volume_m3: Option<f64>,
+    pub duration_s: Option<f64>,
+    /// How a rate applies to several vents: "each" (default) or "total" (divided among them).
+    #[serde(default)]
+    pub split: Split,
     /// Length of the eruption's run, model time units (the paper's steps at dt = 1).
     pub steps: f64,
     /// When emission stops, model time units (default: `steps`).
     pub emission_steps: Option<f64>,
     /// Vent temperature (default: the model's t_max).
     pub temperature: Option<f64>,
+}
+
+/// `rate_m3_s = 5.0` or `rate_m3_s = [5.0, 12.0, 3.0]`.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum RateSpec {
+    One(f64),
+    Schedule(Vec<f64>),
+}
+
+/// How a volume rate applies to several vents.
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Split {
+    /// Every vent erupts the rate.
+    #[default]
+    Each,
+    /// The rate is the total, divided equally among the vents.
+    Total,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -227,6 +261,71 @@ pub fn with_suggestion(message: &str) -> String {
     }
 }
 
+fn positive(v: f64) -> bool {
+    v.is_finite() && v > 0.0
+}
+
+impl EruptionSpec {
+    /// Exactly one emission schedule, with valid values.
+    fn check_schedule(&self, n: usize) -> Result<()> {
+        let bursts = self.particles_per_burst.is_some() || self.burst_interval_steps.is_some();
+        let volume = self.volume_m3.is_some() || self.duration_s.is_some();
+        let given = [bursts, self.rate_m3_s.is_some(), volume]
+            .iter()
+            .filter(|g| **g)
+            .count();
+        let bad = |what: String| Err(Error::invalid(format!("eruption {n}: {what}")));
+        if given != 1 {
+            return bad("give one emission schedule: particles_per_burst with burst_interval_steps, or rate_m3_s (a number or a list with rate_interval_s), or volume_m3 with duration_s".into());
+        }
+        if bursts {
+            match (self.particles_per_burst, self.burst_interval_steps) {
+                (Some(p), Some(i)) if p > 0 && positive(i) => {}
+                _ => return bad("give particles_per_burst and burst_interval_steps (both positive), or a positive rate_m3_s".into()),
+            }
+        }
+        match &self.rate_m3_s {
+            Some(RateSpec::One(r)) if !positive(*r) => {
+                return bad(format!("rate_m3_s = {r} m^3/s: give a positive rate_m3_s"));
+            }
+            Some(RateSpec::Schedule(rates)) => {
+                if rates.is_empty() {
+                    return bad("the rate_m3_s schedule is empty".into());
+                }
+                if let Some((k, r)) = rates
+                    .iter()
+                    .enumerate()
+                    .find(|(_, r)| !(r.is_finite() && **r >= 0.0))
+                {
+                    return bad(format!(
+                        "rate_m3_s[{k}] = {r}: every rate of the schedule must be >= 0 m^3/s"
+                    ));
+                }
+                if !rates.iter().any(|r| *r > 0.0) {
+                    return bad("every rate of the rate_m3_s schedule is 0".into());
+                }
+                if !self.rate_interval_s.is_some_and(positive) {
+                    return bad(
+                        "a rate_m3_s schedule needs rate_interval_s > 0 (seconds per rate)".into(),
+                    );
+                }
+            }
+            _ => {}
+        }
+        if self.rate_interval_s.is_some() && !matches!(self.rate_m3_s, Some(RateSpec::Schedule(_)))
+        {
+            return bad("rate_interval_s goes with a rate_m3_s list".into());
+        }
+        if volume {
+            match (self.volume_m3, self.duration_s) {
+                (Some(v), Some(d)) if positive(v) && positive(d) => {}
+                _ => return bad("give volume_m3 and duration_s, both positive".into()),
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Scene {
     /// Reads and checks a scene file.
     pub fn load(path: &Path) -> Result<Scene> {
@@ -284,15 +383,7 @@ impl Scene {
                     e.steps
                 )));
             }
-            match (e.particles_per_burst, e.burst_interval_steps, e.rate_m3_s) {
-                (Some(p), Some(i), None) if p > 0 && i.is_finite() && i > 0.0 => {}
-                (None, None, Some(r)) if r.is_finite() && r > 0.0 => {}
-                _ => {
-                    return Err(Error::invalid(format!(
-                        "eruption {n}: give particles_per_burst and burst_interval_steps (both positive), or a positive rate_m3_s"
-                    )));
-                }
-            }
+            e.check_schedule(n)?;
             if let Some(t) = e.temperature
                 && !(t.is_finite() && t >= 0.0)
             {

@@ -14,12 +14,15 @@ pub enum VentShape {
 }
 
 /// How much lava comes out when.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Schedule {
     /// `per_burst` particles every `interval` model time units (the paper: 25 every 250).
     Bursts { per_burst: u32, interval: f64 },
     /// A steady rate, particles per model time unit.
     Rate(f64),
+    /// Piecewise-constant rates (particles per model time unit), each for `interval` model
+    /// time units from t = 0; nothing after the last.
+    Rates { rates: Vec<f64>, interval: f64 },
 }
 
 /// An emitter: a vent shape, a schedule, the lava temperature and when emission stops.
@@ -116,22 +119,40 @@ impl Emitter {
     pub fn emit(&mut self, sim: &mut Simulation, dt: f64) -> u64 {
         let t = sim.time;
         if t < self.until {
-            match self.schedule {
+            let step = dt.min(self.until - t);
+            let owed = match &self.schedule {
                 Schedule::Bursts {
                     per_burst,
                     interval,
                 } => {
                     while self.next_burst <= t && self.next_burst < self.until {
-                        self.pending += per_burst as u64;
+                        self.pending += *per_burst as u64;
                         self.next_burst += interval.max(1e-9);
                     }
+                    0.0
                 }
-                Schedule::Rate(rate) => {
-                    self.accumulated += rate * dt.min(self.until - t);
-                    let whole = self.accumulated.floor();
-                    self.pending += whole as u64;
-                    self.accumulated -= whole;
+                Schedule::Rate(rate) => rate * step,
+                Schedule::Rates { rates, interval } => {
+                    // The exact integral of the piecewise rate over [t, t + step].
+                    let (a, b) = (t, t + step);
+                    let iv = interval.max(1e-9);
+                    let mut sum = 0.0;
+                    let mut k = (a / iv).floor().max(0.0) as usize;
+                    while k < rates.len() && (k as f64) * iv < b {
+                        let lo = a.max(k as f64 * iv);
+                        let hi = b.min((k + 1) as f64 * iv);
+                        sum += rates[k] * (hi - lo).max(0.0);
+                        k += 1;
+                    }
+                    sum
                 }
+            };
+            if owed > 0.0 {
+                self.accumulated += owed;
+                // A sum of step integrals that should be a whole number may fall 1 ulp short.
+                let whole = (self.accumulated + 1e-9).floor();
+                self.pending += whole as u64;
+                self.accumulated -= whole;
             }
         }
         if self.pending == 0 {
@@ -221,6 +242,34 @@ mod tests {
         };
         assert_eq!((near([10.0, 10.0]), near([40.0, 40.0])), (5, 5));
         assert!(s.particles.temp.iter().all(|&t| t == 900.0));
+    }
+
+    #[test]
+    fn a_rate_schedule_emits_the_integral_of_its_rates() {
+        // 0.2 particles per unit for 50 units, none for 50, 0.1 for 50: 10, 0, 5.
+        let mut s = sim();
+        let mut e = Emitter::new(
+            VentShape::Fissure([5.0, 30.0], [55.0, 30.0]),
+            Schedule::Rates {
+                rates: vec![0.2, 0.0, 0.1],
+                interval: 50.0,
+            },
+            1000.0,
+            1000.0,
+            0,
+        );
+        let mut at = Vec::new();
+        let dt = 0.3;
+        while s.time < 200.0 {
+            e.emit(&mut s, dt);
+            s.time += dt;
+            for mark in [50.0, 100.0, 150.0, 200.0] {
+                if (s.time - mark).abs() < dt / 2.0 {
+                    at.push(e.emitted);
+                }
+            }
+        }
+        assert_eq!(at, vec![10, 10, 15, 15]);
     }
 
     #[test]
