@@ -69,3 +69,53 @@ fn the_mapped_piton_flow_scores_one_against_itself() {
     assert!(v["real_area_m2"].as_f64().expect("area") > 1e5, "{v}");
     assert_eq!(v["false_positive"], 0);
 }
+
+/// The real Piton scene (`examples/piton_eruption.toml`, its first 5,000 model units with
+/// `--quick`) runs and its footprint is scored against the mapped flow: it starts where the
+/// mapped flow starts (most simulated lava cells are in it).
+#[test]
+fn the_piton_scene_runs_and_scores_against_the_mapped_flow() {
+    let Some(t) = common::terrains() else {
+        return;
+    };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = dir.path().join("piton");
+    let o = lavascape(&[
+        "run",
+        root.join("examples/piton_eruption.toml")
+            .to_str()
+            .expect("u"),
+        "--quick",
+        "--out",
+        out.to_str().expect("u"),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).expect("report"))
+            .expect("json");
+    let e = &report["eruptions"][0];
+    assert!(e["volume_error"].as_f64().expect("ve") < 1e-3);
+    assert_eq!(e["particles_lost"], 0);
+    let map = dir.path().join("agreement.png");
+    let o = lavascape(&[
+        "score",
+        out.join("thickness.tif").to_str().expect("u"),
+        t.join("piton-de-la-fournaise/lavaflow_mask.asc")
+            .to_str()
+            .expect("u"),
+        "--sim-threshold",
+        "0.15",
+        "--map",
+        map.to_str().expect("u"),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let precision = s["precision"].as_f64().expect("precision");
+    let jaccard = s["jaccard"].as_f64().expect("jaccard");
+    assert!(precision > 0.3, "precision {precision}");
+    assert!(jaccard > 0.03 && jaccard < 1.0, "jaccard {jaccard}");
+    assert!(image::open(&map).is_ok(), "agreement map written");
+}

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use lavascape::validation::{ScoreOptions, score};
+use lavascape::validation::{ScoreOptions, agreement_map, score_cells};
 
 use crate::cli::dem_commands::load;
 
@@ -24,12 +24,16 @@ pub struct ScoreArgs {
     /// Machine-readable output.
     #[arg(long)]
     json: bool,
+    /// Also draw the agreement (green both, orange simulated only, blue mapped only) to
+    /// this PNG, cropped to the lava.
+    #[arg(long)]
+    map: Option<PathBuf>,
 }
 
 pub fn run(a: &ScoreArgs) -> Result<()> {
     let sim = load(&a.sim, &Default::default())?.dem;
     let real = load(&a.real, &Default::default())?.dem;
-    let s = score(
+    let (s, cells) = score_cells(
         &sim,
         &real,
         &ScoreOptions {
@@ -38,6 +42,10 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
         },
     )
     .map_err(|e| anyhow::anyhow!("{} vs {}: {e}", a.sim.display(), a.real.display()))?;
+    if let Some(path) = &a.map {
+        let img = agreement_map(&cells, real.cols(), 900);
+        lavascape::campaign::outputs::write_png(path, &img)?;
+    }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&s)?);
         return Ok(());

@@ -6,4 +6,4 @@
 
 pub mod score;
 
-pub use score::{Score, ScoreOptions, score};
+pub use score::{Agreement, Score, ScoreOptions, agreement_map, score, score_cells};

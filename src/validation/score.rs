@@ -75,9 +75,29 @@ fn ratio(a: u64, b: u64) -> f64 {
     if b == 0 { 0.0 } else { a as f64 / b as f64 }
 }
 
+/// Per-cell agreement on the real raster's grid (row-major).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Agreement {
+    /// Real nodata: not compared.
+    Unknown,
+    Neither,
+    Both,
+    SimOnly,
+    RealOnly,
+}
+
 /// Scores `sim` against `real`. Refuses rasters in different known CRSs (reproject one
 /// first, e.g. `gdalwarp -t_srs`).
 pub fn score(sim: &Heightfield, real: &Heightfield, opts: &ScoreOptions) -> Result<Score> {
+    score_cells(sim, real, opts).map(|(s, _)| s)
+}
+
+/// [`score`] and the agreement of every cell of the real grid.
+pub fn score_cells(
+    sim: &Heightfield,
+    real: &Heightfield,
+    opts: &ScoreOptions,
+) -> Result<(Score, Vec<Agreement>)> {
     if let (Some(a), Some(b)) = (sim.crs.epsg, real.crs.epsg)
         && a != b
     {
@@ -87,11 +107,13 @@ pub fn score(sim: &Heightfield, real: &Heightfield, opts: &ScoreOptions) -> Resu
     }
     let same = same_grid(sim, real);
     let (mut tp, mut fp, mut fnn, mut tn) = (0u64, 0u64, 0u64, 0u64);
+    let mut cells = vec![Agreement::Unknown; real.rows() * real.cols()];
     for row in 0..real.rows() {
         for col in 0..real.cols() {
             let Some(r) = real.get(col, row) else {
                 continue;
             };
+            let cell = &mut cells[row * real.cols() + col];
             let s = if same {
                 sim.get(col, row)
             } else {
@@ -107,16 +129,28 @@ pub fn score(sim: &Heightfield, real: &Heightfield, opts: &ScoreOptions) -> Resu
             };
             let is_sim = s.is_some_and(|v| v > opts.sim_threshold);
             let is_real = r > opts.real_threshold;
-            match (is_sim, is_real) {
-                (true, true) => tp += 1,
-                (true, false) => fp += 1,
-                (false, true) => fnn += 1,
-                (false, false) => tn += 1,
-            }
+            *cell = match (is_sim, is_real) {
+                (true, true) => {
+                    tp += 1;
+                    Agreement::Both
+                }
+                (true, false) => {
+                    fp += 1;
+                    Agreement::SimOnly
+                }
+                (false, true) => {
+                    fnn += 1;
+                    Agreement::RealOnly
+                }
+                (false, false) => {
+                    tn += 1;
+                    Agreement::Neither
+                }
+            };
         }
     }
     let cell = real.transform.cell_width.abs() * real.transform.cell_height.abs();
-    Ok(Score {
+    let score = Score {
         true_positive: tp,
         false_positive: fp,
         false_negative: fnn,
@@ -133,6 +167,54 @@ pub fn score(sim: &Heightfield, real: &Heightfield, opts: &ScoreOptions) -> Resu
         underestimation: ratio(fnn, tp + fnn),
         overestimation: ratio(fp, tp + fnn),
         resampled: !same,
+    };
+    Ok((score, cells))
+}
+
+/// Colours of [`agreement_map`]: both, simulated only, mapped only, neither, unknown.
+pub const AGREEMENT_COLOURS: [[u8; 3]; 5] = [
+    [40, 170, 70],
+    [240, 140, 30],
+    [50, 100, 220],
+    [235, 235, 235],
+    [255, 255, 255],
+];
+
+/// A picture of the agreement, cropped to the lava cells with a margin of 10 cells, each
+/// cell a square of pixels (the largest that keeps the image within `max_width`, at least
+/// 1): green both, orange simulated only, blue mapped only.
+pub fn agreement_map(cells: &[Agreement], cols: usize, max_width: u32) -> image::RgbImage {
+    let rows = cells.len() / cols.max(1);
+    let lava = |a: &Agreement| {
+        matches!(
+            a,
+            Agreement::Both | Agreement::SimOnly | Agreement::RealOnly
+        )
+    };
+    let (mut c0, mut c1, mut r0, mut r1) = (cols, 0, rows, 0);
+    for (k, a) in cells.iter().enumerate() {
+        if lava(a) {
+            let (c, r) = (k % cols, k / cols);
+            (c0, c1, r0, r1) = (c0.min(c), c1.max(c), r0.min(r), r1.max(r));
+        }
+    }
+    if c0 > c1 {
+        (c0, c1, r0, r1) = (0, cols.saturating_sub(1), 0, rows.saturating_sub(1));
+    }
+    let (c0, r0) = (c0.saturating_sub(10), r0.saturating_sub(10));
+    let (c1, r1) = ((c1 + 10).min(cols - 1), (r1 + 10).min(rows - 1));
+    let scale = (max_width / (c1 - c0 + 1) as u32).max(1);
+    let (w, h) = ((c1 - c0 + 1) as u32 * scale, (r1 - r0 + 1) as u32 * scale);
+    image::RgbImage::from_fn(w, h, |x, y| {
+        let (c, r) = (c0 + (x / scale) as usize, r0 + (y / scale) as usize);
+        let colour = match cells[r * cols + c] {
+            Agreement::Both => AGREEMENT_COLOURS[0],
+            Agreement::SimOnly => AGREEMENT_COLOURS[1],
+            Agreement::RealOnly => AGREEMENT_COLOURS[2],
+            Agreement::Neither => AGREEMENT_COLOURS[3],
+            Agreement::Unknown => AGREEMENT_COLOURS[4],
+        };
+        image::Rgb(colour)
     })
 }
 
@@ -236,6 +318,24 @@ mod tests {
         .expect("score");
         assert_eq!(s.cells_compared, 2, "the nodata cell is not compared");
         assert_eq!((s.true_positive, s.false_negative), (1, 1));
+    }
+
+    #[test]
+    fn the_agreement_map_paints_each_class() {
+        let real = raster(30, 30, 0.0, 30.0, 1.0, |x, _| x < 15.0 && x > 12.0);
+        let sim = raster(30, 30, 0.0, 30.0, 1.0, |x, _| x < 14.0 && x > 11.0);
+        let (s, cells) = score_cells(&sim, &real, &ScoreOptions::default()).expect("score");
+        // Real columns at x = 12.5, 13.5, 14.5; simulated at 11.5, 12.5, 13.5.
+        assert_eq!(
+            (s.true_positive, s.false_positive, s.false_negative),
+            (60, 30, 30)
+        );
+        let img = agreement_map(&cells, 30, 60);
+        let count = |c: [u8; 3]| img.pixels().filter(|p| p.0 == c).count();
+        // 4 pixels per cell.
+        assert_eq!(count(AGREEMENT_COLOURS[0]), 240);
+        assert_eq!(count(AGREEMENT_COLOURS[1]), 120);
+        assert_eq!(count(AGREEMENT_COLOURS[2]), 120);
     }
 
     #[test]
