@@ -1,6 +1,7 @@
 //! Command-line interface: one clap parser for every command, one file per command group.
 
 mod bench_command;
+mod calibrate_command;
 mod dem_commands;
 mod render_command;
 mod run_command;
@@ -66,6 +67,8 @@ enum Command {
     Tradeoff(tradeoff_command::TradeoffArgs),
     /// Score a simulated footprint against a mapped lava flow: Jaccard, Dice, areas.
     Score(score_command::ScoreArgs),
+    /// Search model parameters to match a mapped flow (Nelder-Mead on log-parameters).
+    Calibrate(calibrate_command::CalibrateArgs),
     /// Generate a synthetic terrain (paper-cone, plane, incline).
     Terrain {
         #[arg(value_enum)]
@@ -113,6 +116,7 @@ pub fn main() -> ExitCode {
         Command::Render(args) => render_command::render(&args, cli.quiet),
         Command::Bench(args) => bench_command::bench(&args),
         Command::Score(args) => score_command::run(&args),
+        Command::Calibrate(args) => calibrate_command::run(&args, cli.quiet),
         Command::Tradeoff(args) => tradeoff_command::tradeoff(&args, cli.quiet),
         Command::Terrain { kind, output, opts } => {
             dem_commands::terrain(kind, &output, &opts, cli.quiet)

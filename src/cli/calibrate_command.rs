@@ -1,0 +1,105 @@
+//! `calibrate`: search model parameters against a mapped flow
+//! ([`lavascape::validation::calibrate`]).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use lavascape::campaign::Scene;
+use lavascape::validation::ScoreOptions;
+use lavascape::validation::calibrate::{CalibrationPlan, best_scene_toml, calibrate, trials_csv};
+
+use crate::cli::dem_commands::load;
+use crate::cli::run_command::QUICK_MODEL_TIME;
+
+#[derive(Args, Debug)]
+pub struct CalibrateArgs {
+    scene: PathBuf,
+    /// The mapped flow (0/1 mask or thickness raster).
+    #[arg(long)]
+    real: PathBuf,
+    /// Parameters to search, by the paper's symbols: e.g. b_v,b_d,k_ha or ground.b_v.
+    #[arg(long, value_delimiter = ',', required = true)]
+    params: Vec<String>,
+    /// Trials in all.
+    #[arg(long, default_value_t = 20)]
+    budget: usize,
+    /// Cap each eruption at 5000 model time units (rougher, faster trials).
+    #[arg(long)]
+    quick: bool,
+    /// A simulated cell is lava where the deposit is thicker than this, metres.
+    #[arg(long, default_value_t = 0.0)]
+    sim_threshold: f64,
+    /// A mapped cell is lava where its value exceeds this.
+    #[arg(long, default_value_t = 0.0)]
+    real_threshold: f64,
+    /// Output folder: trials/, trials.csv, best.toml.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
+    let scene = Scene::load(&a.scene)?;
+    let real = load(&a.real, &Default::default())?.dem;
+    if a.out.is_file() {
+        anyhow::bail!(
+            "{}: the output folder is a file; choose another --out",
+            a.out.display()
+        );
+    }
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let plan = CalibrationPlan {
+        params: a.params.clone(),
+        budget: a.budget,
+        max_model_time: a.quick.then_some(QUICK_MODEL_TIME),
+        score: ScoreOptions {
+            sim_threshold: a.sim_threshold,
+            real_threshold: a.real_threshold,
+        },
+    };
+    let names = a.params.join(", ");
+    let trials = calibrate(&scene, &real, &plan, &a.out, &|t| {
+        if !quiet {
+            eprintln!(
+                "trial {:>3}: {names} = {:?} -> Jaccard {:.4} ({:.0} s)",
+                t.index,
+                t.values
+                    .iter()
+                    .map(|v| format!("{v:.4e}"))
+                    .collect::<Vec<_>>(),
+                t.jaccard,
+                t.wall_s
+            );
+        }
+    })
+    .map_err(|e| match e {
+        lavascape::Error::Invalid(m) => lavascape::Error::format(&a.scene, m),
+        other => other,
+    })?;
+    let csv = a.out.join("trials.csv");
+    let text = trials_csv(&a.params, &trials);
+    lavascape::dem::atomic::write_atomic(&csv, |w| {
+        std::io::Write::write_all(w, text.as_bytes()).map_err(|e| lavascape::Error::io(&csv, e))
+    })?;
+    let best = trials
+        .iter()
+        .max_by(|x, y| x.jaccard.total_cmp(&y.jaccard).then(y.index.cmp(&x.index)))
+        .context("no trial ran")?;
+    let toml = best_scene_toml(&scene, &a.params, best)?;
+    let best_path = a.out.join("best.toml");
+    lavascape::dem::atomic::write_atomic(&best_path, |w| {
+        std::io::Write::write_all(w, toml.as_bytes())
+            .map_err(|e| lavascape::Error::io(&best_path, e))
+    })?;
+    if !quiet {
+        println!(
+            "best: trial {} with Jaccard {:.4} (start {:.4}); wrote {}, {}",
+            best.index,
+            best.jaccard,
+            trials[0].jaccard,
+            csv.display(),
+            best_path.display()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,303 @@
+//! Calibration: search model parameters to maximise the Jaccard index of a scene's footprint
+//! against a mapped flow.
+//!
+//! Reads: a [`Scene`] (the campaign's total deposit is scored), a mapped mask, and parameter
+//! names by the paper's symbols (`b_v`, `k_ha`, ... and `ground.b_v` for the ground table). Writes: one run per trial under `DIR/trials/`,
+//! `DIR/trials.csv` (every trial: its parameters, Jaccard, wall time) and `DIR/best.toml`
+//! (the scene with the best parameters as `[model]` overrides).
+//!
+//! Optimiser: Nelder-Mead on the logarithms of the parameters (they are all positive and
+//! span decades), starting from the scene's values with a simplex of steps of x3 along each
+//! axis; reflection 1, expansion 2, contraction 1/2, shrink 1/2; stops after `budget`
+//! trials. The n + 1 trials of the first simplex run in parallel. A trial whose parameters
+//! the model refuses (e.g. R0 > R) scores 0.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::campaign::driver::{CampaignOptions, run_campaign};
+use crate::campaign::run::RunOptions;
+use crate::campaign::scene::Scene;
+use crate::dem;
+use crate::error::{Error, Result};
+use crate::terrain::Heightfield;
+use crate::validation::score::{ScoreOptions, score};
+
+/// What to calibrate and how long.
+#[derive(Clone, Debug)]
+pub struct CalibrationPlan {
+    pub params: Vec<String>,
+    /// Trials in all (at least n + 1).
+    pub budget: usize,
+    /// Cap every eruption at this much model time (a faster, rougher calibration).
+    pub max_model_time: Option<f64>,
+    pub score: ScoreOptions,
+}
+
+/// One trial.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trial {
+    pub index: usize,
+    pub values: Vec<f64>,
+    pub jaccard: f64,
+    pub wall_s: f64,
+}
+
+/// The parameter's value in the scene's model (preset + overrides).
+fn current_value(scene: &Scene, name: &str) -> Result<f64> {
+    let p = scene.model_params()?;
+    let table = toml::Table::try_from(&p).map_err(|e| Error::invalid(e.to_string()))?;
+    let v = match name.split_once('.') {
+        Some(("ground", key)) => table
+            .get("ground")
+            .and_then(|g| g.as_table())
+            .and_then(|g| g.get(key)),
+        Some(_) => None,
+        None => table.get(name),
+    };
+    v.and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
+        .ok_or_else(|| {
+            Error::invalid(format!(
+                "--params: '{name}' is not a model parameter (use the paper's symbols, e.g. b_v, k_ha, ground.b_v)"
+            ))
+        })
+}
+
+/// `scene` with `names` set to `values` in `[model]`.
+fn with_params(scene: &Scene, names: &[String], values: &[f64]) -> Scene {
+    let mut s = scene.clone();
+    for (n, v) in names.iter().zip(values) {
+        match n.split_once('.') {
+            Some(("ground", key)) => {
+                let g = s
+                    .model
+                    .overrides
+                    .entry("ground")
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+                if let toml::Value::Table(t) = g {
+                    t.insert(key.to_string(), toml::Value::Float(*v));
+                }
+            }
+            _ => {
+                s.model.overrides.insert(n.clone(), toml::Value::Float(*v));
+            }
+        }
+    }
+    s.output.views.clear();
+    s.output.frames_every = 0;
+    s.output.animation = false;
+    s.output.particles_every = 0;
+    s.output.checkpoint_every = 0;
+    s.source = format!("{}\n# calibrate: {names:?} = {values:?}", scene.source);
+    s
+}
+
+fn evaluate(
+    scene: &Scene,
+    real: &Heightfield,
+    plan: &CalibrationPlan,
+    dir: &Path,
+    index: usize,
+    values: &[f64],
+) -> Result<Trial> {
+    let start = Instant::now();
+    let s = with_params(scene, &plan.params, values);
+    let jaccard = if s.model_params().is_err() {
+        0.0
+    } else {
+        let run_dir: PathBuf = dir.join("trials").join(format!("{index:04}"));
+        std::fs::create_dir_all(&run_dir).map_err(|e| Error::io(&run_dir, e))?;
+        let opts = CampaignOptions {
+            run: RunOptions {
+                max_model_time: plan.max_model_time,
+            },
+            ..Default::default()
+        };
+        run_campaign(&s, &run_dir, &opts, &mut |_, _| {})?;
+        let sim = dem::read_dem(&run_dir.join("thickness.tif"), &Default::default())?.dem;
+        score(&sim, real, &plan.score)?.jaccard
+    };
+    Ok(Trial {
+        index,
+        values: values.to_vec(),
+        jaccard,
+        wall_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Runs the calibration; `progress(trial)` after each trial. Returns every trial, in order.
+pub fn calibrate(
+    scene: &Scene,
+    real: &Heightfield,
+    plan: &CalibrationPlan,
+    dir: &Path,
+    progress: &(dyn Fn(&Trial) + Sync),
+) -> Result<Vec<Trial>> {
+    let n = plan.params.len();
+    if n == 0 {
+        return Err(Error::invalid("--params: name at least one parameter"));
+    }
+    if plan.budget < n + 1 {
+        return Err(Error::invalid(format!(
+            "--budget {} is less than the {} trials of the first simplex",
+            plan.budget,
+            n + 1
+        )));
+    }
+    let x0: Vec<f64> = plan
+        .params
+        .iter()
+        .map(|p| {
+            let v = current_value(scene, p)?;
+            if v > 0.0 {
+                Ok(v.ln())
+            } else {
+                Err(Error::invalid(format!(
+                    "--params: {p} = {v} is not positive; only positive parameters can be calibrated"
+                )))
+            }
+        })
+        .collect::<Result<_>>()?;
+    let step = 3f64.ln();
+    let mut simplex: Vec<Vec<f64>> = vec![x0.clone()];
+    for k in 0..n {
+        let mut x = x0.clone();
+        x[k] += step;
+        simplex.push(x);
+    }
+    let exp = |x: &[f64]| x.iter().map(|v| v.exp()).collect::<Vec<_>>();
+    // The first simplex in parallel.
+    let mut trials: Vec<Trial> = simplex
+        .par_iter()
+        .enumerate()
+        .map(|(i, x)| {
+            let t = evaluate(scene, real, plan, dir, i, &exp(x))?;
+            progress(&t);
+            Ok(t)
+        })
+        .collect::<Result<_>>()?;
+    // Nelder-Mead minimises f = -Jaccard.
+    let mut f: Vec<f64> = trials.iter().map(|t| -t.jaccard).collect();
+    let run = |x: &[f64], trials: &mut Vec<Trial>| -> Result<f64> {
+        let t = evaluate(scene, real, plan, dir, trials.len(), &exp(x))?;
+        progress(&t);
+        let v = -t.jaccard;
+        trials.push(t);
+        Ok(v)
+    };
+    while trials.len() < plan.budget {
+        let mut order: Vec<usize> = (0..=n).collect();
+        order.sort_by(|&a, &b| f[a].total_cmp(&f[b]).then(a.cmp(&b)));
+        let (best, worst, second) = (order[0], order[n], order[n - 1]);
+        let centroid: Vec<f64> = (0..n)
+            .map(|k| order[..n].iter().map(|&i| simplex[i][k]).sum::<f64>() / n as f64)
+            .collect();
+        let along = |t: f64| -> Vec<f64> {
+            (0..n)
+                .map(|k| centroid[k] + t * (simplex[worst][k] - centroid[k]))
+                .collect()
+        };
+        let xr = along(-1.0);
+        let fr = run(&xr, &mut trials)?;
+        if fr < f[best] {
+            if trials.len() >= plan.budget {
+                (simplex[worst], f[worst]) = (xr, fr);
+                break;
+            }
+            let xe = along(-2.0);
+            let fe = run(&xe, &mut trials)?;
+            (simplex[worst], f[worst]) = if fe < fr { (xe, fe) } else { (xr, fr) };
+        } else if fr < f[second] {
+            (simplex[worst], f[worst]) = (xr, fr);
+        } else {
+            if trials.len() >= plan.budget {
+                break;
+            }
+            let (xc, fc) = if fr < f[worst] {
+                let x = along(-0.5);
+                let v = run(&x, &mut trials)?;
+                (x, v)
+            } else {
+                let x = along(0.5);
+                let v = run(&x, &mut trials)?;
+                (x, v)
+            };
+            if fc < f[worst].min(fr) {
+                (simplex[worst], f[worst]) = (xc, fc);
+            } else {
+                // Shrink toward the best, one trial per moved vertex while the budget lasts.
+                for &i in &order[1..] {
+                    if trials.len() >= plan.budget {
+                        break;
+                    }
+                    let x: Vec<f64> = (0..n)
+                        .map(|k| simplex[best][k] + 0.5 * (simplex[i][k] - simplex[best][k]))
+                        .collect();
+                    f[i] = run(&x, &mut trials)?;
+                    simplex[i] = x;
+                }
+            }
+        }
+    }
+    Ok(trials)
+}
+
+/// The CSV of the trials: index, one column per parameter, jaccard, wall_s.
+pub fn trials_csv(names: &[String], trials: &[Trial]) -> String {
+    let mut s = format!("trial,{},jaccard,wall_s\n", names.join(","));
+    for t in trials {
+        let vals: Vec<String> = t.values.iter().map(|v| format!("{v:.6e}")).collect();
+        s.push_str(&format!(
+            "{},{},{:.4},{:.2}\n",
+            t.index,
+            vals.join(","),
+            t.jaccard,
+            t.wall_s
+        ));
+    }
+    s
+}
+
+/// The scene file text with the best trial's parameters as `[model]` overrides (and the
+/// terrain path made absolute, so the file works from the output folder).
+pub fn best_scene_toml(scene: &Scene, names: &[String], best: &Trial) -> Result<String> {
+    let mut table: toml::Table =
+        toml::from_str(&scene.source).map_err(|e| Error::invalid(e.to_string()))?;
+    if let Some(toml::Value::Table(t)) = table.get_mut("terrain")
+        && let Some(toml::Value::String(p)) = t.get("dem").cloned()
+    {
+        let abs = scene.base_dir.join(&p);
+        let abs = abs.canonicalize().unwrap_or(abs);
+        t.insert(
+            "dem".into(),
+            toml::Value::String(abs.to_string_lossy().into_owned()),
+        );
+    }
+    let model = table
+        .entry("model")
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    if let toml::Value::Table(m) = model {
+        for (n, v) in names.iter().zip(&best.values) {
+            match n.split_once('.') {
+                Some(("ground", key)) => {
+                    let g = m
+                        .entry("ground")
+                        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+                    if let toml::Value::Table(g) = g {
+                        g.insert(key.into(), toml::Value::Float(*v));
+                    }
+                }
+                _ => {
+                    m.insert(n.clone(), toml::Value::Float(*v));
+                }
+            }
+        }
+    }
+    let body = toml::to_string(&table).map_err(|e| Error::invalid(e.to_string()))?;
+    Ok(format!(
+        "# Calibrated by lavascape calibrate: Jaccard {:.4} at trial {}.\n{body}",
+        best.jaccard, best.index
+    ))
+}

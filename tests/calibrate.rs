@@ -1,0 +1,65 @@
+//! `lavascape calibrate` recovers a parameter from a footprint made with it: the "mapped"
+//! flow is a run at b_v = 1.5 (3x the paper's 0.5); the first simplex's step of x3 lands on
+//! it, so the best trial must score Jaccard 1 with b_v = 1.5, and best.toml must reproduce it.
+
+mod common;
+
+use common::lavascape;
+
+const SCENE: &str = "[terrain]\nsynthetic = \"incline\"\nsize = 50\nslope = 15\n[[eruption]]\nvent_cell = [12, 25]\nparticles_per_burst = 4\nburst_interval_steps = 150\nsteps = 2000\n[output]\nviews = []\n";
+
+#[test]
+fn calibrate_finds_the_viscosity_that_made_the_flow() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let truth = dir.path().join("truth.toml");
+    std::fs::write(&truth, format!("{SCENE}[model]\nb_v = 1.5\n")).expect("write");
+    let truth_out = dir.path().join("truth");
+    let o = lavascape(&[
+        "run",
+        truth.to_str().expect("u"),
+        "--out",
+        truth_out.to_str().expect("u"),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let scene = dir.path().join("s.toml");
+    std::fs::write(&scene, SCENE).expect("write");
+    let out = dir.path().join("cal");
+    let o = lavascape(&[
+        "calibrate",
+        scene.to_str().expect("u"),
+        "--real",
+        truth_out.join("thickness.tif").to_str().expect("u"),
+        "--params",
+        "b_v",
+        "--budget",
+        "4",
+        "--sim-threshold",
+        "0.01",
+        "--real-threshold",
+        "0.01",
+        "--out",
+        out.to_str().expect("u"),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("trials.csv")).expect("csv");
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 4, "{csv}");
+    let jac = |r: &Vec<&str>| r[2].parse::<f64>().expect("jaccard");
+    let start = jac(&rows[0]);
+    let (best_row, best) = rows
+        .iter()
+        .map(|r| (r, jac(r)))
+        .fold((&rows[0], -1.0), |a, b| if b.1 > a.1 { b } else { a });
+    assert_eq!(best, 1.0, "{csv}");
+    assert!(start < 1.0, "the paper's b_v gives another flow: {csv}");
+    let bv: f64 = best_row[1].parse().expect("b_v");
+    assert!((bv - 1.5).abs() < 1e-9, "{csv}");
+    let best_toml = std::fs::read_to_string(out.join("best.toml")).expect("best");
+    assert!(best_toml.contains("b_v = 1.5"), "{best_toml}");
+}
