@@ -167,7 +167,21 @@ pub fn calibrate(
         x[k] += step;
         simplex.push(x);
     }
-    let exp = |x: &[f64]| x.iter().map(|v| v.exp()).collect::<Vec<_>>();
+    let originals: Vec<f64> = plan
+        .params
+        .iter()
+        .map(|p| current_value(scene, p))
+        .collect::<Result<_>>()?;
+    // Back from logarithms; a coordinate still at its start takes the scene's own value
+    // exactly (exp(ln v) may miss v by an ulp, and these flows are chaotic enough for an
+    // ulp to move a footprint).
+    let exp = |x: &[f64]| {
+        x.iter()
+            .zip(&x0)
+            .zip(&originals)
+            .map(|((v, l0), o)| if v == l0 { *o } else { v.exp() })
+            .collect::<Vec<_>>()
+    };
     // The first simplex in parallel.
     let mut trials: Vec<Trial> = simplex
         .par_iter()
