@@ -228,6 +228,18 @@ impl Default for OutputSpec {
     }
 }
 
+impl OutputSpec {
+    /// Keeps only the rasters and the report: no renders, frames, animation, particle
+    /// snapshots or checkpoints during a run (the runs `tradeoff` and `calibrate` make).
+    pub fn rasters_only(&mut self) {
+        self.views.clear();
+        self.frames_every = 0;
+        self.animation = false;
+        self.particles_every = 0;
+        self.checkpoint_every = 0;
+    }
+}
+
 /// Levenshtein distance (for "did you mean").
 fn edit_distance(a: &str, b: &str) -> usize {
     let b: Vec<char> = b.chars().collect();

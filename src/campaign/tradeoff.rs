@@ -12,7 +12,7 @@
 //!
 //! Level k has spacing L0 2^(-k/3): twice the particles of level k - 1. The reference is
 //! the finest spacing with the smallest fixed dt. Errors against it: footprint Jaccard
-//! (nodes with total thickness above 1 % of L0), runout-length error (relative, largest over
+//! ([`crate::validation::score`] on nodes with total thickness above 1 % of L0), runout-length error (relative, largest over
 //! the eruptions), thickness RMSE (metres, over the union of the two footprints) and
 //! deposited-volume error (relative).
 
@@ -23,6 +23,8 @@ use crate::campaign::run::{RunReport, load_terrain, units};
 use crate::campaign::scene::{DtSpec, Scene};
 use crate::dem;
 use crate::error::{Error, Result};
+use crate::terrain::Heightfield;
+use crate::validation::score::{Agreement, ScoreOptions, score_cells};
 
 /// Which settings to run.
 #[derive(Clone, Debug)]
@@ -90,11 +92,7 @@ pub fn variant(
             e.burst_interval_steps = Some(k * time);
         }
     }
-    s.output.views.clear();
-    s.output.frames_every = 0;
-    s.output.animation = false;
-    s.output.particles_every = 0;
-    s.output.checkpoint_every = 0;
+    s.output.rasters_only();
     s.source = format!(
         "{}\n# tradeoff: spacing {spacing_m} dt {dt:?}",
         scene.source
@@ -114,7 +112,7 @@ struct Done {
     spacing_m: f64,
     dt: DtSpec,
     report: RunReport,
-    thickness: Vec<f32>,
+    thickness: Heightfield,
 }
 
 /// Runs the plan; `progress(k, n, label)` is called before run k of n.
@@ -145,11 +143,7 @@ pub fn run_tradeoff(
                 .join(format!("level{level}_dt{}", dt_name(dt)));
             std::fs::create_dir_all(&run_dir).map_err(|e| Error::io(&run_dir, e))?;
             let report = run_campaign(&v, &run_dir, &CampaignOptions::default(), &mut |_, _| {})?;
-            let t = dem::read_dem(&run_dir.join("thickness.tif"), &Default::default())?.dem;
-            let thickness = (0..t.rows())
-                .flat_map(|r| (0..t.cols()).map(move |c| (r, c)))
-                .map(|(r, c)| t.get(c, r).unwrap_or(0.0) as f32)
-                .collect();
+            let thickness = dem::read_dem(&run_dir.join("thickness.tif"), &Default::default())?.dem;
             done.push(Done {
                 level,
                 spacing_m: spacing,
@@ -168,7 +162,11 @@ pub fn run_tradeoff(
         .filter(|d| d.level == plan.levels - 1)
         .min_by(|a, b| fixed(&a.dt).total_cmp(&fixed(&b.dt)))
         .ok_or_else(|| Error::invalid("no reference run"))?;
-    let threshold = 0.01 * base as f32;
+    let threshold = 0.01 * base;
+    let footprint = ScoreOptions {
+        sim_threshold: threshold,
+        real_threshold: threshold,
+    };
     let wall = |d: &Done| -> f64 { d.report.eruptions.iter().map(|e| e.wall_s + e.fit_s).sum() };
     let runout = |d: &Done| -> f64 {
         d.report
@@ -189,18 +187,27 @@ pub fn run_tradeoff(
     let rows = done
         .iter()
         .map(|d| {
-            let (mut both, mut either, mut sq) = (0u64, 0u64, 0.0f64);
-            for (a, b) in d.thickness.iter().zip(&reference.thickness) {
-                let (ia, ib) = (*a > threshold, *b > threshold);
-                if ia || ib {
-                    either += 1;
-                    sq += ((a - b) as f64).powi(2);
-                }
-                if ia && ib {
-                    both += 1;
-                }
-            }
-            TradeoffRow {
+            // Both rasters are on the DEM's grid: the cells line up.
+            let (s, cells) = score_cells(&d.thickness, &reference.thickness, &footprint)?;
+            let either = s.true_positive + s.false_positive + s.false_negative;
+            let zero_nan = |v: f32| if v.is_nan() { 0.0 } else { v as f64 };
+            let sq: f64 = cells
+                .iter()
+                .zip(
+                    d.thickness
+                        .values()
+                        .iter()
+                        .zip(reference.thickness.values()),
+                )
+                .filter(|(c, _)| {
+                    matches!(
+                        c,
+                        Agreement::Both | Agreement::SimOnly | Agreement::RealOnly
+                    )
+                })
+                .map(|(_, (a, b))| (zero_nan(*a) - zero_nan(*b)).powi(2))
+                .sum();
+            Ok(TradeoffRow {
                 level: d.level,
                 spacing_m: d.spacing_m,
                 dt: dt_name(&d.dt),
@@ -208,11 +215,7 @@ pub fn run_tradeoff(
                 steps: d.report.eruptions.iter().map(|e| e.steps).sum(),
                 wall_s: wall(d),
                 speedup: ref_wall / wall(d).max(1e-9),
-                footprint_jaccard: if either > 0 {
-                    both as f64 / either as f64
-                } else {
-                    1.0
-                },
+                footprint_jaccard: if either > 0 { s.jaccard } else { 1.0 },
                 runout_m: runout(d),
                 runout_error: (runout(d) - ref_runout).abs() / ref_runout.max(1e-12),
                 thickness_rmse_m: if either > 0 {
@@ -222,9 +225,9 @@ pub fn run_tradeoff(
                 },
                 volume_m3: volume(d),
                 volume_error: (volume(d) - ref_volume).abs() / ref_volume.max(1e-12),
-            }
+            })
         })
-        .collect();
+        .collect::<Result<Vec<_>>>()?;
     Ok(rows)
 }
 

@@ -78,19 +78,14 @@ pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
     })?;
     let csv = a.out.join("trials.csv");
     let text = trials_csv(&a.params, &trials);
-    lavascape::dem::atomic::write_atomic(&csv, |w| {
-        std::io::Write::write_all(w, text.as_bytes()).map_err(|e| lavascape::Error::io(&csv, e))
-    })?;
+    lavascape::dem::atomic::write_bytes_atomic(&csv, text.as_bytes())?;
     let best = trials
         .iter()
         .max_by(|x, y| x.jaccard.total_cmp(&y.jaccard).then(y.index.cmp(&x.index)))
         .context("no trial ran")?;
     let toml = best_scene_toml(&scene, &a.params, best)?;
     let best_path = a.out.join("best.toml");
-    lavascape::dem::atomic::write_atomic(&best_path, |w| {
-        std::io::Write::write_all(w, toml.as_bytes())
-            .map_err(|e| lavascape::Error::io(&best_path, e))
-    })?;
+    lavascape::dem::atomic::write_bytes_atomic(&best_path, toml.as_bytes())?;
     if !quiet {
         println!(
             "best: trial {} with Jaccard {:.4} (start {:.4}); wrote {}, {}",

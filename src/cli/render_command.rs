@@ -68,10 +68,7 @@ pub fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
                 // Active and dormant particles (dormant ones at the temperature they had
                 // when set aside: the checkpoint does not hold the scene's cooling rates).
                 let mut ps = p.sim.particles.clone();
-                let d = &p.sim.dormant;
-                for i in (0..d.particles.len()).filter(|&i| !d.gone[i]) {
-                    ps.push_from(&d.particles, i);
-                }
+                ps.append(p.sim.dormant.stored());
                 (
                     ps.pos
                         .iter()

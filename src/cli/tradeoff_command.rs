@@ -83,9 +83,7 @@ pub fn tradeoff(a: &TradeoffArgs, quiet: bool) -> Result<()> {
     let rows = rows?;
     let csv = a.out.join("tradeoff.csv");
     let text = to_csv(&rows);
-    lavascape::dem::atomic::write_atomic(&csv, |w| {
-        std::io::Write::write_all(w, text.as_bytes()).map_err(|e| lavascape::Error::io(&csv, e))
-    })?;
+    lavascape::dem::atomic::write_bytes_atomic(&csv, text.as_bytes())?;
     let name = scene_name(&a.scene);
     let png = a.out.join("tradeoff.png");
     lavascape::campaign::outputs::write_png(

@@ -25,6 +25,9 @@ pub struct Dormant {
     pub since: Vec<f64>,
     /// Returned to the active set (skipped until the next rebuild).
     pub gone: Vec<bool>,
+    /// Entries marked gone (kept so that `len` costs nothing on the step loop's path).
+    #[serde(skip)]
+    gone_count: usize,
     #[serde(skip)]
     grid: Option<CellGrid>,
     #[serde(skip)]
@@ -46,11 +49,11 @@ pub fn cooling_rate(k_ha: f64, k_hg: f64, exposed: u8, contact: bool) -> f64 {
 impl Dormant {
     /// Particles still dormant.
     pub fn len(&self) -> usize {
-        self.gone.iter().filter(|g| !**g).count()
+        self.gone.len() - self.gone_count
     }
 
     pub fn is_empty(&self) -> bool {
-        self.gone.iter().all(|g| *g)
+        self.len() == 0
     }
 
     /// Adds particles (solid, at model time `now`) and rebuilds the grid for queries within
@@ -64,6 +67,7 @@ impl Dormant {
         self.particles.append(incoming);
         self.since.extend(std::iter::repeat_n(now, n));
         self.gone = vec![false; self.particles.len()];
+        self.gone_count = 0;
         self.reindex(reach);
     }
 
@@ -75,6 +79,7 @@ impl Dormant {
             self.since = order.iter().map(|&i| self.since[i as usize]).collect();
             self.gone = order.iter().map(|&i| self.gone[i as usize]).collect();
         }
+        self.gone_count = self.gone.iter().filter(|g| **g).count();
         self.grid = Some(grid);
         self.reach = reach;
     }
@@ -122,26 +127,51 @@ impl Dormant {
         out
     }
 
-    /// Takes particles `idx` out (marking them gone) with their temperatures cooled to `now`.
-    pub fn take(&mut self, idx: &[usize], now: f64, k_ha: f64, k_hg: f64) -> Particles {
+    /// Copies of particles `idx` with their temperatures cooled from the time they were set
+    /// aside to `now` at rates `k_ha`, `k_hg` (zero rates: the stored temperatures).
+    fn cooled(
+        &self,
+        idx: impl Iterator<Item = usize>,
+        now: f64,
+        k_ha: f64,
+        k_hg: f64,
+    ) -> Particles {
+        let p = &self.particles;
         let mut out = Particles::default();
-        for &i in idx {
-            let p = &self.particles;
+        for i in idx {
             let k = cooling_rate(k_ha, k_hg, p.exposed[i], p.contact[i]);
-            let t = p.temp[i] * (-k * (now - self.since[i])).exp();
             out.push_from(p, i);
             let last = out.len() - 1;
-            out.temp[last] = t;
-            self.gone[i] = true;
+            out.temp[last] = p.temp[i] * (-k * (now - self.since[i])).exp();
+        }
+        out
+    }
+
+    fn live(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.gone.len()).filter(|&i| !self.gone[i])
+    }
+
+    /// Takes particles `idx` out (marking them gone) with their temperatures cooled to `now`.
+    pub fn take(&mut self, idx: &[usize], now: f64, k_ha: f64, k_hg: f64) -> Particles {
+        let out = self.cooled(idx.iter().copied(), now, k_ha, k_hg);
+        for &i in idx {
+            if !self.gone[i] {
+                self.gone[i] = true;
+                self.gone_count += 1;
+            }
         }
         out
     }
 
     /// The dormant particles as they are at `now` (temperatures cooled), for outputs.
     pub fn snapshot_at(&self, now: f64, k_ha: f64, k_hg: f64) -> Particles {
-        let idx: Vec<usize> = (0..self.gone.len()).filter(|&i| !self.gone[i]).collect();
-        let mut copy = self.clone();
-        copy.take(&idx, now, k_ha, k_hg)
+        self.cooled(self.live(), now, k_ha, k_hg)
+    }
+
+    /// The dormant particles at the temperatures they had when set aside (for a reader
+    /// without the scene's cooling rates, such as a checkpoint renderer).
+    pub fn stored(&self) -> Particles {
+        self.cooled(self.live(), 0.0, 0.0, 0.0)
     }
 }
 

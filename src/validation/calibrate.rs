@@ -65,31 +65,30 @@ fn current_value(scene: &Scene, name: &str) -> Result<f64> {
         })
 }
 
+/// Sets parameter `name` (`b_v`, or `ground.b_v` for the ground table) in a `[model]` table.
+fn set_param(model: &mut toml::Table, name: &str, value: f64) {
+    match name.split_once('.') {
+        Some(("ground", key)) => {
+            let g = model
+                .entry("ground")
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            if let toml::Value::Table(t) = g {
+                t.insert(key.to_string(), toml::Value::Float(value));
+            }
+        }
+        _ => {
+            model.insert(name.to_string(), toml::Value::Float(value));
+        }
+    }
+}
+
 /// `scene` with `names` set to `values` in `[model]`.
 fn with_params(scene: &Scene, names: &[String], values: &[f64]) -> Scene {
     let mut s = scene.clone();
     for (n, v) in names.iter().zip(values) {
-        match n.split_once('.') {
-            Some(("ground", key)) => {
-                let g = s
-                    .model
-                    .overrides
-                    .entry("ground")
-                    .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-                if let toml::Value::Table(t) = g {
-                    t.insert(key.to_string(), toml::Value::Float(*v));
-                }
-            }
-            _ => {
-                s.model.overrides.insert(n.clone(), toml::Value::Float(*v));
-            }
-        }
+        set_param(&mut s.model.overrides, n, *v);
     }
-    s.output.views.clear();
-    s.output.frames_every = 0;
-    s.output.animation = false;
-    s.output.particles_every = 0;
-    s.output.checkpoint_every = 0;
+    s.output.rasters_only();
     s.source = format!("{}\n# calibrate: {names:?} = {values:?}", scene.source);
     s
 }
@@ -146,13 +145,13 @@ pub fn calibrate(
             n + 1
         )));
     }
-    let x0: Vec<f64> = plan
+    let originals: Vec<f64> = plan
         .params
         .iter()
         .map(|p| {
             let v = current_value(scene, p)?;
             if v > 0.0 {
-                Ok(v.ln())
+                Ok(v)
             } else {
                 Err(Error::invalid(format!(
                     "--params: {p} = {v} is not positive; only positive parameters can be calibrated"
@@ -160,6 +159,7 @@ pub fn calibrate(
             }
         })
         .collect::<Result<_>>()?;
+    let x0: Vec<f64> = originals.iter().map(|v| v.ln()).collect();
     let step = 3f64.ln();
     let mut simplex: Vec<Vec<f64>> = vec![x0.clone()];
     for k in 0..n {
@@ -167,11 +167,6 @@ pub fn calibrate(
         x[k] += step;
         simplex.push(x);
     }
-    let originals: Vec<f64> = plan
-        .params
-        .iter()
-        .map(|p| current_value(scene, p))
-        .collect::<Result<_>>()?;
     // Back from logarithms; a coordinate still at its start takes the scene's own value
     // exactly (exp(ln v) may miss v by an ulp, and these flows are chaotic enough for an
     // ulp to move a footprint).
@@ -294,19 +289,7 @@ pub fn best_scene_toml(scene: &Scene, names: &[String], best: &Trial) -> Result<
         .or_insert_with(|| toml::Value::Table(toml::Table::new()));
     if let toml::Value::Table(m) = model {
         for (n, v) in names.iter().zip(&best.values) {
-            match n.split_once('.') {
-                Some(("ground", key)) => {
-                    let g = m
-                        .entry("ground")
-                        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-                    if let toml::Value::Table(g) = g {
-                        g.insert(key.into(), toml::Value::Float(*v));
-                    }
-                }
-                _ => {
-                    m.insert(n.clone(), toml::Value::Float(*v));
-                }
-            }
+            set_param(m, n, *v);
         }
     }
     let body = toml::to_string(&table).map_err(|e| Error::invalid(e.to_string()))?;
