@@ -129,7 +129,7 @@ fn marcath_without_geotags_loads_with_warnings_and_raw_heights() {
     assert_eq!(d.dem.transform.cell_width, 1.0);
     // A user-given cell size is used, and the warning says it was not in the file.
     let o = ReadOptions {
-        cell_size: Some(30.0),
+        cell_size: Some(lavascape::dem::CellSize::square(30.0)),
         ..Default::default()
     };
     let d = read_dem(&p, &o).expect("loads");
@@ -156,7 +156,7 @@ fn fuji_png_heights_follow_the_given_scale() {
     let o = ReadOptions {
         z_scale: Some(scale),
         z_offset: Some(-7.8),
-        cell_size: Some(30.0),
+        cell_size: Some(lavascape::dem::CellSize::square(30.0)),
         ..Default::default()
     };
     let d = read_dem(&p, &o).expect("loads");

@@ -27,3 +27,89 @@ fn committed_terrains_regenerate_exactly() {
         assert_eq!((fresh.rows(), fresh.cols()), (200, 200));
     }
 }
+
+/// terrains/marcath/ is made from ../shared/terrains/marcath by the commands in its README:
+/// the georeferenced outline and the pre-eruption surface with the flow removed.
+#[test]
+fn marcath_pre_eruption_surface_regenerates_exactly() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let Some(terrains) = common::terrains() else {
+        return;
+    };
+    let src = terrains.join("marcath");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let georef = [
+        "--cell-size",
+        "24.2355,30.8349",
+        "--origin",
+        "586001.62,4258985.03",
+        "--epsg",
+        "32611",
+    ];
+    let s = |p: &std::path::Path| p.to_str().expect("utf8").to_string();
+    let (mask, pre) = (dir.path().join("lavafield.tif"), dir.path().join("pre.tif"));
+    let mut convert = vec![
+        "-q".to_string(),
+        "convert".into(),
+        s(&src.join("lavafield.tif")),
+        s(&mask),
+    ];
+    convert.extend(georef.iter().map(|a| a.to_string()));
+    let mut remove = vec![
+        "-q".to_string(),
+        "remove-flow".into(),
+        s(&src.join("topography.tif")),
+        "--mask".into(),
+        s(&src.join("lavafield.tif")),
+        "--out".into(),
+        s(&pre),
+    ];
+    remove.extend(georef.iter().map(|a| a.to_string()));
+    for args in [convert, remove] {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = common::lavascape(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let read = |p: &std::path::Path| read_dem(p, &ReadOptions::default()).expect("reads").dem;
+    for (fresh, committed) in [(&mask, "lavafield.tif"), (&pre, "pre_eruption.tif")] {
+        let (a, b) = (
+            read(fresh),
+            read(&root.join("terrains/marcath").join(committed)),
+        );
+        assert_eq!(a.values(), b.values(), "{committed}");
+        assert_eq!(a.transform, b.transform, "{committed}");
+        assert_eq!(a.crs.epsg, Some(32611));
+    }
+    // The flow came out: lower or equal inside the outline on average, unchanged outside.
+    let (post, m, p) = (
+        read_dem(
+            &src.join("topography.tif"),
+            &ReadOptions {
+                cell_size: Some(lavascape::dem::CellSize {
+                    width: 24.2355,
+                    height: 30.8349,
+                }),
+                ..Default::default()
+            },
+        )
+        .expect("reads")
+        .dem,
+        read(&mask),
+        read(&pre),
+    );
+    let (mut removed, mut cells) = (0.0, 0);
+    for i in 0..post.values().len() {
+        let d = post.values()[i] as f64 - p.values()[i] as f64;
+        if m.values()[i] > 0.5 {
+            removed += d;
+            cells += 1;
+        } else {
+            assert_eq!(d, 0.0, "cell {i} outside the flow changed");
+        }
+    }
+    let mean = removed / cells as f64;
+    assert!(
+        (4.0..6.0).contains(&mean),
+        "mean thickness removed {mean} m"
+    );
+}

@@ -11,7 +11,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::campaign::checkpoint::InProgress;
-use crate::campaign::scene::{EruptionSpec, RateSpec, Scene, Split};
+use crate::campaign::scene::{CellSizeSpec, EruptionSpec, RateSpec, Scene, Split};
 use crate::campaign::units::Units;
 use crate::dem::{self, ReadOptions};
 use crate::error::{Error, Result};
@@ -73,7 +73,7 @@ pub fn load_terrain(scene: &Scene) -> Result<Heightfield> {
     if let Some(rel) = &t.dem {
         let path = scene.base_dir.join(rel);
         let opts = ReadOptions {
-            cell_size: t.cell_size,
+            cell_size: t.cell_size.map(CellSizeSpec::cell_size),
             epsg: t.epsg,
             ..Default::default()
         };
@@ -110,7 +110,7 @@ pub fn units(scene: &Scene, dem: &Heightfield) -> Result<Units> {
             "[model] spacing_m must be positive, got {length_m}"
         )));
     }
-    Ok(Units::new(length_m, p.g, crate::campaign::units::PACKING))
+    Ok(Units::new(length_m, p.g, crate::campaign::units::PACKING).compressed(scene.compression()?))
 }
 
 /// The emitter of an eruption, in model coordinates; checks that vents are on data.
@@ -190,12 +190,12 @@ pub fn schedule(e: &EruptionSpec, units: &Units, vents: f64, index: usize) -> Re
         (Some(RateSpec::One(r)), _, _) => Ok(Schedule::Rate(per_vent(*r))),
         (Some(RateSpec::Schedule(rates)), _, _) => Ok(Schedule::Rates {
             rates: rates.iter().map(|&r| per_vent(r)).collect(),
-            interval: e.rate_interval_s.unwrap_or(1.0) / units.time_s,
+            interval: units.model_time(e.rate_interval_s.unwrap_or(1.0)),
         }),
         (None, Some(v), Some(d)) => Ok(Schedule::Rates {
             // A total volume: divided among the vents whatever `split` says.
             rates: vec![units.particle_rate(v / d)],
-            interval: d / units.time_s,
+            interval: units.model_time(d),
         }),
         _ => Err(Error::invalid(format!(
             "eruption {}: no emission schedule",

@@ -12,6 +12,8 @@
 //! k_hg = 1e-6
 //! [time]
 //! dt = "auto"                             # or a number (model time units)
+//! compression = 1                         # emit physical schedules K times faster and
+//!                                         # cool K times faster (campaign::units)
 //! [[eruption]]
 //! vent = [100.0, 100.0]                   # map coordinates; or vent_cell = [col, row],
 //!                                         # vents = [[x, y], ...], fissure = [[x, y], [x, y]]
@@ -69,9 +71,29 @@ pub struct TerrainSpec {
     pub cell: Option<f64>,
     pub slope: Option<f64>,
     pub elevation: Option<f64>,
-    /// For a DEM without georeferencing.
-    pub cell_size: Option<f64>,
+    /// For a DEM without georeferencing: metres per cell, or `[width, height]`.
+    pub cell_size: Option<CellSizeSpec>,
     pub epsg: Option<u32>,
+}
+
+/// `cell_size = 30.0` or `cell_size = [24.2, 30.9]` (east-west, north-south).
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(untagged)]
+pub enum CellSizeSpec {
+    Square(f64),
+    Rect([f64; 2]),
+}
+
+impl CellSizeSpec {
+    pub fn cell_size(self) -> crate::dem::CellSize {
+        match self {
+            CellSizeSpec::Square(c) => crate::dem::CellSize::square(c),
+            CellSizeSpec::Rect([w, h]) => crate::dem::CellSize {
+                width: w,
+                height: h,
+            },
+        }
+    }
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -104,6 +126,9 @@ impl Default for ModelSpec {
 pub struct TimeSpec {
     #[serde(default)]
     pub dt: DtSpec,
+    /// Time compression K: physical schedules run K times faster, cooling K times faster
+    /// (`campaign::units`). Default 1.
+    pub compression: Option<f64>,
 }
 
 /// `dt = "auto"` or a number.
@@ -371,6 +396,7 @@ impl Scene {
         self.model_params()?;
         self.solid.validate()?;
         self.time_step()?;
+        self.compression()?;
         if self.eruption.is_empty() {
             return Err(Error::invalid(
                 "the scene has no [[eruption]]; add at least one",
@@ -442,11 +468,26 @@ impl Scene {
                 }
             }
         }
-        let p: ModelParams = table.try_into().map_err(|e: toml::de::Error| {
+        let mut p: ModelParams = table.try_into().map_err(|e: toml::de::Error| {
             Error::invalid(format!("[model]: {}", with_suggestion(e.message())))
         })?;
+        let k = self.compression()?;
+        p.k_h *= k;
+        p.k_ha *= k;
+        p.ground.k_hg *= k;
         p.validate()?;
         Ok(p)
+    }
+
+    /// The time compression K (`[time] compression`, default 1), checked.
+    pub fn compression(&self) -> Result<f64> {
+        match self.time.compression {
+            None => Ok(1.0),
+            Some(k) if k.is_finite() && k > 0.0 => Ok(k),
+            Some(k) => Err(Error::invalid(format!(
+                "[time] compression must be a positive number (1 = real time), got {k}"
+            ))),
+        }
     }
 
     /// The time-step mode.
@@ -480,6 +521,26 @@ mod tests {
         assert_eq!(p.r_cut, 1.6);
         assert_eq!(p.ground.k_hg, 7e-6);
         assert_eq!(p.ground.a_d, 0.0055, "fig6 preset kept");
+    }
+
+    #[test]
+    fn compression_scales_the_cooling_constants_only() {
+        let plain = Scene::from_toml(BASE, Path::new(".")).expect("valid");
+        let fast = Scene::from_toml(&format!("{BASE}[time]\ncompression = 8\n"), Path::new("."))
+            .expect("valid");
+        let (a, b) = (plain.model_params().unwrap(), fast.model_params().unwrap());
+        assert_eq!(b.k_ha, 8.0 * a.k_ha);
+        assert_eq!(b.k_h, 8.0 * a.k_h);
+        assert_eq!(b.ground.k_hg, 8.0 * a.ground.k_hg);
+        assert_eq!((b.b_v, b.g, b.ground.b_v), (a.b_v, a.g, a.ground.b_v));
+        for bad in ["0", "-2", "nan"] {
+            let e = Scene::from_toml(
+                &format!("{BASE}[time]\ncompression = {bad}\n"),
+                Path::new("."),
+            )
+            .expect_err("not a compression");
+            assert!(e.to_string().contains("compression"), "{e}");
+        }
     }
 
     #[test]

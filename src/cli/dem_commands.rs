@@ -4,7 +4,7 @@ use std::path::Path;
 
 use anyhow::Result;
 use clap::{Args, ValueEnum};
-use lavascape::dem::{self, LoadedDem, ReadOptions};
+use lavascape::dem::{self, CellSize, LoadedDem, ReadOptions};
 use lavascape::terrain::synthetic;
 
 /// Options that tell a reader what the file may not say.
@@ -13,9 +13,9 @@ pub struct ReadArgs {
     /// Assign this EPSG code as the CRS.
     #[arg(long)]
     epsg: Option<u32>,
-    /// Cell size in map units, for a file without georeferencing.
-    #[arg(long)]
-    cell_size: Option<f64>,
+    /// Cell size in map units, for a file without georeferencing: "C" or "WIDTH,HEIGHT".
+    #[arg(long, value_parser = parse_cell_size)]
+    cell_size: Option<CellSize>,
     /// Lower-left corner "X,Y" for a file without georeferencing.
     #[arg(long, value_parser = parse_xy)]
     origin: Option<(f64, f64)>,
@@ -37,6 +37,27 @@ fn parse_xy(s: &str) -> std::result::Result<(f64, f64), String> {
             .parse()
             .map_err(|_| format!("'{b}' is not a number"))?,
     ))
+}
+
+fn parse_cell_size(s: &str) -> std::result::Result<CellSize, String> {
+    let size = if s.contains(',') {
+        let (w, h) = parse_xy(s)?;
+        CellSize {
+            width: w,
+            height: h,
+        }
+    } else {
+        CellSize::square(
+            s.trim()
+                .parse()
+                .map_err(|_| format!("'{s}' is not a number"))?,
+        )
+    };
+    if !(size.width.is_finite() && size.width > 0.0 && size.height.is_finite() && size.height > 0.0)
+    {
+        return Err(format!("cell sizes must be positive numbers, got '{s}'"));
+    }
+    Ok(size)
 }
 
 impl ReadArgs {
@@ -193,6 +214,44 @@ pub fn terrain(kind: TerrainKind, output: &Path, a: &TerrainArgs, quiet: bool) -
     let report = dem::write_dem(&h, output)?;
     if !quiet {
         println!("wrote {}", report.files[0].display());
+    }
+    Ok(())
+}
+
+/// `remove-flow`: the pre-eruption surface under a mapped flow.
+pub fn remove_flow(
+    post: &Path,
+    mask: &Path,
+    output: &Path,
+    thickness: Option<&Path>,
+    read: &ReadArgs,
+    quiet: bool,
+) -> Result<()> {
+    dem::atomic::check_output_path(output, &[post, mask])?;
+    dem::DemFormat::from_extension(output)?;
+    if let Some(t) = thickness {
+        dem::atomic::check_output_path(t, &[post, mask, output])?;
+        dem::DemFormat::from_extension(t)?;
+    }
+    let post_dem = load(post, read)?.dem;
+    let mask_dem = load(mask, read)?.dem;
+    let removed = lavascape::terrain::flow_removal::remove_flow(&post_dem, &mask_dem)
+        .map_err(|e| anyhow::anyhow!("{} and {}: {e}", post.display(), mask.display()))?;
+    dem::write_dem(&removed.pre, output)?;
+    if let Some(t) = thickness {
+        dem::write_dem(&removed.thickness, t)?;
+    }
+    if !quiet {
+        println!(
+            "flow: {} cells, {:.3} km^2, volume {:.4e} m^3, thickness mean {:.2} m, max {:.2} m ({} sweeps)",
+            removed.cells,
+            removed.area_m2 / 1e6,
+            removed.volume_m3,
+            removed.mean_thickness_m,
+            removed.max_thickness_m,
+            removed.sweeps
+        );
+        println!("wrote {}", output.display());
     }
     Ok(())
 }

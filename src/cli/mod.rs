@@ -69,6 +69,23 @@ enum Command {
     Score(score_command::ScoreArgs),
     /// Search model parameters to match a mapped flow (Nelder-Mead on log-parameters).
     Calibrate(calibrate_command::CalibrateArgs),
+    /// Reconstruct the surface under a mapped lava flow (Laplace interpolation from the
+    /// terrain around it): a pre-eruption DEM from a post-eruption one.
+    RemoveFlow {
+        /// The post-eruption DEM (the flow is in it).
+        post: PathBuf,
+        /// The flow's outline on the same grid (cells > 0.5 are lava).
+        #[arg(long)]
+        mask: PathBuf,
+        /// Where to write the pre-eruption DEM (.tif, .asc or .png).
+        #[arg(long)]
+        out: PathBuf,
+        /// Also write the flow's thickness (post - pre) here.
+        #[arg(long)]
+        thickness: Option<PathBuf>,
+        #[command(flatten)]
+        read: dem_commands::ReadArgs,
+    },
     /// Generate a synthetic terrain (paper-cone, plane, incline).
     Terrain {
         #[arg(value_enum)]
@@ -118,6 +135,13 @@ pub fn main() -> ExitCode {
         Command::Score(args) => score_command::run(&args),
         Command::Calibrate(args) => calibrate_command::run(&args, cli.quiet),
         Command::Tradeoff(args) => tradeoff_command::tradeoff(&args, cli.quiet),
+        Command::RemoveFlow {
+            post,
+            mask,
+            out,
+            thickness,
+            read,
+        } => dem_commands::remove_flow(&post, &mask, &out, thickness.as_deref(), &read, cli.quiet),
         Command::Terrain { kind, output, opts } => {
             dem_commands::terrain(kind, &output, &opts, cli.quiet)
         }

@@ -23,8 +23,8 @@ pub const MAX_CELLS: u64 = 1 << 31;
 /// What the user can tell a reader that the file may not say.
 #[derive(Clone, Debug, Default)]
 pub struct ReadOptions {
-    /// Cell size in map units for a file with no georeferencing (default 1).
-    pub cell_size: Option<f64>,
+    /// Cell size in map units for a file with no georeferencing (default 1 x 1).
+    pub cell_size: Option<CellSize>,
     /// Map coordinates of the lower-left corner for a file with no georeferencing (default 0, 0).
     pub origin: Option<(f64, f64)>,
     /// EPSG code to assign (overrides what the file says).
@@ -35,6 +35,33 @@ pub struct ReadOptions {
     pub z_offset: Option<f64>,
     /// Refuse grids with more cells than this (default [`MAX_CELLS`]).
     pub max_cells: Option<u64>,
+}
+
+/// The size of a cell in map units: `width` east-west, `height` north-south. Grids in
+/// geographic steps (1 arc-second DEMs) have cells that are not square in metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CellSize {
+    pub width: f64,
+    pub height: f64,
+}
+
+impl CellSize {
+    pub fn square(size: f64) -> Self {
+        CellSize {
+            width: size,
+            height: size,
+        }
+    }
+}
+
+impl std::fmt::Display for CellSize {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.width == self.height {
+            write!(f, "{}", self.width)
+        } else {
+            write!(f, "{} x {}", self.width, self.height)
+        }
+    }
 }
 
 /// A DEM as read, with what the reader had to assume.

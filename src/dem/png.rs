@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 use image::{DynamicImage, ImageBuffer, Luma};
 
-use crate::dem::{ReadOptions, WriteReport, atomic, check_size};
+use crate::dem::{CellSize, ReadOptions, WriteReport, atomic, check_size};
 use crate::error::{Error, Result};
 use crate::terrain::Heightfield;
 use crate::terrain::georef::{Crs, GeoTransform};
@@ -150,14 +150,14 @@ pub fn decode(
     let transform = match world_file(path).filter(|_| sidecars) {
         Some(wf) if opts.cell_size.is_none() => read_world_file(&wf)?,
         _ => {
-            let cell = opts.cell_size.unwrap_or(1.0);
+            let cell = opts.cell_size.unwrap_or(CellSize::square(1.0));
             let (x0, y0) = opts.origin.unwrap_or((0.0, 0.0));
             if opts.cell_size.is_none() {
                 warnings.push(format!(
                     "no world file (.pgw): using cell size {cell} m and lower-left corner ({x0}, {y0}); give --cell-size to set it"
                 ));
             }
-            GeoTransform::new(x0, y0 + h as f64 * cell, cell, cell)?
+            GeoTransform::new(x0, y0 + h as f64 * cell.height, cell.width, cell.height)?
         }
     };
     let crs = match sidecar.as_ref().and_then(|s| s.epsg) {

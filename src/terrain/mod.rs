@@ -1,5 +1,7 @@
-//! The terrain stage: the [`Heightfield`] with its georeferencing, and synthetic terrains.
+//! The terrain stage: the [`Heightfield`] with its georeferencing, synthetic terrains, and
+//! the removal of a mapped flow from a post-eruption DEM.
 
+pub mod flow_removal;
 pub mod georef;
 pub mod heightfield;
 pub mod synthetic;

@@ -8,7 +8,7 @@ use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 use tiff::{ColorType, TiffError};
 
-use crate::dem::{ReadOptions, check_size};
+use crate::dem::{CellSize, ReadOptions, check_size};
 use crate::error::{Error, Result};
 use crate::terrain::Heightfield;
 use crate::terrain::georef::{Crs, GeoKeys, GeoTransform};
@@ -153,13 +153,13 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
     let transform = match read_transform(&mut dec, path, pixel_is_point)? {
         Some(t) => t,
         None => {
-            let cell = opts.cell_size.unwrap_or(1.0);
+            let cell = opts.cell_size.unwrap_or(CellSize::square(1.0));
             let (x0, y0) = opts.origin.unwrap_or((0.0, 0.0));
             warnings.push(format!(
                 "no georeferencing tags: using cell size {cell} and lower-left corner ({x0}, {y0}){}",
                 if opts.cell_size.is_none() { "; give --cell-size to set it" } else { "" }
             ));
-            GeoTransform::new(x0, y0 + rows as f64 * cell, cell, cell)
+            GeoTransform::new(x0, y0 + rows as f64 * cell.height, cell.width, cell.height)
                 .map_err(|e| Error::format(path, e.to_string()))?
         }
     };
