@@ -119,3 +119,67 @@ fn the_piton_scene_runs_and_scores_against_the_mapped_flow() {
     assert!(jaccard > 0.03 && jaccard < 1.0, "jaccard {jaccard}");
     assert!(image::open(&map).is_ok(), "agreement map written");
 }
+
+/// The Marcath scene (`examples/marcath_eruption.toml`, first 5,000 model units) with the
+/// paper preset and with `preset = "basalt"`: both start inside the mapped field (most of
+/// their lava cells are in it), conserve volume, and the basalt preset's lava runs farther.
+#[test]
+fn the_marcath_scene_runs_and_the_basalt_preset_runs_farther() {
+    if common::terrains().is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let paper =
+        std::fs::read_to_string(root.join("examples/marcath_eruption.toml")).expect("scene");
+    let basalt = paper.replace("preset = \"paper\"", "preset = \"basalt\"");
+    assert_ne!(paper, basalt);
+    let mut runouts = vec![];
+    for (name, text) in [("paper", paper), ("basalt", basalt)] {
+        // The scene's DEM path is relative to examples/; the copy names it absolutely.
+        let scene = dir.path().join(format!("{name}.toml"));
+        let text = text.replace(
+            "../terrains/marcath/pre_eruption.tif",
+            root.join("terrains/marcath/pre_eruption.tif")
+                .to_str()
+                .expect("utf8"),
+        );
+        std::fs::write(&scene, text).expect("write scene");
+        let out = dir.path().join(name);
+        let o = lavascape(&[
+            "run",
+            scene.to_str().expect("u"),
+            "--quick",
+            "--out",
+            out.to_str().expect("u"),
+            "-q",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("report.json")).expect("report"))
+                .expect("json");
+        let e = &report["eruptions"][0];
+        assert!(e["volume_error"].as_f64().expect("ve") < 1e-3, "{name}");
+        runouts.push(e["runout_m"].as_f64().expect("runout"));
+        let o = lavascape(&[
+            "score",
+            out.join("thickness.tif").to_str().expect("u"),
+            root.join("terrains/marcath/lavafield.tif")
+                .to_str()
+                .expect("u"),
+            "--sim-threshold",
+            "0.2",
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+        let precision = s["precision"].as_f64().expect("precision");
+        assert!(precision > 0.4, "{name}: precision {precision}");
+    }
+    assert!(
+        runouts[1] > 1.5 * runouts[0],
+        "basalt runout {} m vs paper {} m",
+        runouts[1],
+        runouts[0]
+    );
+}

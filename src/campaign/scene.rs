@@ -5,7 +5,7 @@
 //! dem = "../terrains/paper_cone.tif"      # relative to the scene file; or
 //! # synthetic = "paper-cone" | "plane" | "incline", with size, cell, slope, elevation
 //! [model]
-//! preset = "paper"                        # or "paper-fig6"
+//! preset = "paper"                        # or "paper-fig6", "basalt"
 //! spacing_m = 1.0                         # particle spacing c in metres (default: DEM cell)
 //! R = 1.5                                 # any parameter by the paper's symbol
 //! [model.ground]

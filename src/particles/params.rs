@@ -67,6 +67,9 @@ pub struct GroundParams {
     pub spacing: f64,
 }
 
+/// The `basalt` preset's gravity (model lengths per unit squared).
+const BASALT_G: f64 = 0.078;
+
 impl Default for ModelParams {
     fn default() -> Self {
         Self::paper()
@@ -122,13 +125,29 @@ impl ModelParams {
         p
     }
 
+    /// Real basaltic flows on real DEMs: the paper's parameters with the gravity found by
+    /// calibrating against mapped flows (docs/validation.md, "A preset for basalt").
+    /// `g` = 0.078 instead of 0.005: since g also fixes the time unit (one unit is
+    /// sqrt(g c / 9.81) s), this makes the lava's viscous drag, the ground's drag and the
+    /// cooling per real second about four times weaker against gravity. Chosen for the best
+    /// Jaccard on the worse of the two calibration cases (Piton de la Fournaise 0.329,
+    /// Marcath 0.287); only g and the ground's b_v were searched, on two flows, with
+    /// compressed emission.
+    pub fn basalt() -> Self {
+        ModelParams {
+            g: BASALT_G,
+            ..Self::paper()
+        }
+    }
+
     /// A preset by name.
     pub fn preset(name: &str) -> Result<Self> {
         match name {
             "paper" => Ok(Self::paper()),
             "paper-fig6" | "fig6" => Ok(Self::paper_fig6()),
+            "basalt" => Ok(Self::basalt()),
             other => Err(Error::invalid(format!(
-                "unknown model preset '{other}'; choose 'paper' or 'paper-fig6'"
+                "unknown model preset '{other}'; choose 'paper', 'paper-fig6' or 'basalt'"
             ))),
         }
     }
@@ -304,7 +323,18 @@ mod tests {
                 .to_string()
                 .contains("model.b_v")
         );
-        assert!(ModelParams::preset("basalt").is_err());
+        assert!(ModelParams::preset("andesite").is_err());
+        let b = ModelParams::preset("basalt").expect("basalt preset");
+        b.validate().expect("basalt preset is valid");
+        assert_eq!(
+            ModelParams {
+                g: ModelParams::paper().g,
+                ..b.clone()
+            },
+            ModelParams::paper(),
+            "basalt differs from the paper in g only"
+        );
+        assert!(b.g > ModelParams::paper().g);
     }
 
     #[test]
