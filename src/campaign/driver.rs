@@ -17,7 +17,7 @@ use std::time::Instant;
 use crate::campaign::checkpoint::{self, Checkpoint, InProgress};
 use crate::campaign::outputs;
 use crate::campaign::run::{
-    EruptionReport, RunOptions, RunReport, load_terrain, run_eruption, units,
+    EruptionReport, RunOptions, RunReport, load_terrain_logged, run_eruption, units,
 };
 use crate::campaign::scene::Scene;
 use crate::dem;
@@ -61,7 +61,7 @@ pub fn run_campaign(
             c.in_progress,
         )
     } else {
-        let dem = load_terrain(scene)?;
+        let dem = load_terrain_logged(scene, !opts.run.quiet_terrain)?;
         let n = dem.rows() * dem.cols();
         (dem, vec![0.0f32; n], Vec::new(), 0, None)
     };

@@ -65,10 +65,18 @@ pub struct RunReport {
 pub struct RunOptions {
     /// Cap every eruption at this much model time (the `--quick` flag).
     pub max_model_time: Option<f64>,
+    /// Do not log what the DEM reader had to assume (a caller that runs one scene many
+    /// times, like `calibrate` and `tradeoff`, logs it once itself).
+    pub quiet_terrain: bool,
 }
 
-/// Loads the scene's terrain.
+/// Loads the scene's terrain and logs what the reader had to assume.
 pub fn load_terrain(scene: &Scene) -> Result<Heightfield> {
+    load_terrain_logged(scene, true)
+}
+
+/// Loads the scene's terrain; `log_warnings` false keeps the reader's warnings quiet.
+pub fn load_terrain_logged(scene: &Scene, log_warnings: bool) -> Result<Heightfield> {
     let t = &scene.terrain;
     if let Some(rel) = &t.dem {
         let path = scene.base_dir.join(rel);
@@ -78,8 +86,10 @@ pub fn load_terrain(scene: &Scene) -> Result<Heightfield> {
             ..Default::default()
         };
         let loaded = dem::read_dem(&path, &opts)?;
-        for w in &loaded.warnings {
-            tracing::warn!("{}: {w}", path.display());
+        if log_warnings {
+            for w in &loaded.warnings {
+                tracing::warn!("{}: {w}", path.display());
+            }
         }
         return Ok(loaded.dem);
     }

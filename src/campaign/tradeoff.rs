@@ -142,7 +142,14 @@ pub fn run_tradeoff(
                 .join("runs")
                 .join(format!("level{level}_dt{}", dt_name(dt)));
             std::fs::create_dir_all(&run_dir).map_err(|e| Error::io(&run_dir, e))?;
-            let report = run_campaign(&v, &run_dir, &CampaignOptions::default(), &mut |_, _| {})?;
+            let opts = CampaignOptions {
+                run: crate::campaign::run::RunOptions {
+                    quiet_terrain: true,
+                    ..Default::default()
+                },
+                ..Default::default()
+            };
+            let report = run_campaign(&v, &run_dir, &opts, &mut |_, _| {})?;
             let thickness = dem::read_dem(&run_dir.join("thickness.tif"), &Default::default())?.dem;
             done.push(Done {
                 level,

@@ -33,6 +33,7 @@ pub fn run(
     let opts = CampaignOptions {
         run: RunOptions {
             max_model_time: quick.then_some(QUICK_MODEL_TIME),
+            quiet_terrain: false,
         },
         resume,
         interrupt: Some(interrupt_flag()),

@@ -111,6 +111,7 @@ fn evaluate(
         let opts = CampaignOptions {
             run: RunOptions {
                 max_model_time: plan.max_model_time,
+                quiet_terrain: true,
             },
             ..Default::default()
         };
@@ -159,6 +160,9 @@ pub fn calibrate(
             }
         })
         .collect::<Result<_>>()?;
+    // The terrain once, before any trial: a bad DEM fails here, and what the reader had to
+    // assume is logged once rather than once per trial.
+    crate::campaign::run::load_terrain(scene)?;
     let x0: Vec<f64> = originals.iter().map(|v| v.ln()).collect();
     let step = 3f64.ln();
     let mut simplex: Vec<Vec<f64>> = vec![x0.clone()];
