@@ -113,3 +113,26 @@ fn marcath_pre_eruption_surface_regenerates_exactly() {
         "mean thickness removed {mean} m"
     );
 }
+
+/// remove-flow refuses a mask on another grid, a mask with no lava and an output over its
+/// input, with a message naming the files, and writes nothing.
+#[test]
+fn remove_flow_refuses_bad_masks_and_writes_nothing() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("pre.tif");
+    let plane = root.join("terrains/plane.tif");
+    let other = root.join("terrains/marcath/lavafield.tif");
+    let s = |p: &std::path::Path| p.to_str().expect("utf8").to_string();
+    for (mask, output, expected) in [
+        (s(&other), s(&out), "must be on the same grid"),
+        (s(&plane), s(&out), "marks no cell of the DEM as lava"),
+        (s(&plane), s(&plane), "would overwrite the input"),
+    ] {
+        let o = common::lavascape(&["remove-flow", &s(&plane), "--mask", &mask, "--out", &output]);
+        assert_eq!(o.status.code(), Some(1));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(expected), "{err}");
+        assert!(!out.exists(), "nothing written");
+    }
+}
