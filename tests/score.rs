@@ -3,6 +3,8 @@
 
 mod common;
 
+use std::path::Path;
+
 use common::lavascape;
 
 /// An ESRI ASCII grid from rows of 0/1 (first row north).
@@ -70,6 +72,39 @@ fn the_mapped_piton_flow_scores_one_against_itself() {
     assert_eq!(v["false_positive"], 0);
 }
 
+/// Runs a scene's first 5,000 model units into `out` and returns its first eruption's report.
+fn run_quick(scene: &Path, out: &Path) -> serde_json::Value {
+    let o = lavascape(&[
+        "run",
+        scene.to_str().expect("utf8"),
+        "--quick",
+        "--out",
+        out.to_str().expect("utf8"),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).expect("report"))
+            .expect("json");
+    report["eruptions"][0].clone()
+}
+
+/// `lavascape score SIM REAL --sim-threshold T --json [extra]`, parsed.
+fn score_json(sim: &Path, real: &Path, threshold: &str, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "score",
+        sim.to_str().expect("utf8"),
+        real.to_str().expect("utf8"),
+        "--sim-threshold",
+        threshold,
+        "--json",
+    ];
+    args.extend(extra);
+    let o = lavascape(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).expect("json")
+}
+
 /// The real Piton scene (`examples/piton_eruption.toml`, its first 5,000 model units with
 /// `--quick`) runs and its footprint is scored against the mapped flow: it starts where the
 /// mapped flow starts (most simulated lava cells are in it).
@@ -79,40 +114,18 @@ fn the_piton_scene_runs_and_scores_against_the_mapped_flow() {
         return;
     };
     let dir = tempfile::tempdir().expect("tempdir");
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let out = dir.path().join("piton");
-    let o = lavascape(&[
-        "run",
-        root.join("examples/piton_eruption.toml")
-            .to_str()
-            .expect("u"),
-        "--quick",
-        "--out",
-        out.to_str().expect("u"),
-        "-q",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).expect("report"))
-            .expect("json");
-    let e = &report["eruptions"][0];
+    let e = run_quick(&root.join("examples/piton_eruption.toml"), &out);
     assert!(e["volume_error"].as_f64().expect("ve") < 1e-3);
     assert_eq!(e["particles_lost"], 0);
     let map = dir.path().join("agreement.png");
-    let o = lavascape(&[
-        "score",
-        out.join("thickness.tif").to_str().expect("u"),
-        t.join("piton-de-la-fournaise/lavaflow_mask.asc")
-            .to_str()
-            .expect("u"),
-        "--sim-threshold",
+    let s = score_json(
+        &out.join("thickness.tif"),
+        &t.join("piton-de-la-fournaise/lavaflow_mask.asc"),
         "0.15",
-        "--map",
-        map.to_str().expect("u"),
-        "--json",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let s: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+        &["--map", map.to_str().expect("utf8")],
+    );
     let precision = s["precision"].as_f64().expect("precision");
     let jaccard = s["jaccard"].as_f64().expect("jaccard");
     assert!(precision > 0.3, "precision {precision}");
@@ -129,7 +142,7 @@ fn the_marcath_scene_runs_and_the_basalt_preset_runs_farther() {
         return;
     }
     let dir = tempfile::tempdir().expect("tempdir");
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let paper =
         std::fs::read_to_string(root.join("examples/marcath_eruption.toml")).expect("scene");
     let basalt = paper.replace("preset = \"paper\"", "preset = \"basalt\"");
@@ -138,41 +151,22 @@ fn the_marcath_scene_runs_and_the_basalt_preset_runs_farther() {
     for (name, text) in [("paper", paper), ("basalt", basalt)] {
         // The scene's DEM path is relative to examples/; the copy names it absolutely.
         let scene = dir.path().join(format!("{name}.toml"));
+        let dem = root.join("terrains/marcath/pre_eruption.tif");
         let text = text.replace(
             "../terrains/marcath/pre_eruption.tif",
-            root.join("terrains/marcath/pre_eruption.tif")
-                .to_str()
-                .expect("utf8"),
+            dem.to_str().expect("utf8"),
         );
         std::fs::write(&scene, text).expect("write scene");
         let out = dir.path().join(name);
-        let o = lavascape(&[
-            "run",
-            scene.to_str().expect("u"),
-            "--quick",
-            "--out",
-            out.to_str().expect("u"),
-            "-q",
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let report: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(out.join("report.json")).expect("report"))
-                .expect("json");
-        let e = &report["eruptions"][0];
+        let e = run_quick(&scene, &out);
         assert!(e["volume_error"].as_f64().expect("ve") < 1e-3, "{name}");
         runouts.push(e["runout_m"].as_f64().expect("runout"));
-        let o = lavascape(&[
-            "score",
-            out.join("thickness.tif").to_str().expect("u"),
-            root.join("terrains/marcath/lavafield.tif")
-                .to_str()
-                .expect("u"),
-            "--sim-threshold",
+        let s = score_json(
+            &out.join("thickness.tif"),
+            &root.join("terrains/marcath/lavafield.tif"),
             "0.2",
-            "--json",
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let s: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+            &[],
+        );
         let precision = s["precision"].as_f64().expect("precision");
         assert!(precision > 0.4, "{name}: precision {precision}");
     }
