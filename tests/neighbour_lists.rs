@@ -13,6 +13,15 @@ fn block() -> Simulation {
     .expect("block")
 }
 
+/// `f` on a pool of `threads` workers.
+fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("pool")
+        .install(f)
+}
+
 fn run(sim: &mut Simulation, steps: usize) {
     for _ in 0..steps {
         sim.step();
@@ -45,15 +54,11 @@ fn a_state_saved_between_list_rebuilds_continues_bit_for_bit() {
 #[test]
 fn steps_are_identical_on_one_and_two_threads() {
     let go = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("pool")
-            .install(|| {
-                let mut s = block();
-                run(&mut s, 80);
-                s.particles
-            })
+        on_threads(threads, || {
+            let mut s = block();
+            run(&mut s, 80);
+            s.particles
+        })
     };
     assert_eq!(go(1), go(2));
 }
@@ -104,23 +109,19 @@ fn solid_lava_out_of_reach_goes_dormant_and_comes_back_under_new_lava() {
 #[test]
 fn a_state_with_dormant_particles_resumes_bit_for_bit_on_any_thread_count() {
     let go = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("pool")
-            .install(|| {
-                let mut a = block_with_dormant_bed();
-                run(&mut a, 30);
-                let snap = a.snapshot();
-                assert!(snap.dormant.particles.len() >= 200);
-                let mut b = block();
-                b.dormant_batch = 64;
-                b.restore(snap);
-                run(&mut a, 50);
-                run(&mut b, 50);
-                assert_eq!(a.all_particles(), b.all_particles(), "resume diverged");
-                a.all_particles().into_owned()
-            })
+        on_threads(threads, || {
+            let mut a = block_with_dormant_bed();
+            run(&mut a, 30);
+            let snap = a.snapshot();
+            assert!(snap.dormant.particles.len() >= 200);
+            let mut b = block();
+            b.dormant_batch = 64;
+            b.restore(snap);
+            run(&mut a, 50);
+            run(&mut b, 50);
+            assert_eq!(a.all_particles(), b.all_particles(), "resume diverged");
+            a.all_particles().into_owned()
+        })
     };
     assert_eq!(go(1), go(2));
 }

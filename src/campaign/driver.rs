@@ -199,7 +199,7 @@ pub fn run_campaign(
         outputs::write_animation(dir, view)?;
     }
     outputs::write_final_maps(dir, &dem, &total, footprint_threshold)?;
-    let total_raster = outputs::raster_like(&dem, |c, r| total[r * dem.cols() + c])?;
+    let total_raster = dem.raster_like(|c, r| total[r * dem.cols() + c])?;
     dem::write_dem(&total_raster, &dir.join("thickness.tif"))?;
     let report = RunReport {
         units,

@@ -13,33 +13,6 @@ use crate::particles::{Phase, Simulation};
 use crate::render::{self, ParticleLayer, View};
 use crate::terrain::Heightfield;
 
-/// A raster on `dem`'s grid: `value(col, row)` at valid nodes, nodata where `dem` has none.
-pub fn raster_like(dem: &Heightfield, value: impl Fn(usize, usize) -> f32) -> Result<Heightfield> {
-    let mut z = Vec::with_capacity(dem.rows() * dem.cols());
-    for r in 0..dem.rows() {
-        for c in 0..dem.cols() {
-            z.push(if dem.is_valid(c, r) {
-                value(c, r)
-            } else {
-                f32::NAN
-            });
-        }
-    }
-    let nodata = dem
-        .nodata_value
-        .or_else(|| (dem.nodata_count() > 0).then_some(-9999.0));
-    let mut h = Heightfield::new(
-        dem.rows(),
-        dem.cols(),
-        z,
-        dem.transform,
-        dem.crs.clone(),
-        None,
-    )?;
-    h.nodata_value = nodata;
-    Ok(h)
-}
-
 /// `DIR/eruption_K/{dem,thickness,footprint}.tif`; adds the thickness to `total`.
 pub fn write_eruption_rasters(
     dir: &Path,
@@ -58,11 +31,11 @@ pub fn write_eruption_rasters(
     }
     dem::write_dem(dem, &sub.join("dem.tif"))?;
     dem::write_dem(
-        &raster_like(dem, |c, r| at(c, r) as f32)?,
+        &dem.raster_like(|c, r| at(c, r) as f32)?,
         &sub.join("thickness.tif"),
     )?;
     dem::write_dem(
-        &raster_like(dem, |c, r| if at(c, r) > threshold { 1.0 } else { 0.0 })?,
+        &dem.raster_like(|c, r| if at(c, r) > threshold { 1.0 } else { 0.0 })?,
         &sub.join("footprint.tif"),
     )?;
     Ok(())

@@ -138,24 +138,22 @@ pub fn remove_flow(post: &Heightfield, mask: &Heightfield) -> Result<RemovedFlow
             )));
         }
     }
-    let mut pre_z = post.values().to_vec();
-    let mut thick = vec![0f32; rows * cols];
-    let (mut volume, mut max_t) = (0.0, f64::NEG_INFINITY);
     let area = t.cell_width * t.cell_height;
+    let (mut volume, mut max_t) = (0.0, f64::NEG_INFINITY);
     for &i in &flow_cells {
         let d = post.values()[i] as f64 - z[i];
-        pre_z[i] = z[i] as f32;
-        thick[i] = d as f32;
         volume += d * area;
         max_t = max_t.max(d);
     }
-    for (i, v) in thick.iter_mut().enumerate() {
-        if post.values()[i].is_nan() {
-            *v = f32::NAN;
+    let pre = post.raster_like(|c, r| z[idx(c, r)] as f32)?;
+    let thickness = post.raster_like(|c, r| {
+        let i = idx(c, r);
+        if in_flow[i] {
+            (post.values()[i] as f64 - z[i]) as f32
+        } else {
+            0.0
         }
-    }
-    let pre = Heightfield::new(rows, cols, pre_z, *t, post.crs.clone(), post.nodata_value)?;
-    let thickness = Heightfield::new(rows, cols, thick, *t, post.crs.clone(), post.nodata_value)?;
+    })?;
     Ok(RemovedFlow {
         pre,
         thickness,
@@ -229,6 +227,27 @@ mod tests {
             out.volume_m3
         );
         assert!(post.get(30, 20).unwrap() > out.pre.get(30, 20).unwrap() + 9.9);
+    }
+
+    /// A DEM whose nodata value is 0: the zero thickness outside the flow is data, not
+    /// nodata, and the DEM's own nodata cells stay nodata in both outputs.
+    #[test]
+    fn a_nodata_value_of_zero_does_not_swallow_zero_thickness() {
+        let t = GeoTransform::new(0.0, 5.0, 1.0, 1.0).unwrap();
+        let mut z = vec![10f32; 25];
+        z[0] = 0.0; // nodata
+        z[12] = 13.0; // the flow, on the centre cell
+        let post = Heightfield::new(5, 5, z, t, Crs::default(), Some(0.0)).unwrap();
+        let mut m = vec![0f32; 25];
+        m[12] = 1.0;
+        let mask = Heightfield::new(5, 5, m, t, Crs::default(), None).unwrap();
+        let out = remove_flow(&post, &mask).unwrap();
+        assert_eq!(out.thickness.get(3, 3), Some(0.0));
+        assert!((out.thickness.get(2, 2).unwrap() - 3.0).abs() < 1e-3);
+        assert_eq!(out.thickness.get(0, 0), None);
+        assert_eq!(out.pre.get(0, 0), None);
+        assert_eq!(out.thickness.nodata_count(), 1);
+        assert_eq!(out.thickness.nodata_value, Some(0.0));
     }
 
     #[test]

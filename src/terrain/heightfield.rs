@@ -128,6 +128,35 @@ impl Heightfield {
         Ok(())
     }
 
+    /// A raster on this grid (same transform, CRS and nodata cells): `value(col, row)` at
+    /// valid nodes, nodata elsewhere. The nodata value is this grid's (-9999 if it has none
+    /// but needs one); values that happen to equal it are not turned into nodata.
+    pub fn raster_like(&self, value: impl Fn(usize, usize) -> f32) -> Result<Heightfield> {
+        let mut z = Vec::with_capacity(self.rows * self.cols);
+        for r in 0..self.rows {
+            for c in 0..self.cols {
+                z.push(if self.is_valid(c, r) {
+                    value(c, r)
+                } else {
+                    f32::NAN
+                });
+            }
+        }
+        let nodata = self
+            .nodata_value
+            .or_else(|| (self.nodata_count() > 0).then_some(-9999.0));
+        let mut h = Heightfield::new(
+            self.rows,
+            self.cols,
+            z,
+            self.transform,
+            self.crs.clone(),
+            None,
+        )?;
+        h.nodata_value = nodata;
+        Ok(h)
+    }
+
     /// True where the node holds data.
     pub fn is_valid(&self, col: usize, row: usize) -> bool {
         self.get(col, row).is_some()
