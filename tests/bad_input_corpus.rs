@@ -227,6 +227,24 @@ fn corpus() -> Vec<(Case, &'static str, Vec<u8>)> {
         ),
         (
             Case {
+                name: "scene: cell_size neither a number nor [width, height]",
+                args: &["run", "{IN}", "--out", "{OUT_DIR}"],
+                error: "or [width, height]",
+            },
+            "toml",
+            scene(&format!("cell_size = [1, \"x\"]\n{ERUPTION}")),
+        ),
+        (
+            Case {
+                name: "scene: time compression of zero",
+                args: &["run", "{IN}", "--out", "{OUT_DIR}"],
+                error: "compression must be a positive number",
+            },
+            "toml",
+            scene(&format!("{ERUPTION}[time]\ncompression = 0\n")),
+        ),
+        (
+            Case {
                 name: "scene: no eruption",
                 args: &["run", "{IN}", "--out", "{OUT_DIR}"],
                 error: "no [[eruption]]",

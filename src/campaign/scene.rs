@@ -78,7 +78,10 @@ pub struct TerrainSpec {
 
 /// `cell_size = 30.0` or `cell_size = [24.2, 30.9]` (east-west, north-south).
 #[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(untagged)]
+#[serde(
+    untagged,
+    expecting = "[terrain] cell_size: a cell size in metres (30.0) or [width, height] ([24.2, 30.8])"
+)]
 pub enum CellSizeSpec {
     Square(f64),
     Rect([f64; 2]),
