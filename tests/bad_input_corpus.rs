@@ -245,6 +245,15 @@ fn corpus() -> Vec<(Case, &'static str, Vec<u8>)> {
         ),
         (
             Case {
+                name: "scene: unknown pair kernel",
+                args: &["run", "{IN}", "--out", "{OUT_DIR}"],
+                error: "kernel must be \"exact\" or \"fast\"",
+            },
+            "toml",
+            scene(&format!("{ERUPTION}[model]\nkernel = \"turbo\"\n")),
+        ),
+        (
+            Case {
                 name: "scene: no eruption",
                 args: &["run", "{IN}", "--out", "{OUT_DIR}"],
                 error: "no [[eruption]]",

@@ -1,16 +1,21 @@
 //! The Verlet neighbour lists change when work is done, never what is computed: a state saved
 //! between list rebuilds continues bit for bit, and the step is the same on 1 and 2 threads.
 
-use lavascape::particles::Simulation;
 use lavascape::particles::block::{BlockSpec, hot_block};
+use lavascape::particles::{PairKernel, Simulation};
 
-fn block() -> Simulation {
+fn block_with(kernel: PairKernel) -> Simulation {
     hot_block(BlockSpec {
         fluid: 3000,
         solid: 200,
         dem_size: None,
+        kernel,
     })
     .expect("block")
+}
+
+fn block() -> Simulation {
+    block_with(PairKernel::Exact)
 }
 
 /// `f` on a pool of `threads` workers.
@@ -53,14 +58,16 @@ fn a_state_saved_between_list_rebuilds_continues_bit_for_bit() {
 
 #[test]
 fn steps_are_identical_on_one_and_two_threads() {
-    let go = |threads: usize| {
-        on_threads(threads, || {
-            let mut s = block();
-            run(&mut s, 80);
-            s.particles
-        })
-    };
-    assert_eq!(go(1), go(2));
+    for kernel in [PairKernel::Exact, PairKernel::Fast] {
+        let go = |threads: usize| {
+            on_threads(threads, || {
+                let mut s = block_with(kernel);
+                run(&mut s, 80);
+                s.particles
+            })
+        };
+        assert_eq!(go(1), go(2), "{kernel:?}");
+    }
 }
 
 /// The block with its solid bed set aside as dormant after the first rebuild.

@@ -300,6 +300,7 @@ pub fn run_eruption(
     let ground = GroundModel::new(dem.clone(), units.length_m, params.ground.spacing);
     let mut emitter = emitter(e, &ground, &units, params.t_max, index)?;
     let mut sim = Simulation::new(params, scene.solid.clone(), ground, dt_mode);
+    sim.kernel = scene.pair_kernel()?;
     let mut wall_before = 0.0;
     if let Some(state) = resume {
         sim.restore(state.sim);

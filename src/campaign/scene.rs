@@ -34,7 +34,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::error::{Error, Result};
-use crate::particles::{ModelParams, SolidParams, TimeStep};
+use crate::particles::{ModelParams, PairKernel, SolidParams, TimeStep};
 
 /// A parsed scene.
 #[derive(Debug, Clone, Deserialize)]
@@ -105,6 +105,8 @@ pub struct ModelSpec {
     pub preset: String,
     /// Particle spacing c in metres; default the DEM's cell width.
     pub spacing_m: Option<f64>,
+    /// Lava pair kernel: "exact" (default) or "fast" ([`crate::particles::PairKernel`]).
+    pub kernel: Option<String>,
     /// Overrides by the paper's symbols (and a `[model.ground]` table).
     #[serde(flatten)]
     pub overrides: toml::Table,
@@ -119,6 +121,7 @@ impl Default for ModelSpec {
         ModelSpec {
             preset: default_preset(),
             spacing_m: None,
+            kernel: None,
             overrides: toml::Table::new(),
         }
     }
@@ -400,6 +403,7 @@ impl Scene {
         self.solid.validate()?;
         self.time_step()?;
         self.compression()?;
+        self.pair_kernel()?;
         if self.eruption.is_empty() {
             return Err(Error::invalid(
                 "the scene has no [[eruption]]; add at least one",
@@ -490,6 +494,18 @@ impl Scene {
             Some(k) => Err(Error::invalid(format!(
                 "[time] compression must be a positive number (1 = real time), got {k}"
             ))),
+        }
+    }
+
+    /// The lava pair kernel (`[model] kernel`, default exact), checked.
+    pub fn pair_kernel(&self) -> Result<PairKernel> {
+        match self.model.kernel.as_deref() {
+            None => Ok(PairKernel::Exact),
+            Some(k) => PairKernel::parse(k).ok_or_else(|| {
+                Error::invalid(format!(
+                    "[model] kernel must be \"exact\" or \"fast\", got {k:?}"
+                ))
+            }),
         }
     }
 

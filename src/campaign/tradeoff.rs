@@ -1,5 +1,5 @@
-//! Speed against accuracy: one scene at several particle spacings and time steps, each run
-//! compared with the finest.
+//! Speed against accuracy: one scene at several particle spacings, time steps and pair
+//! kernels, each run compared with the finest.
 //!
 //! Reads: a [`Scene`]. Writes: one campaign per setting under `DIR/runs/`, `DIR/tradeoff.csv`
 //! and `DIR/tradeoff.png` (wall time against footprint Jaccard). Every run keeps the scene's
@@ -11,7 +11,7 @@
 //! - `steps` and `emission_steps` x sqrt(L0 / L).
 //!
 //! Level k has spacing L0 2^(-k/3): twice the particles of level k - 1. The reference is
-//! the finest spacing with the smallest fixed dt. Errors against it: footprint Jaccard
+//! the finest spacing with the smallest fixed dt and the first kernel of the plan. Errors against it: footprint Jaccard
 //! ([`crate::validation::score`] on nodes with total thickness above 1 % of L0), runout-length error (relative, largest over
 //! the eruptions), thickness RMSE (metres, over the union of the two footprints) and
 //! deposited-volume error (relative).
@@ -23,6 +23,7 @@ use crate::campaign::run::{RunReport, load_terrain, units};
 use crate::campaign::scene::{DtSpec, Scene};
 use crate::dem;
 use crate::error::{Error, Result};
+use crate::particles::PairKernel;
 use crate::terrain::Heightfield;
 use crate::validation::score::{Agreement, ScoreOptions, score_cells};
 
@@ -33,6 +34,8 @@ pub struct TradeoffPlan {
     pub levels: usize,
     /// Time-step settings ("auto" or fixed numbers).
     pub dts: Vec<DtSpec>,
+    /// Pair kernels; the first is the reference's.
+    pub kernels: Vec<PairKernel>,
     /// Cap every eruption at this much model time at the scene's own spacing (`--quick`).
     pub max_model_time: Option<f64>,
 }
@@ -46,6 +49,7 @@ impl Default for TradeoffPlan {
                 DtSpec::Word("auto".into()),
                 DtSpec::Fixed(0.25),
             ],
+            kernels: vec![PairKernel::Exact],
             max_model_time: None,
         }
     }
@@ -57,6 +61,7 @@ pub struct TradeoffRow {
     pub level: usize,
     pub spacing_m: f64,
     pub dt: String,
+    pub kernel: PairKernel,
     pub particles: u64,
     pub steps: u64,
     /// Simulation and fit wall time, summed over the eruptions.
@@ -70,18 +75,21 @@ pub struct TradeoffRow {
     pub volume_error: f64,
 }
 
-/// `scene` with spacing `spacing_m` and time step `dt`, the same eruption in physical units.
+/// `scene` with spacing `spacing_m`, time step `dt` and pair kernel `kernel`, the same
+/// eruption in physical units.
 pub fn variant(
     scene: &Scene,
     base_spacing: f64,
     spacing_m: f64,
     dt: &DtSpec,
+    kernel: PairKernel,
     cap: Option<f64>,
 ) -> Scene {
     let mut s = scene.clone();
     let ratio = base_spacing / spacing_m;
     let time = ratio.sqrt();
     s.model.spacing_m = Some(spacing_m);
+    s.model.kernel = Some(kernel.name().to_string());
     s.time.dt = dt.clone();
     for e in &mut s.eruption {
         let steps = cap.map_or(e.steps, |c| e.steps.min(c));
@@ -94,8 +102,9 @@ pub fn variant(
     }
     s.output.rasters_only();
     s.source = format!(
-        "{}\n# tradeoff: spacing {spacing_m} dt {dt:?}",
-        scene.source
+        "{}\n# tradeoff: spacing {spacing_m} dt {dt:?} kernel {}",
+        scene.source,
+        kernel.name()
     );
     s
 }
@@ -111,6 +120,7 @@ struct Done {
     level: usize,
     spacing_m: f64,
     dt: DtSpec,
+    kernel: PairKernel,
     report: RunReport,
     thickness: Heightfield,
 }
@@ -122,25 +132,38 @@ pub fn run_tradeoff(
     plan: &TradeoffPlan,
     progress: &mut dyn FnMut(usize, usize, &str),
 ) -> Result<Vec<TradeoffRow>> {
-    if plan.levels == 0 || plan.dts.is_empty() {
+    if plan.levels == 0 || plan.dts.is_empty() || plan.kernels.is_empty() {
         return Err(Error::invalid(
-            "the trade-off needs at least one spacing level and one dt",
+            "the trade-off needs at least one spacing level, one dt and one kernel",
         ));
     }
     let dem = load_terrain(scene)?;
     let base = units(scene, &dem)?.length_m;
-    let total = plan.levels * plan.dts.len();
+    let total = plan.levels * plan.dts.len() * plan.kernels.len();
     let mut done = Vec::with_capacity(total);
     // Coarse first: the cheap runs report early.
     for level in (0..plan.levels).rev() {
         let spacing = base * 2f64.powf(-(level as f64) / 3.0);
-        for dt in &plan.dts {
-            let label = format!("spacing {spacing:.3} m, dt {}", dt_name(dt));
+        for (dt, &kernel) in plan
+            .dts
+            .iter()
+            .flat_map(|dt| plan.kernels.iter().map(move |k| (dt, k)))
+        {
+            let label = format!(
+                "spacing {spacing:.3} m, dt {}, {} kernel",
+                dt_name(dt),
+                kernel.name()
+            );
             progress(done.len(), total, &label);
-            let v = variant(scene, base, spacing, dt, plan.max_model_time);
+            let v = variant(scene, base, spacing, dt, kernel, plan.max_model_time);
+            // The exact kernel keeps the folder names of the runs before kernels existed.
+            let suffix = match kernel {
+                PairKernel::Exact => String::new(),
+                other => format!("_{}", other.name()),
+            };
             let run_dir: PathBuf = dir
                 .join("runs")
-                .join(format!("level{level}_dt{}", dt_name(dt)));
+                .join(format!("level{level}_dt{}{suffix}", dt_name(dt)));
             std::fs::create_dir_all(&run_dir).map_err(|e| Error::io(&run_dir, e))?;
             let opts = CampaignOptions {
                 run: crate::campaign::run::RunOptions {
@@ -155,6 +178,7 @@ pub fn run_tradeoff(
                 level,
                 spacing_m: spacing,
                 dt: dt.clone(),
+                kernel,
                 report,
                 thickness,
             });
@@ -166,7 +190,7 @@ pub fn run_tradeoff(
     };
     let reference = done
         .iter()
-        .filter(|d| d.level == plan.levels - 1)
+        .filter(|d| d.level == plan.levels - 1 && d.kernel == plan.kernels[0])
         .min_by(|a, b| fixed(&a.dt).total_cmp(&fixed(&b.dt)))
         .ok_or_else(|| Error::invalid("no reference run"))?;
     let threshold = 0.01 * base;
@@ -218,6 +242,7 @@ pub fn run_tradeoff(
                 level: d.level,
                 spacing_m: d.spacing_m,
                 dt: dt_name(&d.dt),
+                kernel: d.kernel,
                 particles: d.report.eruptions.iter().map(|e| e.particles_emitted).sum(),
                 steps: d.report.eruptions.iter().map(|e| e.steps).sum(),
                 wall_s: wall(d),
@@ -241,14 +266,15 @@ pub fn run_tradeoff(
 /// The CSV of `rows` (a header line, then one line per setting).
 pub fn to_csv(rows: &[TradeoffRow]) -> String {
     let mut s = String::from(
-        "level,spacing_m,dt,particles,steps,wall_s,speedup,footprint_jaccard,runout_m,runout_error,thickness_rmse_m,volume_m3,volume_error\n",
+        "level,spacing_m,dt,kernel,particles,steps,wall_s,speedup,footprint_jaccard,runout_m,runout_error,thickness_rmse_m,volume_m3,volume_error\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "{},{:.4},{},{},{},{:.3},{:.2},{:.4},{:.3},{:.4},{:.4},{:.3},{:.5}\n",
+            "{},{:.4},{},{},{},{},{:.3},{:.2},{:.4},{:.3},{:.4},{:.4},{:.3},{:.5}\n",
             r.level,
             r.spacing_m,
             r.dt,
+            r.kernel.name(),
             r.particles,
             r.steps,
             r.wall_s,
@@ -264,8 +290,8 @@ pub fn to_csv(rows: &[TradeoffRow]) -> String {
     s
 }
 
-/// The plot: wall time (log) against footprint Jaccard, one colour per dt setting, each
-/// point labelled with its particle count.
+/// The plot: wall time (log) against footprint Jaccard, one colour per dt setting and
+/// kernel, each point labelled with its particle count.
 pub fn plot(rows: &[TradeoffRow], title: &str) -> image::RgbImage {
     use crate::render::plot::{Axes, Series, scatter_log_x};
     const COLOURS: [[u8; 3]; 6] = [
@@ -276,21 +302,25 @@ pub fn plot(rows: &[TradeoffRow], title: &str) -> image::RgbImage {
         [255, 127, 0],
         [120, 120, 120],
     ];
-    let mut names: Vec<&str> = Vec::new();
+    let name = |r: &TradeoffRow| match r.kernel {
+        PairKernel::Exact => format!("DT {}", r.dt),
+        k => format!("DT {} {}", r.dt, k.name().to_uppercase()),
+    };
+    let mut names: Vec<String> = Vec::new();
     for r in rows {
-        if !names.contains(&r.dt.as_str()) {
-            names.push(&r.dt);
+        if !names.contains(&name(r)) {
+            names.push(name(r));
         }
     }
     let series: Vec<Series> = names
         .iter()
         .enumerate()
         .map(|(k, n)| Series {
-            name: format!("DT {n}"),
+            name: n.clone(),
             colour: COLOURS[k % COLOURS.len()],
             points: rows
                 .iter()
-                .filter(|r| r.dt == *n)
+                .filter(|r| name(r) == *n)
                 .map(|r| (r.wall_s, r.footprint_jaccard, format!("{}", r.particles)))
                 .collect(),
         })
@@ -314,7 +344,14 @@ mod tests {
     fn a_variant_keeps_the_physical_eruption() {
         let text = "[terrain]\nsynthetic = \"plane\"\nsize = 40\n[[eruption]]\nvent_cell = [20, 20]\nparticles_per_burst = 25\nburst_interval_steps = 250\nsteps = 8000\nemission_steps = 4000\n";
         let s = Scene::from_toml(text, Path::new(".")).expect("scene");
-        let half = variant(&s, 1.0, 0.5, &DtSpec::Fixed(0.25), Some(5000.0));
+        let half = variant(
+            &s,
+            1.0,
+            0.5,
+            &DtSpec::Fixed(0.25),
+            PairKernel::Fast,
+            Some(5000.0),
+        );
         let e = &half.eruption[0];
         // Half the spacing: 8 x the particles per burst, time unit sqrt(1/2) as long.
         assert_eq!(e.particles_per_burst, Some(200));
@@ -324,6 +361,7 @@ mod tests {
         assert!((e.emission_steps.expect("emission") - 4000.0 * t).abs() < 1e-9);
         assert_eq!(half.model.spacing_m, Some(0.5));
         assert_eq!(half.time.dt, DtSpec::Fixed(0.25));
+        assert_eq!(half.pair_kernel().expect("kernel"), PairKernel::Fast);
         // Same volume per second: particles x L^3 per (interval x time unit).
         let units = |l: f64| crate::campaign::units::Units::new(l, 0.005, 0.77);
         let rate = |n: f64, k: f64, l: f64| n * units(l).particle_volume_m3 / (k * units(l).time_s);

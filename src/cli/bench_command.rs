@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use clap::Args;
+use lavascape::particles::PairKernel;
 use lavascape::particles::block::{BlockSpec, hot_block};
 
 #[derive(Args, Debug)]
@@ -21,9 +22,16 @@ pub struct BenchArgs {
     /// DEM side in cells (1 m cells); default: what the particles need.
     #[arg(long)]
     dem_size: Option<usize>,
+    /// Lava pair kernel: exact (f64, libm exp) or fast (f32 lanes, polynomial exp).
+    #[arg(long, default_value = "exact", value_parser = parse_kernel)]
+    kernel: PairKernel,
     /// Machine-readable output.
     #[arg(long)]
     json: bool,
+}
+
+pub(crate) fn parse_kernel(s: &str) -> std::result::Result<PairKernel, String> {
+    PairKernel::parse(s).ok_or_else(|| format!("unknown kernel {s:?}: use exact or fast"))
 }
 
 /// Peak resident memory of this process, bytes (Linux; None elsewhere).
@@ -42,6 +50,7 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
         fluid: a.particles,
         solid: a.solid,
         dem_size: a.dem_size,
+        kernel: a.kernel,
     })?;
     let pairs = sim.directed_pairs();
     let builds0 = sim.list_builds;
@@ -67,6 +76,7 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
             "ns_per_pair_per_core": ns_pair_core,
             "particle_steps_per_s": psteps,
             "threads": threads,
+            "kernel": a.kernel.name(),
             "particles": total,
             "fluid_particles": fluid,
             "solid_particles": total - fluid,
@@ -82,10 +92,11 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         println!(
-            "{total} particles ({fluid} fluid), DEM {} x {}, {threads} threads, {} steps",
+            "{total} particles ({fluid} fluid), DEM {} x {}, {threads} threads, {} steps, {} kernel",
             dem.cols(),
             dem.rows(),
-            a.steps
+            a.steps,
+            a.kernel.name()
         );
         println!("  {:.3} ms per step", step_s * 1e3);
         println!(

@@ -25,6 +25,9 @@ pub struct TradeoffArgs {
     /// Time-step settings, comma-separated: "auto" or numbers (model time units).
     #[arg(long, value_delimiter = ',', default_value = "0.5,auto,0.25")]
     dts: Vec<String>,
+    /// Pair kernels, comma-separated: exact, fast (the first is the reference's).
+    #[arg(long, value_delimiter = ',', default_value = "exact", value_parser = crate::cli::bench_command::parse_kernel)]
+    kernels: Vec<lavascape::particles::PairKernel>,
     /// Cap each eruption at 5000 model time units of the scene's own spacing.
     #[arg(long)]
     quick: bool,
@@ -60,9 +63,10 @@ pub fn tradeoff(a: &TradeoffArgs, quiet: bool) -> Result<()> {
     let plan = TradeoffPlan {
         levels: a.levels,
         dts,
+        kernels: a.kernels.clone(),
         max_model_time: a.quick.then_some(QUICK_MODEL_TIME),
     };
-    let bar = ProgressBar::new((plan.levels * plan.dts.len()) as u64);
+    let bar = ProgressBar::new((plan.levels * plan.dts.len() * plan.kernels.len()) as u64);
     if quiet || !std::io::stderr().is_terminal() {
         bar.set_draw_target(ProgressDrawTarget::hidden());
     }

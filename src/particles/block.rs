@@ -3,7 +3,7 @@
 //! particles and on a DEM larger than the lava needs (to show what the step does not pay for).
 
 use crate::particles::ground::GroundModel;
-use crate::particles::{ModelParams, Phase, Simulation, SolidParams, TimeStep};
+use crate::particles::{ModelParams, PairKernel, Phase, Simulation, SolidParams, TimeStep};
 use crate::terrain::synthetic;
 use crate::{Error, Result};
 
@@ -17,6 +17,8 @@ pub struct BlockSpec {
     pub solid: usize,
     /// DEM side in cells (1 m cells); at least what the particles need.
     pub dem_size: Option<usize>,
+    /// The lava pair kernel (also for the warm-up steps).
+    pub kernel: PairKernel,
 }
 
 const LAYERS: usize = 8;
@@ -38,6 +40,7 @@ pub fn hot_block(spec: BlockSpec) -> Result<Simulation> {
     // peak memory then includes the whole DEM.
     let ground = GroundModel::new(synthetic::plane(size, 1.0, BASE)?, 1.0, p.ground.spacing);
     let mut s = Simulation::new(p, SolidParams::default(), ground, TimeStep::Auto);
+    s.kernel = spec.kernel;
     let mut id = 0u64;
     'fill: for k in 0..LAYERS {
         for j in 0..side {
@@ -84,6 +87,7 @@ mod tests {
             fluid: 2000,
             solid: 500,
             dem_size: None,
+            kernel: PairKernel::Exact,
         })
         .expect("block");
         assert_eq!(s.particles.len(), 2500);

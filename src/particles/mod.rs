@@ -2,7 +2,7 @@
 //!
 //! Reads: the terrain (metres) through [`ground::GroundModel`]. Writes: particles in model
 //! units (length `c`, the paper's time step and temperature scale). Files: `params` (the
-//! paper's symbols and presets), `forces` (eqs. 3-7, 11), `heat` (eqs. 8-10 and the octant
+//! paper's symbols and presets), `forces` (eqs. 3-7, 11), `gather` (the per-step sums over neighbours; exact and `fast_pairs` kernels), `heat` (eqs. 8-10 and the octant
 //! rule), `state` (parallel arrays), `neighbours` (cell grid, Verlet lists), `dormant` (solid lava out of the lava's reach), `ground` (virtual ground
 //! particles, lazily), `stepper` (the integrator), `vents` (emission), `block` (the benchmark scene).
 
@@ -11,7 +11,9 @@
 
 pub mod block;
 pub mod dormant;
+pub(crate) mod fast_pairs;
 pub mod forces;
+pub mod gather;
 pub mod ground;
 pub mod heat;
 pub mod neighbours;
@@ -20,6 +22,7 @@ pub mod state;
 pub mod stepper;
 pub mod vents;
 
+pub use gather::PairKernel;
 pub use params::{GroundParams, ModelParams, SolidParams};
 pub use state::{Particles, Phase};
 pub use stepper::{Counters, SimState, Simulation, TimeStep};

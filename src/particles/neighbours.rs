@@ -69,7 +69,9 @@ impl CellGrid {
 
     fn coords(&self, p: &[f64; 3]) -> [usize; 3] {
         [0, 1, 2].map(|k| {
-            let c = ((p[k] - self.origin[k]) / self.cell).floor();
+            // Truncation is floor here: negative values are clamped to 0 first (and the cast
+            // inlines, where `floor` is a libm call on baseline x86-64).
+            let c = (p[k] - self.origin[k]) / self.cell;
             (c.max(0.0) as usize).min(self.dims[k] - 1)
         })
     }
@@ -147,34 +149,43 @@ impl VerletLists {
     ) -> Self {
         use rayon::prelude::*;
         let reach2 = (radius + skin) * (radius + skin);
-        let lists: Vec<Vec<u32>> = (0..pos.len())
+        // Fixed blocks of particles (not one Vec per particle), joined in order: the same
+        // lists for any thread count.
+        const BLOCK: usize = 1024;
+        let blocks: Vec<(Vec<u32>, Vec<u32>)> = (0..pos.len().div_ceil(BLOCK))
             .into_par_iter()
-            .with_min_len(crate::particles::stepper::MIN_CHUNK)
-            .map(|i| {
-                let mut l = Vec::new();
-                if !wants[i] {
-                    return l;
-                }
-                let p = pos[i];
-                grid.for_each_near(&p, |j| {
-                    let q = pos[j];
-                    let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-                    if j != i && d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach2 {
-                        l.push(j as u32);
+            .map(|b| {
+                let range = b * BLOCK..((b + 1) * BLOCK).min(pos.len());
+                let mut counts = Vec::with_capacity(range.len());
+                let mut idx = Vec::new();
+                for i in range {
+                    let before = idx.len();
+                    if wants[i] {
+                        let p = pos[i];
+                        grid.for_each_near(&p, |j| {
+                            let q = pos[j];
+                            let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                            if j != i && d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach2 {
+                                idx.push(j as u32);
+                            }
+                        });
                     }
-                });
-                l
+                    counts.push((idx.len() - before) as u32);
+                }
+                (counts, idx)
             })
             .collect();
         let mut start = Vec::with_capacity(pos.len() + 1);
         start.push(0u32);
         let mut total = 0u32;
-        for l in &lists {
-            total += l.len() as u32;
-            start.push(total);
+        for (counts, _) in &blocks {
+            for &c in counts {
+                total += c;
+                start.push(total);
+            }
         }
         let mut idx = Vec::with_capacity(total as usize);
-        for l in lists {
+        for (_, l) in blocks {
             idx.extend_from_slice(&l);
         }
         VerletLists {

@@ -18,7 +18,7 @@
 use rayon::prelude::*;
 
 use crate::particles::dormant::Dormant;
-use crate::particles::forces;
+use crate::particles::gather::{self, Gather, PairKernel};
 use crate::particles::ground::GroundModel;
 use crate::particles::heat;
 use crate::particles::neighbours::{CellGrid, VerletLists};
@@ -57,37 +57,6 @@ pub struct Counters {
     pub dt_max: f64,
 }
 
-/// Per-particle results of the gather.
-#[derive(Clone, Copy, Default)]
-struct Gather {
-    force: [f64; 3],
-    vsum: [f64; 3],
-    damping: f64,
-    dtemp: f64,
-    stiffness: f64,
-    occupied: u8,
-    contact: bool,
-    /// Largest repulsive pair force from a solid neighbour, and that neighbour.
-    solid_push: f64,
-    solid_j: u32,
-}
-
-/// A unit vector for two particles at the same point, from their ids: deterministic, and
-/// opposite for the two members of the pair.
-fn coincident_direction(id_i: u64, id_j: u64) -> [f64; 3] {
-    let (a, b) = if id_i < id_j {
-        (id_i, id_j)
-    } else {
-        (id_j, id_i)
-    };
-    let mut z = a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.rotate_left(29);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    let u = (z >> 11) as f64 / (1u64 << 53) as f64 * std::f64::consts::TAU;
-    let sign = if id_i < id_j { 1.0 } else { -1.0 };
-    [sign * u.cos(), sign * u.sin(), 0.0]
-}
-
 /// What a checkpoint needs to continue a simulation bit for bit (the ground is rebuilt
 /// from the DEM, the neighbour lists from the positions they were built at).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -119,6 +88,8 @@ pub struct Simulation {
     pub time: f64,
     pub counters: Counters,
     pub dt_mode: TimeStep,
+    /// How the lava pair laws are evaluated (default exact).
+    pub kernel: PairKernel,
     dt_next: f64,
     lists: VerletLists,
     /// Particles were added, removed or woken: rebuild the lists at the next step.
@@ -150,6 +121,7 @@ impl Simulation {
                 ..Default::default()
             },
             dt_mode,
+            kernel: PairKernel::Exact,
             dt_next: 0.1,
             lists: VerletLists::default(),
             lists_dirty: true,
@@ -357,89 +329,13 @@ impl Simulation {
     }
 
     fn gather(&self) -> Vec<Gather> {
-        let p = &self.params;
-        let parts = &self.particles;
-        let lists = &self.lists;
-        let ground = &self.ground;
-        let r2max = p.r_cut * p.r_cut;
-        (0..parts.len())
-            .into_par_iter()
-            .with_min_len(MIN_CHUNK)
-            .map(|i| {
-                let mut g = Gather::default();
-                if parts.phase[i] == Phase::Solid {
-                    return g;
-                }
-                let xi = parts.pos[i];
-                let ti = parts.temp[i];
-                lists.of(i).iter().for_each(|&j| {
-                    let j = j as usize;
-                    let xj = parts.pos[j];
-                    let d = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
-                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                    if r2 >= r2max {
-                        return;
-                    }
-                    let r = r2.sqrt();
-                    let e = if r > 1e-12 {
-                        let inv = 1.0 / r;
-                        [d[0] * inv, d[1] * inv, d[2] * inv]
-                    } else {
-                        coincident_direction(parts.id[i], parts.id[j])
-                    };
-                    let tj = parts.temp[j];
-                    let t_ij = forces::pair_temperature(ti, tj);
-                    let (k2, kv) = forces::cohesion_and_viscosity(p, t_ij);
-                    let fd = forces::pressure(p, r, k2);
-                    let w = forces::weight(p, r);
-                    let kw = kv * w;
-                    let vj = parts.vel[j];
-                    for k in 0..3 {
-                        g.force[k] += fd * e[k];
-                        g.vsum[k] += kw * vj[k];
-                    }
-                    g.damping += kw;
-                    g.dtemp += heat::conduction(p.k_h, ti, tj, w);
-                    g.stiffness += forces::pressure_stiffness(p, r, k2);
-                    g.occupied |= 1 << heat::octant(-d[0], -d[1], -d[2]);
-                    if parts.phase[j] == Phase::Solid && fd > g.solid_push {
-                        g.solid_push = fd;
-                        g.solid_j = j as u32;
-                    }
-                });
-                let gp = &p.ground;
-                ground.for_each_near(&xi, p.r_cut, |q| {
-                    let d = [xi[0] - q[0], xi[1] - q[1], xi[2] - q[2]];
-                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                    if r2 >= r2max {
-                        return;
-                    }
-                    let r = r2.sqrt();
-                    g.occupied |= 1 << heat::octant(-d[0], -d[1], -d[2]);
-                    if r < gp.r_g {
-                        g.contact = true;
-                    }
-                    if r < gp.r0 {
-                        let e = if r > 1e-12 {
-                            [d[0] / r, d[1] / r, d[2] / r]
-                        } else {
-                            [0.0, 0.0, 1.0]
-                        };
-                        let f = forces::ground_pressure(p.c, gp, r, ti);
-                        for k in 0..3 {
-                            g.force[k] += f * e[k];
-                        }
-                        g.stiffness += forces::ground_stiffness(p.c, gp, r, ti);
-                    }
-                });
-                if g.contact {
-                    g.damping += forces::ground_viscosity_kv(gp, ti);
-                    g.dtemp += heat::ground_cooling(gp.k_hg, ti);
-                }
-                g.dtemp += heat::air_cooling(p.k_ha, heat::exposed_octants(g.occupied), ti);
-                g
-            })
-            .collect()
+        gather::gather(
+            &self.params,
+            &self.particles,
+            &self.lists,
+            &self.ground,
+            self.kernel,
+        )
     }
 
     fn integrate(&mut self, sums: &[Gather], dt: f64) {

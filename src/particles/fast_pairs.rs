@@ -1,0 +1,491 @@
+//! The `fast` lava pair kernel ([`crate::particles::PairKernel::Fast`]): the same pair laws
+//! as [`crate::particles::forces`] (eqs. 3, 4, 6, 7), evaluated in f32 over batches of
+//! neighbours so that the compiler turns them into SIMD lanes, with a polynomial `exp`.
+//!
+//! Per fluid particle, in three passes over chunks of its Verlet list:
+//! 1. scalar: offsets d = x_i - x_j and r^2 in f64; the pairs within R are packed to the
+//!    front, their offsets, temperatures and velocities as f32;
+//! 2. lanes, f32: the pair laws (r, the pair temperature, k2, k_v, w, f_d, |f_d'|) and each
+//!    pair's terms of the sums, added into eight partial sums per quantity;
+//! 3. the partial sums, in a fixed order, into the particle's f64 sums.
+//!
+//! The partial sums have a fixed number of lanes and a fixed order, so the result is the
+//! same for any thread count and any vector width: pass 2 is compiled for the baseline
+//! x86-64 (SSE2) and for AVX2, picked at run time, and neither uses FMA (tested bit for
+//! bit). What f32 costs in accuracy is measured in docs/tradeoff.md.
+
+use crate::particles::gather::{Gather, coincident_direction};
+use crate::particles::params::ModelParams;
+use crate::particles::state::{Particles, Phase};
+
+/// Neighbour candidates per batch.
+const CHUNK: usize = 64;
+/// Lanes of the partial sums (the AVX2 width in f32); a fixed number, so that the sums come
+/// out the same whatever vector width the compiler picks.
+const LANES: usize = 8;
+/// Quantities summed per pair: force (3), viscous velocity sum (3), damping, conduction,
+/// stiffness.
+const SUMS: usize = 9;
+
+/// The pair-law constants in f32.
+#[derive(Clone, Copy, Debug)]
+struct Consts {
+    c: f32,
+    c2: f32,
+    r_cut: f32,
+    inv_rc: f32,
+    inv_rc4: f32,
+    k1: f32,
+    b_d: f32,
+    a_d: f32,
+    b_v: f32,
+    a_v: f32,
+    b_w: f32,
+    a_w: f32,
+    k_h: f32,
+}
+
+/// The fast kernel for one step: the constants and each particle's temperature and velocity
+/// in f32, packed (one 16-byte load per neighbour).
+pub(crate) struct FastPairs {
+    k: Consts,
+    /// a_d = a_v: one exp gives k2 and k_v (the paper's values).
+    same_exp: bool,
+    r2max: f64,
+    tv: Vec<[f32; 4]>,
+    avx2: bool,
+}
+
+/// One thread's batch: the packed pairs of pass 1 (offsets in f32, relative to particle i,
+/// so no precision is lost to large coordinates) and the laws of pass 2.
+pub(crate) struct Scratch {
+    r2: [f32; CHUNK],
+    d: [[f32; CHUNK]; 3],
+    tj: [f32; CHUNK],
+    v: [[f32; CHUNK]; 3],
+    j: [u32; CHUNK],
+    /// 1 for a packed pair, 0 for the padding up to a whole group of LANES.
+    live: [f32; CHUNK],
+    fd: [f32; CHUNK],
+}
+
+impl Default for Scratch {
+    fn default() -> Self {
+        Scratch {
+            r2: [0.0; CHUNK],
+            d: [[0.0; CHUNK]; 3],
+            tj: [0.0; CHUNK],
+            v: [[0.0; CHUNK]; 3],
+            j: [0; CHUNK],
+            live: [0.0; CHUNK],
+            fd: [0.0; CHUNK],
+        }
+    }
+}
+
+impl FastPairs {
+    pub fn new(p: &ModelParams, parts: &Particles) -> Self {
+        let rc = p.r_cut - p.c;
+        let tv = parts
+            .temp
+            .iter()
+            .zip(&parts.vel)
+            .map(|(t, v)| [*t as f32, v[0] as f32, v[1] as f32, v[2] as f32])
+            .collect();
+        FastPairs {
+            k: Consts {
+                c: p.c as f32,
+                c2: (p.c * p.c) as f32,
+                r_cut: p.r_cut as f32,
+                inv_rc: (1.0 / rc) as f32,
+                inv_rc4: (1.0 / rc.powi(4)) as f32,
+                k1: p.k1 as f32,
+                b_d: p.b_d as f32,
+                a_d: p.a_d as f32,
+                b_v: p.b_v as f32,
+                a_v: p.a_v as f32,
+                b_w: p.b_w as f32,
+                a_w: p.a_w as f32,
+                k_h: p.k_h as f32,
+            },
+            same_exp: p.a_d == p.a_v,
+            r2max: p.r_cut * p.r_cut,
+            tv,
+            avx2: avx2_available(),
+        }
+    }
+
+    /// The lava pairs of fluid particle i (what `gather::exact_lava_pairs` computes).
+    pub fn lava_pairs(
+        &self,
+        parts: &Particles,
+        list: &[u32],
+        i: usize,
+        s: &mut Scratch,
+        g: &mut Gather,
+    ) {
+        let xi = parts.pos[i];
+        let [ti, ..] = self.tv[i];
+        let mut sums = [[0.0f32; LANES]; SUMS];
+        let mut occupied = [0u32; LANES];
+        for chunk in list.chunks(CHUNK) {
+            // Pass 1: pack the pairs within R (branch-free: write, then advance or not).
+            let mut n = 0;
+            let mut any_solid = false;
+            for &j in chunk {
+                let xj = parts.pos[j as usize];
+                let mut d = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
+                let mut r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                let inside = r2 < self.r2max;
+                if r2 <= 1e-24 {
+                    // Coincident: a direction from the ids at r = 1e-12, so f_d / r * d is
+                    // f_d along it (as the exact kernel).
+                    let e = coincident_direction(parts.id[i], parts.id[j as usize]);
+                    d = e.map(|c| c * 1e-12);
+                    r2 = 1e-24;
+                }
+                for k in 0..3 {
+                    s.d[k][n] = d[k] as f32;
+                }
+                s.r2[n] = r2 as f32;
+                s.j[n] = j;
+                any_solid |= inside && parts.phase[j as usize] == Phase::Solid;
+                n += inside as usize;
+            }
+            if n == 0 {
+                continue;
+            }
+            for l in 0..n {
+                let [t, vx, vy, vz] = self.tv[s.j[l] as usize];
+                s.tj[l] = t;
+                s.v[0][l] = vx;
+                s.v[1][l] = vy;
+                s.v[2][l] = vz;
+                s.live[l] = 1.0;
+            }
+            // Padding: a harmless pair (r = c, no offset, no velocity) that adds nothing.
+            for l in n..n.next_multiple_of(LANES) {
+                s.r2[l] = 1.0;
+                s.tj[l] = 0.0;
+                for k in 0..3 {
+                    s.d[k][l] = 0.0;
+                    s.v[k][l] = 0.0;
+                }
+                s.live[l] = 0.0;
+            }
+            // Pass 2: the pair laws and their partial sums, in lanes.
+            self.pair_laws(ti, n, s, &mut sums, &mut occupied);
+            // Crust breaking needs the strongest push from a solid neighbour, in list order.
+            if any_solid {
+                for l in 0..n {
+                    let j = s.j[l] as usize;
+                    let fd = s.fd[l] as f64;
+                    if parts.phase[j] == Phase::Solid && fd > g.solid_push {
+                        g.solid_push = fd;
+                        g.solid_j = j as u32;
+                    }
+                }
+            }
+        }
+        g.occupied |= occupied.iter().fold(0, |a, &b| a | b) as u8;
+        // Pass 3: the lanes' partial sums, in lane order, into the f64 sums.
+        let total = sums.map(|q| q.iter().fold(0.0f64, |a, &x| a + x as f64));
+        for k in 0..3 {
+            g.force[k] += total[k];
+            g.vsum[k] += total[3 + k];
+        }
+        g.damping += total[6];
+        g.dtemp += total[7];
+        g.stiffness += total[8];
+    }
+
+    fn pair_laws(&self, ti: f32, n: usize, s: &mut Scratch, sums: &mut Sums, occ: &mut Occupied) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU reports AVX2 (`avx2_available`).
+            unsafe { pair_laws_avx2(&self.k, self.same_exp, ti, n, s, sums, occ) };
+            return;
+        }
+        pair_laws_lanes(&self.k, self.same_exp, ti, n, s, sums, occ);
+    }
+}
+
+fn avx2_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+type Sums = [[f32; LANES]; SUMS];
+/// Per lane, the octants (eq. 9) that hold a neighbour, as bits.
+type Occupied = [u32; LANES];
+
+/// Pass 2 compiled for AVX2 (no FMA: the same bits as the baseline build).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn pair_laws_avx2(
+    k: &Consts,
+    same_exp: bool,
+    ti: f32,
+    n: usize,
+    s: &mut Scratch,
+    sums: &mut Sums,
+    occ: &mut Occupied,
+) {
+    pair_laws_lanes(k, same_exp, ti, n, s, sums, occ)
+}
+
+/// Pass 2: the packed pairs `0..n`, padded to whole groups of LANES (the padding adds
+/// zeros).
+#[inline(always)]
+fn pair_laws_lanes(
+    k: &Consts,
+    same_exp: bool,
+    ti: f32,
+    n: usize,
+    s: &mut Scratch,
+    sums: &mut Sums,
+    occ: &mut Occupied,
+) {
+    if same_exp {
+        lanes::<true>(k, ti, n, s, sums, occ)
+    } else {
+        lanes::<false>(k, ti, n, s, sums, occ)
+    }
+}
+
+#[inline(always)]
+fn lanes<const SAME_EXP: bool>(
+    k: &Consts,
+    ti: f32,
+    n: usize,
+    s: &mut Scratch,
+    sums: &mut Sums,
+    occ: &mut Occupied,
+) {
+    let ti2 = ti * ti;
+    for group in 0..n.div_ceil(LANES) {
+        let base = group * LANES;
+        let mut terms = [[0.0f32; LANES]; SUMS];
+        for l in 0..LANES {
+            let idx = base + l;
+            let r2 = s.r2[idx];
+            let tj = s.tj[idx];
+            let r = r2.sqrt();
+            // Pair temperature (RMS, as forces::pair_temperature), eqs. 4 and 6.
+            let t = ((ti2 + tj * tj) * 0.5).sqrt();
+            let e_d = exp_f32(-k.a_d * t);
+            let e_v = if SAME_EXP { e_d } else { exp_f32(-k.a_v * t) };
+            let k2 = k.b_d * e_d;
+            // Eq. 7.
+            let w = k.b_w * exp_f32(-k.a_w * r);
+            // Eq. 3 and its slope (as forces::pressure, forces::pressure_stiffness); r < R.
+            let a = r - k.c;
+            let bb = k.r_cut - r;
+            let q = bb * k.inv_rc;
+            let q2 = q * q;
+            let cohesion = -k2 * a * bb * (q2 * q2);
+            let b2 = bb * bb;
+            let cohesion_slope = (k2 * (b2 * b2) * (bb - 5.0 * a)).abs() * k.inv_rc4;
+            let inside = r < k.c;
+            let live = s.live[idx];
+            let fd = if inside { k.k1 * (k.c2 - r2) } else { cohesion };
+            let fdr = fd / r;
+            let kw = live * (k.b_v * e_v * w);
+            s.fd[idx] = fd;
+            for c in 0..3 {
+                terms[c][l] = fdr * s.d[c][idx];
+                terms[3 + c][l] = kw * s.v[c][idx];
+            }
+            terms[6][l] = kw;
+            // Eq. 8.
+            terms[7][l] = live * (k.k_h * (tj - ti) * w);
+            let st = if inside {
+                2.0 * k.k1 * r
+            } else {
+                cohesion_slope
+            };
+            terms[8][l] = live * st;
+            // The octant of j seen from i (heat::octant of -d), for live pairs only.
+            let (dx, dy, dz) = (s.d[0][idx], s.d[1][idx], s.d[2][idx]);
+            let octant = (dx <= 0.0) as u32 | ((dy <= 0.0) as u32) << 1 | ((dz <= 0.0) as u32) << 2;
+            occ[l] |= if live > 0.0 { 1 << octant } else { 0 };
+        }
+        for q in 0..SUMS {
+            for l in 0..LANES {
+                sums[q][l] += terms[q][l];
+            }
+        }
+    }
+}
+
+/// e^x in f32 for x <= 88 (clamped below at -87, where it is 1.6e-38): Cody-Waite reduction
+/// to |r| <= ln 2 / 2 and a degree-7 Taylor polynomial; relative error below 3e-7 (tested).
+/// Only adds, multiplies and bit shifts, so it vectorises and gives the same bits in every
+/// lane width.
+#[inline(always)]
+pub(crate) fn exp_f32(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    // 1.5 * 2^23: adding and subtracting it rounds to the nearest integer.
+    const ROUND: f32 = 12_582_912.0;
+    let x = if x < -87.0 { -87.0 } else { x };
+    let x = if x > 88.0 { 88.0 } else { x };
+    let shifted = x * LOG2E + ROUND;
+    let n = shifted - ROUND;
+    let r = (x - n * LN2_HI) - n * LN2_LO;
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0
+                    + r * (1.0 / 24.0
+                        + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
+    // The low mantissa bits of `shifted` hold n (offset by those of ROUND): 2^n from them
+    // with integer adds and a shift (a float-to-int cast would not vectorise).
+    let n_bits = shifted.to_bits().wrapping_sub(ROUND.to_bits());
+    let scale = f32::from_bits(n_bits.wrapping_add(127) << 23);
+    p * scale
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::particles::{forces, heat};
+
+    #[test]
+    fn exp_is_accurate_over_the_range_the_laws_use() {
+        let mut worst = 0.0f64;
+        let mut x = -87.0f32;
+        while x <= 10.0 {
+            let rel = (exp_f32(x) as f64 / (x as f64).exp() - 1.0).abs();
+            worst = worst.max(rel);
+            x += 0.001_3;
+        }
+        assert!(worst < 3e-7, "worst relative error {worst:e}");
+        assert_eq!(exp_f32(0.0), 1.0);
+        assert!(exp_f32(-1000.0) > 0.0 && exp_f32(-1000.0) < 2e-38);
+    }
+
+    fn scratch_of(pairs: &[(f64, f64)]) -> Box<Scratch> {
+        let mut s = Box::<Scratch>::default();
+        for (l, &(r, tj)) in pairs.iter().enumerate() {
+            // Along a direction that is not an axis, so every component is exercised.
+            let e = [0.48, -0.6, 0.64];
+            for k in 0..3 {
+                s.d[k][l] = (r * e[k]) as f32;
+                s.v[k][l] = (0.1 * (k as f64 + 1.0)) as f32;
+            }
+            s.r2[l] = (r * r) as f32;
+            s.tj[l] = tj as f32;
+            s.live[l] = 1.0;
+        }
+        // The padding as pass 1 leaves it.
+        for l in pairs.len()..pairs.len().next_multiple_of(LANES) {
+            s.r2[l] = 1.0;
+        }
+        s
+    }
+
+    /// Each pair alone (n = 1) against the f64 laws of `forces`, over r in (0, R) and T in
+    /// [0, 1260], for the paper's a_d = a_v and for a_d != a_v.
+    #[test]
+    fn lanes_match_the_exact_pair_laws() {
+        for same in [true, false] {
+            let mut p = ModelParams::paper();
+            if !same {
+                p.a_v = 0.004;
+            }
+            let fast = FastPairs::new(&p, &Particles::default());
+            let ti = 950.0;
+            for l in 0..CHUNK {
+                let (r, tj) = (0.05 + 1.44 * l as f64 / CHUNK as f64, 20.0 * l as f64);
+                let mut s = scratch_of(&[(r, tj)]);
+                let mut sums = [[0.0f32; LANES]; SUMS];
+                let mut occ = [0u32; LANES];
+                fast.pair_laws(ti as f32, 1, &mut s, &mut sums, &mut occ);
+                // d = r (0.48, -0.6, 0.64): j is at -d, the octant x < 0, y >= 0, z < 0.
+                let want = heat::octant(-0.48, 0.6, -0.64);
+                assert_eq!(occ, [1 << want, 0, 0, 0, 0, 0, 0, 0]);
+                // Only lane 0 holds a pair; the padding adds nothing.
+                for q in &sums {
+                    assert!(q[1..].iter().all(|&x| x == 0.0));
+                }
+                let r = (s.r2[0] as f64).sqrt();
+                let tj = s.tj[0] as f64;
+                let t = forces::pair_temperature(ti, tj);
+                let (k2, kv) = forces::cohesion_and_viscosity(&p, t);
+                let w = forces::weight(&p, r);
+                let fd = forces::pressure(&p, r, k2);
+                let st = forces::pressure_stiffness(&p, r, k2);
+                let close = |got: f32, want: f64, scale: f64| {
+                    (got as f64 - want).abs() <= 2e-6 * scale.max(want.abs()) + 1e-30
+                };
+                // The force term is f_d / r * d = f_d e, relative to the law's scale.
+                let fd_scale = p.k1 * p.c * p.c + k2;
+                assert!(
+                    close(s.fd[0], fd, fd_scale),
+                    "fd at r = {r}: {} vs {fd}",
+                    s.fd[0]
+                );
+                assert!(close(sums[0][0], fd * 0.48, fd_scale), "force x at r = {r}");
+                assert!(close(sums[2][0], fd * 0.64, fd_scale), "force z at r = {r}");
+                assert!(close(sums[6][0], kv * w, kv * w), "k_v w at r = {r}");
+                assert!(
+                    close(sums[3][0], kv * w * 0.1, kv * w * 0.1),
+                    "v sum at r = {r}"
+                );
+                let heat = p.k_h * (tj - ti) * w;
+                assert!(
+                    close(sums[7][0], heat, p.k_h * 1000.0 * w),
+                    "conduction at r = {r}"
+                );
+                assert!(
+                    close(sums[8][0], st, 2.0 * p.k1 + k2),
+                    "stiffness at r = {r}"
+                );
+            }
+        }
+    }
+
+    /// The AVX2 build and the baseline build of pass 2 give the same bits.
+    #[test]
+    fn lane_widths_agree_bit_for_bit() {
+        let p = ModelParams::paper();
+        let fast = FastPairs::new(&p, &Particles::default());
+        let pairs: Vec<(f64, f64)> = (0..CHUNK - 3)
+            .map(|l| {
+                (
+                    0.01 + 1.48 * ((l * 37) % CHUNK) as f64 / CHUNK as f64,
+                    17.3 * l as f64,
+                )
+            })
+            .collect();
+        let mut base_s = scratch_of(&pairs);
+        let mut wide_s = scratch_of(&pairs);
+        let (mut base, mut wide) = ([[0.0f32; LANES]; SUMS], [[0.0f32; LANES]; SUMS]);
+        let (mut base_occ, mut wide_occ) = ([0u32; LANES], [0u32; LANES]);
+        pair_laws_lanes(
+            &fast.k,
+            true,
+            812.5,
+            pairs.len(),
+            &mut base_s,
+            &mut base,
+            &mut base_occ,
+        );
+        fast.pair_laws(812.5, pairs.len(), &mut wide_s, &mut wide, &mut wide_occ);
+        assert_eq!(base_occ, wide_occ);
+        assert_eq!(
+            base.map(|q| q.map(f32::to_bits)),
+            wide.map(|q| q.map(f32::to_bits))
+        );
+        assert_eq!(base_s.fd.map(f32::to_bits), wide_s.fd.map(f32::to_bits));
+        assert!(base.iter().flatten().any(|&x| x != 0.0));
+    }
+}

@@ -1,0 +1,268 @@
+//! The per-step gather: for every fluid particle, the sums over its lava neighbours (eqs.
+//! 3-8) and its ground particles (eqs. 10, 11) and its air exposure (eq. 9), which the
+//! integrator in [`crate::particles::stepper`] turns into a step.
+//!
+//! Reads: positions, velocities, temperatures, phases (model units) and the Verlet lists.
+//! Writes: one [`Gather`] per particle; nothing is shared between particles, so the result
+//! is the same for any thread count.
+//!
+//! Two kernels compute the lava pairs ([`PairKernel`]): `Exact` in f64 with libm's `exp`
+//! (the default; every figure in docs/validation.md was made with it), and `Fast`
+//! ([`crate::particles::fast_pairs`]), single precision in SIMD lanes; the accumulation into
+//! each particle stays f64 in both.
+
+use rayon::prelude::*;
+
+use crate::particles::fast_pairs::{FastPairs, Scratch};
+use crate::particles::forces;
+use crate::particles::ground::GroundModel;
+use crate::particles::heat;
+use crate::particles::neighbours::VerletLists;
+use crate::particles::params::ModelParams;
+use crate::particles::state::{Particles, Phase};
+use crate::particles::stepper::MIN_CHUNK;
+
+/// How the lava pair laws (eqs. 3, 4, 6, 7, 8) are evaluated.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum PairKernel {
+    /// f64 throughout, libm `exp`: the reference.
+    #[default]
+    Exact,
+    /// f32 pair laws in SIMD lanes with a polynomial `exp` (relative error below 1e-6 per
+    /// pair law), f64 sums: several times faster; its effect on footprints is measured by
+    /// `lavascape tradeoff --kernels exact,fast` (docs/tradeoff.md).
+    Fast,
+}
+
+impl PairKernel {
+    /// Parses `"exact"` or `"fast"`.
+    pub fn parse(s: &str) -> Option<PairKernel> {
+        match s {
+            "exact" => Some(PairKernel::Exact),
+            "fast" => Some(PairKernel::Fast),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            PairKernel::Exact => "exact",
+            PairKernel::Fast => "fast",
+        }
+    }
+}
+
+/// Per-particle results of the gather.
+#[derive(Clone, Copy, Default)]
+pub(crate) struct Gather {
+    pub force: [f64; 3],
+    pub vsum: [f64; 3],
+    pub damping: f64,
+    pub dtemp: f64,
+    pub stiffness: f64,
+    pub occupied: u8,
+    pub contact: bool,
+    /// Largest repulsive pair force from a solid neighbour, and that neighbour.
+    pub solid_push: f64,
+    pub solid_j: u32,
+}
+
+impl Gather {
+    /// Adds one lava pair: the pressure force `fd` (positive pushes i away from j) and its
+    /// vector `f` along the unit vector from j to i, the viscous weight `kw` = k_v w_ij, the
+    /// conduction, the stiffness and the octant of j seen from i (`d` = x_i - x_j).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn add_lava_pair(
+        &mut self,
+        d: [f64; 3],
+        fd: f64,
+        f: [f64; 3],
+        kw: f64,
+        dtemp: f64,
+        stiffness: f64,
+        vj: [f64; 3],
+        solid_j: Option<usize>,
+    ) {
+        for k in 0..3 {
+            self.force[k] += f[k];
+            self.vsum[k] += kw * vj[k];
+        }
+        self.damping += kw;
+        self.dtemp += dtemp;
+        self.stiffness += stiffness;
+        self.occupied |= 1 << heat::octant(-d[0], -d[1], -d[2]);
+        if let Some(j) = solid_j
+            && fd > self.solid_push
+        {
+            self.solid_push = fd;
+            self.solid_j = j as u32;
+        }
+    }
+}
+
+/// A unit vector for two particles at the same point, from their ids: deterministic, and
+/// opposite for the two members of the pair.
+pub(crate) fn coincident_direction(id_i: u64, id_j: u64) -> [f64; 3] {
+    let (a, b) = if id_i < id_j {
+        (id_i, id_j)
+    } else {
+        (id_j, id_i)
+    };
+    let mut z = a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.rotate_left(29);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    let u = (z >> 11) as f64 / (1u64 << 53) as f64 * std::f64::consts::TAU;
+    let sign = if id_i < id_j { 1.0 } else { -1.0 };
+    [sign * u.cos(), sign * u.sin(), 0.0]
+}
+
+/// The gather of every particle (solid ones get zeros).
+pub(crate) fn gather(
+    p: &ModelParams,
+    parts: &Particles,
+    lists: &VerletLists,
+    ground: &GroundModel,
+    kernel: PairKernel,
+) -> Vec<Gather> {
+    let fast = (kernel == PairKernel::Fast).then(|| FastPairs::new(p, parts));
+    (0..parts.len())
+        .into_par_iter()
+        .with_min_len(MIN_CHUNK)
+        .map_init(Box::<Scratch>::default, |scratch, i| {
+            let mut g = Gather::default();
+            if parts.phase[i] == Phase::Solid {
+                return g;
+            }
+            match &fast {
+                None => exact_lava_pairs(p, parts, lists.of(i), i, &mut g),
+                Some(f) => f.lava_pairs(parts, lists.of(i), i, scratch, &mut g),
+            }
+            ground_pairs(p, ground, parts.pos[i], parts.temp[i], &mut g);
+            g
+        })
+        .collect()
+}
+
+/// The lava pairs of fluid particle i, in f64 with libm `exp`.
+fn exact_lava_pairs(p: &ModelParams, parts: &Particles, list: &[u32], i: usize, g: &mut Gather) {
+    let r2max = p.r_cut * p.r_cut;
+    let xi = parts.pos[i];
+    let ti = parts.temp[i];
+    for &j in list {
+        let j = j as usize;
+        let xj = parts.pos[j];
+        let d = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        if r2 >= r2max {
+            continue;
+        }
+        let r = r2.sqrt();
+        let e = if r > 1e-12 {
+            let inv = 1.0 / r;
+            [d[0] * inv, d[1] * inv, d[2] * inv]
+        } else {
+            coincident_direction(parts.id[i], parts.id[j])
+        };
+        let tj = parts.temp[j];
+        let t_ij = forces::pair_temperature(ti, tj);
+        let (k2, kv) = forces::cohesion_and_viscosity(p, t_ij);
+        let fd = forces::pressure(p, r, k2);
+        let w = forces::weight(p, r);
+        g.add_lava_pair(
+            d,
+            fd,
+            [fd * e[0], fd * e[1], fd * e[2]],
+            kv * w,
+            heat::conduction(p.k_h, ti, tj, w),
+            forces::pressure_stiffness(p, r, k2),
+            parts.vel[j],
+            (parts.phase[j] == Phase::Solid).then_some(j),
+        );
+    }
+}
+
+/// The ground particles near a fluid particle at `xi` with temperature `ti` (eq. 11), its
+/// ground contact (eq. 10 and the ground viscosity) and its air cooling (eq. 9), which needs
+/// every neighbour's octant and so comes last.
+fn ground_pairs(p: &ModelParams, ground: &GroundModel, xi: [f64; 3], ti: f64, g: &mut Gather) {
+    let gp = &p.ground;
+    let r2max = p.r_cut * p.r_cut;
+    ground.for_each_near(&xi, p.r_cut, |q| {
+        let d = [xi[0] - q[0], xi[1] - q[1], xi[2] - q[2]];
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        if r2 >= r2max {
+            return;
+        }
+        let r = r2.sqrt();
+        g.occupied |= 1 << heat::octant(-d[0], -d[1], -d[2]);
+        if r < gp.r_g {
+            g.contact = true;
+        }
+        if r < gp.r0 {
+            let e = if r > 1e-12 {
+                [d[0] / r, d[1] / r, d[2] / r]
+            } else {
+                [0.0, 0.0, 1.0]
+            };
+            let f = forces::ground_pressure(p.c, gp, r, ti);
+            for k in 0..3 {
+                g.force[k] += f * e[k];
+            }
+            g.stiffness += forces::ground_stiffness(p.c, gp, r, ti);
+        }
+    });
+    if g.contact {
+        g.damping += forces::ground_viscosity_kv(gp, ti);
+        g.dtemp += heat::ground_cooling(gp.k_hg, ti);
+    }
+    g.dtemp += heat::air_cooling(p.k_ha, heat::exposed_octants(g.occupied), ti);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::particles::block::{BlockSpec, hot_block};
+
+    /// The fast kernel follows the exact one on the collapsing benchmark block: the same
+    /// particles, centre of mass within 1e-3 spacings (measured: 2e-7), mean temperature
+    /// within 1e-6 relative (measured: 2e-7), after 150 steps (the flow is chaotic at the particle scale, so single
+    /// particles are not compared).
+    #[test]
+    fn fast_kernel_follows_the_exact_one() {
+        let run = |kernel| {
+            let mut s = hot_block(BlockSpec {
+                fluid: 2000,
+                solid: 0,
+                dem_size: None,
+                kernel,
+            })
+            .expect("block");
+            for _ in 0..150 {
+                s.step();
+            }
+            s
+        };
+        let (a, b) = (run(PairKernel::Exact), run(PairKernel::Fast));
+        assert_eq!(a.particles.len(), b.particles.len());
+        assert_eq!(b.counters.lost + b.counters.nonfinite_events, 0);
+        let mean = |s: &crate::particles::Simulation, f: &dyn Fn(usize) -> f64| {
+            (0..s.particles.len()).map(f).sum::<f64>() / s.particles.len() as f64
+        };
+        for k in 0..3 {
+            let (ca, cb) = (
+                mean(&a, &|i| a.particles.pos[i][k]),
+                mean(&b, &|i| b.particles.pos[i][k]),
+            );
+            assert!((ca - cb).abs() < 1e-3, "centre of mass {k}: {ca} vs {cb}");
+        }
+        // The block spread: the comparison is not between two resting blocks.
+        let z0 = 1.0 + 0.9 + 3.5 * 0.95;
+        assert!(mean(&a, &|i| a.particles.pos[i][2]) < z0 - 0.05);
+        let (ta, tb) = (
+            mean(&a, &|i| a.particles.temp[i]),
+            mean(&b, &|i| b.particles.temp[i]),
+        );
+        assert!((ta - tb).abs() / ta < 1e-6, "mean temperature {ta} vs {tb}");
+    }
+}
