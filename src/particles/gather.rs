@@ -29,7 +29,7 @@ pub enum PairKernel {
     #[default]
     Exact,
     /// f32 pair laws in SIMD lanes with a polynomial `exp` (relative error below 1e-6 per
-    /// pair law), f64 sums: several times faster; its effect on footprints is measured by
+    /// pair law), f64 sums: about 1.4x faster per step; its effect on footprints is measured by
     /// `lavascape tradeoff --kernels exact,fast` (docs/tradeoff.md).
     Fast,
 }
@@ -226,8 +226,8 @@ mod tests {
 
     /// The fast kernel follows the exact one on the collapsing benchmark block: the same
     /// particles, centre of mass within 1e-3 spacings (measured: 2e-7), mean temperature
-    /// within 1e-6 relative (measured: 2e-7), after 150 steps (the flow is chaotic at the particle scale, so single
-    /// particles are not compared).
+    /// within 1e-6 relative (measured: 2e-7), after 150 steps (the flow is chaotic at the
+    /// particle scale, so single particles are not compared).
     #[test]
     fn fast_kernel_follows_the_exact_one() {
         let run = |kernel| {
