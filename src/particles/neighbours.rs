@@ -214,7 +214,7 @@ impl VerletLists {
         let half2 = 0.25 * self.skin * self.skin;
         (0..pos.len())
             .into_par_iter()
-            .with_min_len(crate::particles::stepper::MIN_CHUNK)
+            .with_min_len(crate::particles::stepper::LIGHT_CHUNK)
             .all(|i| {
                 let (p, q) = (pos[i], self.built_at[i]);
                 let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];

@@ -41,6 +41,11 @@ const DT_FLOOR: f64 = 0.01;
 /// Particles per parallel task at least: below a few thousand particles, splitting the
 /// per-step loops over threads costs more than it saves.
 pub(crate) const MIN_CHUNK: usize = 128;
+/// The same for loops that do a few dozen operations per particle (integration, the ground
+/// constraint, the dt maxima, the list check): below this, waking a second thread costs
+/// more than the loop (measured on the paper scene, docs/performance.md). The split never
+/// changes a result: every loop is per particle, its reductions integer sums and maxima.
+pub(crate) const LIGHT_CHUNK: usize = 8192;
 
 /// Running totals of one simulation.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -356,7 +361,7 @@ impl Simulation {
                     .zip(parts.contact.par_iter_mut()),
             )
             .zip(parts.phase.par_iter().zip(sums.par_iter()))
-            .with_min_len(MIN_CHUNK)
+            .with_min_len(LIGHT_CHUNK)
             .map(|((((x, v), t), (exposed, contact)), (phase, g))| {
                 if *phase == Phase::Solid {
                     // Frozen in place; it still cools to air and ground at its last exposure.
@@ -436,7 +441,7 @@ impl Simulation {
                     .zip(parts.slow_steps.par_iter_mut()),
             )
             .zip(keep.par_iter_mut())
-            .with_min_len(MIN_CHUNK)
+            .with_min_len(LIGHT_CHUNK)
             .fold(
                 Tally::default,
                 |mut t, ((((x, v), temp), (phase, slow)), k)| {
@@ -515,12 +520,14 @@ impl Simulation {
         // sums were gathered before removals; use the stiffness maximum over all of them.
         let k_max = sums
             .par_iter()
+            .with_min_len(LIGHT_CHUNK)
             .map(|g| g.stiffness)
             .reduce(|| 0.0, f64::max);
         let v_max = parts
             .vel
             .par_iter()
             .zip(parts.phase.par_iter())
+            .with_min_len(LIGHT_CHUNK)
             .filter(|(_, ph)| **ph == Phase::Fluid)
             .map(|(v, _)| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
             .reduce(|| 0.0, f64::max);
