@@ -1,6 +1,7 @@
 //! The `fast` lava pair kernel ([`crate::particles::PairKernel::Fast`]): the same pair laws
-//! as [`crate::particles::forces`] (eqs. 3, 4, 6, 7), evaluated in f32 over batches of
-//! neighbours so that the compiler turns them into SIMD lanes, with a polynomial `exp`.
+//! as [`crate::particles::forces`] and [`crate::particles::heat`] (eqs. 3, 4, 6, 7, 8 and the
+//! octants of eq. 9), evaluated in f32 over batches of neighbours so that the compiler turns
+//! them into SIMD lanes, with a polynomial `exp`.
 //!
 //! Per fluid particle, in three passes over chunks of its Verlet list:
 //! 1. scalar: offsets d = x_i - x_j and r^2 in f64; the pairs within R are packed to the
@@ -163,7 +164,8 @@ impl FastPairs {
                 s.v[2][l] = vz;
                 s.live[l] = 1.0;
             }
-            // Padding: a harmless pair (r = c, no offset, no velocity) that adds nothing.
+            // Padding: a harmless pair (r = 1, no offset, no velocity, weight 0): finite laws
+            // that add nothing.
             for l in n..n.next_multiple_of(LANES) {
                 s.r2[l] = 1.0;
                 s.tj[l] = 0.0;

@@ -3,13 +3,13 @@
 //! integrator in [`crate::particles::stepper`] turns into a step.
 //!
 //! Reads: positions, velocities, temperatures, phases (model units) and the Verlet lists.
-//! Writes: one [`Gather`] per particle; nothing is shared between particles, so the result
+//! Writes: one `Gather` per particle; nothing is shared between particles, so the result
 //! is the same for any thread count.
 //!
 //! Two kernels compute the lava pairs ([`PairKernel`]): `Exact` in f64 with libm's `exp`
 //! (the default; every figure in docs/validation.md was made with it), and `Fast`
-//! ([`crate::particles::fast_pairs`]), single precision in SIMD lanes; the accumulation into
-//! each particle stays f64 in both.
+//! (`particles::fast_pairs`), single precision in SIMD lanes with f32 partial sums;
+//! each particle's totals are f64 in both.
 
 use rayon::prelude::*;
 
@@ -28,9 +28,10 @@ pub enum PairKernel {
     /// f64 throughout, libm `exp`: the reference.
     #[default]
     Exact,
-    /// f32 pair laws in SIMD lanes with a polynomial `exp` (relative error below 1e-6 per
-    /// pair law), f64 sums: about 1.4x faster per step; its effect on footprints is measured by
-    /// `lavascape tradeoff --kernels exact,fast` (docs/tradeoff.md).
+    /// f32 pair laws in SIMD lanes with a polynomial `exp` (within 2e-6 of each law's
+    /// scale), f32 partial sums with f64 totals: 1.3-1.4x faster per step on large blocks
+    /// (docs/performance.md); its effect on footprints is measured by `lavascape tradeoff
+    /// --kernels exact,fast` (docs/tradeoff.md).
     Fast,
 }
 
