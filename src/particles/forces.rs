@@ -72,15 +72,21 @@ pub fn weight(p: &ModelParams, r: f64) -> f64 {
     }
 }
 
-/// Ground pressure (section 2.4): repulsion k1g (c^2 - r^2) inside c and the short-range
-/// attraction f_d0 = -k20 (r - c)(R0 - r) between c and R0 (eq. 11), with
-/// k20 = b_dg exp(-a_dg T_ij) and T_ij the RMS of the lava and ground (0) temperatures.
+/// The ground attraction strength k20 = b_dg exp(-a_dg T_ij) of eq. 11, with T_ij the RMS of
+/// the lava and ground (0) temperatures: one value per lava particle and step.
 #[inline]
-pub fn ground_pressure(c: f64, g: &GroundParams, r: f64, t_lava: f64) -> f64 {
+pub fn ground_k20(g: &GroundParams, t_lava: f64) -> f64 {
+    g.b_d * (-g.a_d * pair_temperature(t_lava, 0.0)).exp()
+}
+
+/// Ground pressure (section 2.4): repulsion k1g (c^2 - r^2) inside c and the short-range
+/// attraction f_d0 = -k20 (r - c)(R0 - r) between c and R0 (eq. 11), k20 from
+/// [`ground_k20`].
+#[inline]
+pub fn ground_pressure(c: f64, g: &GroundParams, r: f64, k20: f64) -> f64 {
     if r < c {
         g.k1 * (c * c - r * r)
     } else if r < g.r0 {
-        let k20 = g.b_d * (-g.a_d * pair_temperature(t_lava, 0.0)).exp();
         -k20 * (r - c) * (g.r0 - r)
     } else {
         0.0
@@ -89,11 +95,10 @@ pub fn ground_pressure(c: f64, g: &GroundParams, r: f64, t_lava: f64) -> f64 {
 
 /// |d f / d r| of [`ground_pressure`], for the time-step controller.
 #[inline]
-pub fn ground_stiffness(c: f64, g: &GroundParams, r: f64, t_lava: f64) -> f64 {
+pub fn ground_stiffness(c: f64, g: &GroundParams, r: f64, k20: f64) -> f64 {
     if r < c {
         2.0 * g.k1 * r.max(0.0)
     } else if r < g.r0 {
-        let k20 = g.b_d * (-g.a_d * pair_temperature(t_lava, 0.0)).exp();
         (k20 * (g.r0 + c - 2.0 * r)).abs()
     } else {
         0.0
@@ -178,12 +183,17 @@ mod tests {
     fn ground_law_is_short_range_and_continuous() {
         let p = p();
         let g = &p.ground;
-        assert!((ground_pressure(1.0, g, 0.5, 0.0) - 0.75).abs() < 1e-15);
-        assert!(ground_pressure(1.0, g, 1.0 + 1e-9, 0.0).abs() < 1e-7);
+        let k20 = ground_k20(g, 0.0);
+        assert_eq!(k20, g.b_d, "k20 at T = 0 is b_dg");
+        assert!((ground_pressure(1.0, g, 0.5, k20) - 0.75).abs() < 1e-15);
+        assert!(ground_pressure(1.0, g, 1.0 + 1e-9, k20).abs() < 1e-7);
         // At r = 1.075 and T = 0: -12 * 0.075 * 0.075 = -0.0675.
-        assert!((ground_pressure(1.0, g, 1.075, 0.0) + 0.0675).abs() < 1e-12);
-        assert_eq!(ground_pressure(1.0, g, 1.15, 0.0), 0.0);
-        assert_eq!(ground_pressure(1.0, g, 1.3, 0.0), 0.0);
+        assert!((ground_pressure(1.0, g, 1.075, k20) + 0.0675).abs() < 1e-12);
+        assert_eq!(ground_pressure(1.0, g, 1.15, k20), 0.0);
+        assert_eq!(ground_pressure(1.0, g, 1.3, k20), 0.0);
+        // Hot lava holds less: k20 = b_dg exp(-a_dg T / sqrt 2).
+        let t: f64 = 800.0;
+        assert!((ground_k20(g, t) - g.b_d * (-g.a_d * t / 2f64.sqrt()).exp()).abs() < 1e-12);
         // Ground viscosity is 10 exp(-0.0045 T / sqrt 2) (MODEL.md section 5).
         let t: f64 = 505.0;
         assert!(
@@ -201,12 +211,13 @@ mod tests {
                 (fd.abs() - pressure_stiffness(&p, r, 2.0)).abs() < 1e-6,
                 "r = {r}"
             );
-            let gd = (ground_pressure(1.0, &p.ground, r + h, 100.0)
-                - ground_pressure(1.0, &p.ground, r - h, 100.0))
+            let k20 = ground_k20(&p.ground, 100.0);
+            let gd = (ground_pressure(1.0, &p.ground, r + h, k20)
+                - ground_pressure(1.0, &p.ground, r - h, k20))
                 / (2.0 * h);
             if r < 1.15 {
                 assert!(
-                    (gd.abs() - ground_stiffness(1.0, &p.ground, r, 100.0)).abs() < 1e-6,
+                    (gd.abs() - ground_stiffness(1.0, &p.ground, r, k20)).abs() < 1e-6,
                     "ground r = {r}"
                 );
             }

@@ -189,6 +189,8 @@ fn exact_lava_pairs(p: &ModelParams, parts: &Particles, list: &[u32], i: usize, 
 fn ground_pairs(p: &ModelParams, ground: &GroundModel, xi: [f64; 3], ti: f64, g: &mut Gather) {
     let gp = &p.ground;
     let r2max = p.r_cut * p.r_cut;
+    // One exp per lava particle, and only for those with ground within R0.
+    let mut k20 = None;
     ground.for_each_near(&xi, p.r_cut, |q| {
         let d = [xi[0] - q[0], xi[1] - q[1], xi[2] - q[2]];
         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
@@ -206,11 +208,12 @@ fn ground_pairs(p: &ModelParams, ground: &GroundModel, xi: [f64; 3], ti: f64, g:
             } else {
                 [0.0, 0.0, 1.0]
             };
-            let f = forces::ground_pressure(p.c, gp, r, ti);
+            let k20 = *k20.get_or_insert_with(|| forces::ground_k20(gp, ti));
+            let f = forces::ground_pressure(p.c, gp, r, k20);
             for k in 0..3 {
                 g.force[k] += f * e[k];
             }
-            g.stiffness += forces::ground_stiffness(p.c, gp, r, ti);
+            g.stiffness += forces::ground_stiffness(p.c, gp, r, k20);
         }
     });
     if g.contact {
