@@ -97,4 +97,86 @@ fn bench_prints_the_kernel_figures_as_json() {
     assert!(v["ns_per_pair_per_core"].as_f64().expect("ns") > 0.0);
     assert!(v["particle_steps_per_s"].as_f64().expect("rate") > 0.0);
     assert!(v["threads"].as_u64().expect("threads") >= 1);
+    assert_eq!(v["kernel"], "exact");
+    // The fast kernel times the same block: same particles, same pairs at the start.
+    let o = lavascape(&[
+        "bench",
+        "--particles",
+        "4000",
+        "--steps",
+        "5",
+        "--kernel",
+        "fast",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let f: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(f["kernel"], "fast");
+    assert_eq!(f["fluid_particles"], 4000);
+    let fast_pairs = f["pairs_per_step"].as_f64().expect("pairs");
+    assert!(
+        (fast_pairs - pairs).abs() / pairs < 0.01,
+        "{fast_pairs} vs {pairs}"
+    );
+    let bad = lavascape(&["bench", "--kernel", "turbo"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("use exact or fast"));
+}
+
+/// `--kernels exact,fast`: a row per kernel, the reference is the exact kernel's, and the
+/// fast runs keep the volume and land in the same place.
+#[test]
+fn tradeoff_compares_the_fast_kernel_with_the_exact_reference() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = dir.path().join("s.toml");
+    std::fs::write(&scene, SCENE).expect("write");
+    let out = dir.path().join("to");
+    let o = lavascape(&[
+        "tradeoff",
+        scene.to_str().expect("u"),
+        "--out",
+        out.to_str().expect("u"),
+        "--levels",
+        "2",
+        "--dts",
+        "0.5",
+        "--kernels",
+        "exact,fast",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("tradeoff.csv")).expect("csv");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    assert_eq!(rows.len(), 4, "2 levels x 1 dt x 2 kernels");
+    let f = |r: &Vec<String>, name: &str| -> f64 { r[col(name)].parse().expect(name) };
+    let row = |level: &str, kernel: &str| {
+        rows.iter()
+            .find(|r| r[col("level")] == level && r[col("kernel")] == kernel)
+            .unwrap_or_else(|| panic!("row {level} {kernel}"))
+    };
+    assert_eq!(f(row("1", "exact"), "footprint_jaccard"), 1.0);
+    let fast = row("1", "fast");
+    // Not the same bits, but the same flow: most of the footprint is shared (measured: the
+    // same footprint nodes, 1.0).
+    let j = f(fast, "footprint_jaccard");
+    assert!((0.8..=1.0).contains(&j), "fast kernel jaccard {j}");
+    assert!(f(fast, "volume_error") < 1e-3);
+    assert_eq!(f(fast, "particles"), f(row("1", "exact"), "particles"));
+    assert!(
+        out.join("runs")
+            .join("level1_dt0.5_fast")
+            .join("thickness.tif")
+            .is_file()
+    );
+    assert!(
+        out.join("runs")
+            .join("level1_dt0.5")
+            .join("thickness.tif")
+            .is_file()
+    );
 }
