@@ -191,7 +191,15 @@ impl FastPairs {
         }
         g.occupied |= occupied.iter().fold(0, |a, &b| a | b) as u8;
         // Pass 3: the lanes' partial sums, in lane order, into the f64 sums.
-        let total = sums.map(|q| q.iter().fold(0.0f64, |a, &x| a + x as f64));
+        // Lane by lane, every quantity at once: the same order per quantity (0.0 + lane 0 +
+        // lane 1 ...) as a fold, without its nine dependent chains (`[_; 9].map` with a fold
+        // was not inlined: 6 % of a small scene's run).
+        let mut total = [0.0f64; SUMS];
+        for l in 0..LANES {
+            for q in 0..SUMS {
+                total[q] += sums[q][l] as f64;
+            }
+        }
         for k in 0..3 {
             g.force[k] += total[k];
             g.vsum[k] += total[3 + k];

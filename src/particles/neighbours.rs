@@ -67,13 +67,15 @@ impl CellGrid {
         (grid, order)
     }
 
+    #[inline]
     fn coords(&self, p: &[f64; 3]) -> [usize; 3] {
-        [0, 1, 2].map(|k| {
-            // Truncation is floor here: negative values are clamped to 0 first (and the cast
-            // inlines, where `floor` is a libm call on baseline x86-64).
+        // Truncation is floor here: negative values are clamped to 0 first (and the cast
+        // inlines, where `floor` is a libm call on baseline x86-64).
+        let axis = |k: usize| {
             let c = (p[k] - self.origin[k]) / self.cell;
             (c.max(0.0) as usize).min(self.dims[k] - 1)
-        })
+        };
+        [axis(0), axis(1), axis(2)]
     }
 
     fn key(&self, p: &[f64; 3]) -> usize {
