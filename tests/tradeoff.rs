@@ -7,31 +7,48 @@ use common::lavascape;
 
 const SCENE: &str = "[terrain]\nsynthetic = \"incline\"\nsize = 60\nslope = 12\n[[eruption]]\nvent_cell = [15, 30]\nparticles_per_burst = 4\nburst_interval_steps = 200\nsteps = 2500\n";
 
-#[test]
-fn tradeoff_keeps_the_volume_and_compares_with_the_finest_run() {
+/// Runs `lavascape tradeoff` on SCENE with `args`; returns the temporary folder (kept alive),
+/// the output folder, the CSV header and its rows.
+fn run_tradeoff(
+    args: &[&str],
+) -> (
+    tempfile::TempDir,
+    std::path::PathBuf,
+    Vec<String>,
+    Vec<Vec<String>>,
+) {
     let dir = tempfile::tempdir().expect("tempdir");
     let scene = dir.path().join("s.toml");
     std::fs::write(&scene, SCENE).expect("write");
     let out = dir.path().join("to");
-    let o = lavascape(&[
+    let mut all = vec![
         "tradeoff",
         scene.to_str().expect("u"),
         "--out",
         out.to_str().expect("u"),
-        "--levels",
-        "3",
-        "--dts",
-        "0.5,0.25",
         "-q",
-    ]);
+    ];
+    all.extend_from_slice(args);
+    let o = lavascape(&all);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let csv = std::fs::read_to_string(out.join("tradeoff.csv")).expect("csv");
     let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
-    let rows: Vec<Vec<String>> = lines
+    let header = lines
+        .next()
+        .expect("header")
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
         .map(|l| l.split(',').map(str::to_string).collect())
         .collect();
+    (dir, out, header, rows)
+}
+
+#[test]
+fn tradeoff_keeps_the_volume_and_compares_with_the_finest_run() {
+    let (_dir, out, header, rows) = run_tradeoff(&["--levels", "3", "--dts", "0.5,0.25"]);
+    let col = |name: &str| header.iter().position(|h| h == name).expect(name);
     assert_eq!(rows.len(), 6, "3 levels x 2 dts");
     let f = |r: &Vec<String>, name: &str| -> f64 { r[col(name)].parse().expect(name) };
     let reference = rows
@@ -75,20 +92,18 @@ fn tradeoff_keeps_the_volume_and_compares_with_the_finest_run() {
     assert!(coloured > 6 * 50, "{coloured} coloured pixels");
 }
 
+/// `lavascape bench --particles 4000 --steps 5 --json` with `extra` arguments, parsed.
+fn bench_json(extra: &[&str]) -> serde_json::Value {
+    let mut args = vec!["bench", "--particles", "4000", "--steps", "5", "--json"];
+    args.extend_from_slice(extra);
+    let o = lavascape(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).expect("json")
+}
+
 #[test]
 fn bench_prints_the_kernel_figures_as_json() {
-    let o = lavascape(&[
-        "bench",
-        "--particles",
-        "4000",
-        "--steps",
-        "5",
-        "--solid",
-        "1000",
-        "--json",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let v = bench_json(&["--solid", "1000"]);
     assert_eq!(v["particles"], 5000);
     assert_eq!(v["solid_particles"], 1000);
     let pairs = v["pairs_per_step"].as_f64().expect("pairs");
@@ -99,18 +114,7 @@ fn bench_prints_the_kernel_figures_as_json() {
     assert!(v["threads"].as_u64().expect("threads") >= 1);
     assert_eq!(v["kernel"], "exact");
     // The fast kernel times the same block: same particles, same pairs at the start.
-    let o = lavascape(&[
-        "bench",
-        "--particles",
-        "4000",
-        "--steps",
-        "5",
-        "--kernel",
-        "fast",
-        "--json",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let f: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let f = bench_json(&["--kernel", "fast"]);
     assert_eq!(f["kernel"], "fast");
     assert_eq!(f["fluid_particles"], 4000);
     let fast_pairs = f["pairs_per_step"].as_f64().expect("pairs");
@@ -127,31 +131,9 @@ fn bench_prints_the_kernel_figures_as_json() {
 /// fast runs keep the volume and land in the same place.
 #[test]
 fn tradeoff_compares_the_fast_kernel_with_the_exact_reference() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let scene = dir.path().join("s.toml");
-    std::fs::write(&scene, SCENE).expect("write");
-    let out = dir.path().join("to");
-    let o = lavascape(&[
-        "tradeoff",
-        scene.to_str().expect("u"),
-        "--out",
-        out.to_str().expect("u"),
-        "--levels",
-        "2",
-        "--dts",
-        "0.5",
-        "--kernels",
-        "exact,fast",
-        "-q",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let csv = std::fs::read_to_string(out.join("tradeoff.csv")).expect("csv");
-    let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
-    let rows: Vec<Vec<String>> = lines
-        .map(|l| l.split(',').map(str::to_string).collect())
-        .collect();
+    let (_dir, out, header, rows) =
+        run_tradeoff(&["--levels", "2", "--dts", "0.5", "--kernels", "exact,fast"]);
+    let col = |name: &str| header.iter().position(|h| h == name).expect(name);
     assert_eq!(rows.len(), 4, "2 levels x 1 dt x 2 kernels");
     let f = |r: &Vec<String>, name: &str| -> f64 { r[col(name)].parse().expect(name) };
     let row = |level: &str, kernel: &str| {

@@ -235,7 +235,9 @@ type Sums = [[f32; LANES]; SUMS];
 /// Per lane, the octants (eq. 9) that hold a neighbour, as bits.
 type Occupied = [u32; LANES];
 
-/// Pass 2 compiled for AVX2 (no FMA: the same bits as the baseline build).
+/// Pass 2 compiled for AVX2 (no FMA: the same bits as the baseline build). The buffers are
+/// separate `&mut` parameters on purpose: bundled into a struct they lose their no-alias
+/// guarantee and the loop no longer vectorises (measured: 29 -> 49 ns per pair).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn pair_laws_avx2(
