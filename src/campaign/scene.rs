@@ -501,7 +501,7 @@ impl Scene {
     pub fn pair_kernel(&self) -> Result<PairKernel> {
         match self.model.kernel.as_deref() {
             None => Ok(PairKernel::Exact),
-            Some(k) => PairKernel::parse(k).ok_or_else(|| {
+            Some(k) => k.parse().map_err(|_| {
                 Error::invalid(format!(
                     "[model] kernel must be \"exact\" or \"fast\", got {k:?}"
                 ))

@@ -11,10 +11,11 @@
 //! - `steps` and `emission_steps` x sqrt(L0 / L).
 //!
 //! Level k has spacing L0 2^(-k/3): twice the particles of level k - 1. The reference is
-//! the finest spacing with the smallest fixed dt and the first kernel of the plan. Errors against it: footprint Jaccard
-//! ([`crate::validation::score`] on nodes with total thickness above 1 % of L0), runout-length error (relative, largest over
-//! the eruptions), thickness RMSE (metres, over the union of the two footprints) and
-//! deposited-volume error (relative).
+//! the finest spacing with the smallest fixed dt and the first kernel of the plan. Errors
+//! against it: footprint Jaccard ([`crate::validation::score`] on nodes with total
+//! thickness above 1 % of L0), runout-length error (relative, largest over the eruptions),
+//! thickness RMSE (metres, over the union of the two footprints) and deposited-volume error
+//! (relative).
 
 use std::path::{Path, PathBuf};
 
@@ -141,6 +142,14 @@ pub fn run_tradeoff(
     let base = units(scene, &dem)?.length_m;
     let total = plan.levels * plan.dts.len() * plan.kernels.len();
     let mut done = Vec::with_capacity(total);
+    // The caller has seen the DEM reader's warnings once; the runs keep quiet about them.
+    let opts = CampaignOptions {
+        run: crate::campaign::run::RunOptions {
+            quiet_terrain: true,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
     // Coarse first: the cheap runs report early.
     for level in (0..plan.levels).rev() {
         let spacing = base * 2f64.powf(-(level as f64) / 3.0);
@@ -165,13 +174,6 @@ pub fn run_tradeoff(
                 .join("runs")
                 .join(format!("level{level}_dt{}{suffix}", dt_name(dt)));
             std::fs::create_dir_all(&run_dir).map_err(|e| Error::io(&run_dir, e))?;
-            let opts = CampaignOptions {
-                run: crate::campaign::run::RunOptions {
-                    quiet_terrain: true,
-                    ..Default::default()
-                },
-                ..Default::default()
-            };
             let report = run_campaign(&v, &run_dir, &opts, &mut |_, _| {})?;
             let thickness = dem::read_dem(&run_dir.join("thickness.tif"), &Default::default())?.dem;
             done.push(Done {

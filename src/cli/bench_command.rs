@@ -23,15 +23,11 @@ pub struct BenchArgs {
     #[arg(long)]
     dem_size: Option<usize>,
     /// Lava pair kernel: exact (f64, libm exp) or fast (f32 lanes, polynomial exp).
-    #[arg(long, default_value = "exact", value_parser = parse_kernel)]
+    #[arg(long, default_value = "exact")]
     kernel: PairKernel,
     /// Machine-readable output.
     #[arg(long)]
     json: bool,
-}
-
-pub(crate) fn parse_kernel(s: &str) -> std::result::Result<PairKernel, String> {
-    PairKernel::parse(s).ok_or_else(|| format!("unknown kernel {s:?}: use exact or fast"))
 }
 
 /// Peak resident memory of this process, bytes (Linux; None elsewhere).

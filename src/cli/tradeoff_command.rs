@@ -26,7 +26,7 @@ pub struct TradeoffArgs {
     #[arg(long, value_delimiter = ',', default_value = "0.5,auto,0.25")]
     dts: Vec<String>,
     /// Pair kernels, comma-separated: exact, fast (the first is the reference's).
-    #[arg(long, value_delimiter = ',', default_value = "exact", value_parser = crate::cli::bench_command::parse_kernel)]
+    #[arg(long, value_delimiter = ',', default_value = "exact")]
     kernels: Vec<lavascape::particles::PairKernel>,
     /// Cap each eruption at 5000 model time units of the scene's own spacing.
     #[arg(long)]

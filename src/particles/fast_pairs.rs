@@ -341,7 +341,7 @@ fn lanes<const SAME_EXP: bool>(
 /// Only adds, multiplies and bit shifts, so it vectorises and gives the same bits in every
 /// lane width.
 #[inline(always)]
-pub(crate) fn exp_f32(x: f32) -> f32 {
+fn exp_f32(x: f32) -> f32 {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
     const LN2_HI: f32 = 0.693_359_4;
     const LN2_LO: f32 = -2.121_944_4e-4;

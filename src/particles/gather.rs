@@ -35,16 +35,20 @@ pub enum PairKernel {
     Fast,
 }
 
-impl PairKernel {
-    /// Parses `"exact"` or `"fast"`.
-    pub fn parse(s: &str) -> Option<PairKernel> {
+impl std::str::FromStr for PairKernel {
+    type Err = String;
+
+    /// `"exact"` or `"fast"`.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
-            "exact" => Some(PairKernel::Exact),
-            "fast" => Some(PairKernel::Fast),
-            _ => None,
+            "exact" => Ok(PairKernel::Exact),
+            "fast" => Ok(PairKernel::Fast),
+            _ => Err(format!("unknown kernel {s:?}: use exact or fast")),
         }
     }
+}
 
+impl PairKernel {
     pub fn name(self) -> &'static str {
         match self {
             PairKernel::Exact => "exact",
@@ -66,40 +70,6 @@ pub(crate) struct Gather {
     /// Largest repulsive pair force from a solid neighbour, and that neighbour.
     pub solid_push: f64,
     pub solid_j: u32,
-}
-
-impl Gather {
-    /// Adds one lava pair: the pressure force `fd` (positive pushes i away from j) and its
-    /// vector `f` along the unit vector from j to i, the viscous weight `kw` = k_v w_ij, the
-    /// conduction, the stiffness and the octant of j seen from i (`d` = x_i - x_j).
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    pub fn add_lava_pair(
-        &mut self,
-        d: [f64; 3],
-        fd: f64,
-        f: [f64; 3],
-        kw: f64,
-        dtemp: f64,
-        stiffness: f64,
-        vj: [f64; 3],
-        solid_j: Option<usize>,
-    ) {
-        for k in 0..3 {
-            self.force[k] += f[k];
-            self.vsum[k] += kw * vj[k];
-        }
-        self.damping += kw;
-        self.dtemp += dtemp;
-        self.stiffness += stiffness;
-        self.occupied |= 1 << heat::octant(-d[0], -d[1], -d[2]);
-        if let Some(j) = solid_j
-            && fd > self.solid_push
-        {
-            self.solid_push = fd;
-            self.solid_j = j as u32;
-        }
-    }
 }
 
 /// A unit vector for two particles at the same point, from their ids: deterministic, and
@@ -130,18 +100,22 @@ pub(crate) fn gather(
     (0..parts.len())
         .into_par_iter()
         .with_min_len(MIN_CHUNK)
-        .map_init(Box::<Scratch>::default, |scratch, i| {
-            let mut g = Gather::default();
-            if parts.phase[i] == Phase::Solid {
-                return g;
-            }
-            match &fast {
-                None => exact_lava_pairs(p, parts, lists.of(i), i, &mut g),
-                Some(f) => f.lava_pairs(parts, lists.of(i), i, scratch, &mut g),
-            }
-            ground_pairs(p, ground, parts.pos[i], parts.temp[i], &mut g);
-            g
-        })
+        // One batch buffer per task, and only for the fast kernel.
+        .map_init(
+            || fast.as_ref().map(|_| Box::<Scratch>::default()),
+            |scratch, i| {
+                let mut g = Gather::default();
+                if parts.phase[i] == Phase::Solid {
+                    return g;
+                }
+                match (&fast, scratch) {
+                    (Some(f), Some(s)) => f.lava_pairs(parts, lists.of(i), i, s, &mut g),
+                    _ => exact_lava_pairs(p, parts, lists.of(i), i, &mut g),
+                }
+                ground_pairs(p, ground, parts.pos[i], parts.temp[i], &mut g);
+                g
+            },
+        )
         .collect()
 }
 
@@ -170,16 +144,20 @@ fn exact_lava_pairs(p: &ModelParams, parts: &Particles, list: &[u32], i: usize, 
         let (k2, kv) = forces::cohesion_and_viscosity(p, t_ij);
         let fd = forces::pressure(p, r, k2);
         let w = forces::weight(p, r);
-        g.add_lava_pair(
-            d,
-            fd,
-            [fd * e[0], fd * e[1], fd * e[2]],
-            kv * w,
-            heat::conduction(p.k_h, ti, tj, w),
-            forces::pressure_stiffness(p, r, k2),
-            parts.vel[j],
-            (parts.phase[j] == Phase::Solid).then_some(j),
-        );
+        let kw = kv * w;
+        let vj = parts.vel[j];
+        for k in 0..3 {
+            g.force[k] += fd * e[k];
+            g.vsum[k] += kw * vj[k];
+        }
+        g.damping += kw;
+        g.dtemp += heat::conduction(p.k_h, ti, tj, w);
+        g.stiffness += forces::pressure_stiffness(p, r, k2);
+        g.occupied |= 1 << heat::octant(-d[0], -d[1], -d[2]);
+        if parts.phase[j] == Phase::Solid && fd > g.solid_push {
+            g.solid_push = fd;
+            g.solid_j = j as u32;
+        }
     }
 }
 

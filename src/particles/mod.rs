@@ -2,9 +2,11 @@
 //!
 //! Reads: the terrain (metres) through [`ground::GroundModel`]. Writes: particles in model
 //! units (length `c`, the paper's time step and temperature scale). Files: `params` (the
-//! paper's symbols and presets), `forces` (eqs. 3-7, 11), `gather` (the per-step sums over neighbours; exact and `fast_pairs` kernels), `heat` (eqs. 8-10 and the octant
-//! rule), `state` (parallel arrays), `neighbours` (cell grid, Verlet lists), `dormant` (solid lava out of the lava's reach), `ground` (virtual ground
-//! particles, lazily), `stepper` (the integrator), `vents` (emission), `block` (the benchmark scene).
+//! paper's symbols and presets), `forces` (eqs. 3-7, 11), `gather` (the per-step sums over
+//! neighbours; the exact kernel), `fast_pairs` (the fast kernel), `heat` (eqs. 8-10 and the
+//! octant rule), `state` (parallel arrays), `neighbours` (cell grid, Verlet lists),
+//! `dormant` (solid lava out of the lava's reach), `ground` (virtual ground particles,
+//! lazily), `stepper` (the integrator), `vents` (emission), `block` (the benchmark scene).
 
 // Three-component vector arithmetic reads best as index loops.
 #![allow(clippy::needless_range_loop)]
