@@ -175,6 +175,9 @@ fn a_killed_campaign_resumes_to_the_same_dem() {
             let e = e.as_object_mut().expect("obj");
             e.remove("wall_s");
             e.remove("fit_s");
+            for sample in e["timeline"].as_array_mut().expect("timeline") {
+                sample.as_object_mut().expect("sample").remove("wall_s");
+            }
         }
         v
     };

@@ -146,7 +146,7 @@ fn a_second_eruption_flows_over_the_first_ones_deposit() {
         &RunOptions::default(),
         None,
         &mut |_| {},
-        &mut |_, _, _| Ok(()),
+        &mut |_, _, _, _| Ok(()),
     )
     .expect("eruption 2");
     assert_eq!(rep.particles_below_ground, 0);
@@ -209,7 +209,7 @@ fn a_crust_wall_across_a_valley_deflects_the_flow() {
             &RunOptions::default(),
             None,
             &mut |_| {},
-            &mut |_, _, _| Ok(()),
+            &mut |_, _, _, _| Ok(()),
         )
         .expect("eruption");
         let beyond: Vec<[f64; 2]> = sim

@@ -23,6 +23,9 @@ fn run(threads: &str, out: &std::path::Path) -> Value {
         let e = e.as_object_mut().expect("object");
         e.remove("wall_s");
         e.remove("fit_s");
+        for sample in e["timeline"].as_array_mut().expect("timeline") {
+            sample.as_object_mut().expect("sample").remove("wall_s");
+        }
     }
     v
 }
@@ -69,6 +72,28 @@ fn the_paper_scene_is_bit_identical_with_one_and_two_threads() {
     // The crater (radius 8 m) fills and overflows into the valley.
     let runout = e["runout_m"].as_f64().expect("number");
     assert!(runout > 8.0, "runout {runout}");
+    // The timeline: a sample at every 1 % of the 5,000 units (the first step at or past
+    // it) and the last state; nothing is lost, so every emitted particle is in one count.
+    let timeline = e["timeline"].as_array().expect("timeline");
+    assert_eq!(timeline.len(), 100);
+    let num = |s: &Value, k: &str| s[k].as_f64().unwrap_or(f64::NAN);
+    for (k, s) in timeline[..99].iter().enumerate() {
+        let due = 50.0 * (k + 1) as f64;
+        let t = num(s, "model_time");
+        assert!(t >= due && t < due + 0.5, "sample {k} at {t}, due {due}");
+    }
+    let last = &timeline[99];
+    assert_eq!(last["steps"], e["steps"]);
+    assert_eq!(num(last, "model_time"), num(e, "model_time"));
+    let counted = num(last, "fluid") + num(last, "solid_active") + num(last, "dormant");
+    assert_eq!(counted, num(e, "particles_final"));
+    assert_eq!(
+        num(last, "solid_active") + num(last, "dormant"),
+        num(e, "particles_solid")
+    );
+    // Emission is steady, so the particles carried grow along the timeline.
+    let carried = |s: &Value| num(s, "fluid") + num(s, "solid_active") + num(s, "dormant");
+    assert!(carried(&timeline[49]) < carried(last));
 }
 
 #[test]
@@ -151,7 +176,7 @@ fn physical_schedules_erupt_their_volume() {
             &RunOptions::default(),
             None,
             &mut |_| {},
-            &mut |_, _, _| Ok(()),
+            &mut |_, _, _, _| Ok(()),
         )
         .expect("run");
         (r, u)

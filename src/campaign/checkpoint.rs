@@ -18,7 +18,7 @@ use crate::terrain::Heightfield;
 
 const MAGIC: &[u8; 8] = b"LAVACKPT";
 /// Bumped whenever the layout below changes.
-pub const VERSION: u32 = 2;
+pub const VERSION: u32 = 3;
 
 /// An eruption interrupted mid-way.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -27,6 +27,8 @@ pub struct InProgress {
     pub emitter: Emitter,
     /// Wall time already spent on this eruption.
     pub wall_s: f64,
+    /// The eruption's timeline so far.
+    pub timeline: Vec<crate::campaign::run::TimelineSample>,
 }
 
 /// The campaign's state.

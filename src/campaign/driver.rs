@@ -79,7 +79,7 @@ pub fn run_campaign(
             &opts.run,
             resume.take(),
             &mut |f| progress(k, f),
-            &mut |sim, emitter, wall_s| {
+            &mut |sim, emitter, wall_s, timeline| {
                 let step = sim.counters.steps;
                 if o.frames_every > 0 && step.is_multiple_of(o.frames_every) {
                     outputs::write_frames(dir, sim, &units, scene, prior_steps + step)?;
@@ -105,6 +105,7 @@ pub fn run_campaign(
                         sim: sim.snapshot(),
                         emitter: emitter.clone(),
                         wall_s,
+                        timeline: timeline.to_vec(),
                     }),
                     spacing_m: units.length_m,
                     t_max: sim.params.t_max,

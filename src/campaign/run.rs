@@ -51,7 +51,44 @@ pub struct EruptionReport {
     pub max_thickness_m: f64,
     /// Wall time of the fit.
     pub fit_s: f64,
+    /// The eruption's course: a sample every 1 % of its model time and one at its end.
+    #[serde(default)]
+    pub timeline: Vec<TimelineSample>,
 }
+
+/// One sample of an eruption's course: what the step loop carried then and what the run had
+/// cost so far (everything but `wall_s` is deterministic). The cost of a step follows
+/// `fluid` and `solid_active`; dormant particles cost memory only.
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct TimelineSample {
+    pub model_time: f64,
+    pub steps: u64,
+    /// Fluid particles (they gather pair forces, integrate and exchange heat).
+    pub fluid: u64,
+    /// Solid particles in the per-step arrays (neighbours of fluid ones).
+    pub solid_active: u64,
+    /// Solid particles set aside (`particles::dormant`).
+    pub dormant: u64,
+    /// Wall time spent on the eruption so far, seconds.
+    pub wall_s: f64,
+}
+
+impl TimelineSample {
+    fn of(sim: &Simulation, wall_s: f64) -> Self {
+        let solid_active = sim.particles.solid_count() as u64;
+        TimelineSample {
+            model_time: sim.time,
+            steps: sim.counters.steps,
+            fluid: sim.particles.len() as u64 - solid_active,
+            solid_active,
+            dormant: sim.dormant_count() as u64,
+            wall_s,
+        }
+    }
+}
+
+/// Samples in a timeline (plus the last state).
+const TIMELINE_SAMPLES: usize = 100;
 
 /// The whole run.
 #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
@@ -268,9 +305,10 @@ pub fn preflight(scene: &Scene, dem: &Heightfield) -> Result<()> {
     Ok(())
 }
 
-/// A hook called after every step, except the last, with the simulation, its emitter and the
-/// wall time spent so far (the campaign saves checkpoints, frames and particle files).
-pub type StepHook<'a> = dyn FnMut(&Simulation, &Emitter, f64) -> Result<()> + 'a;
+/// A hook called after every step, except the last, with the simulation, its emitter, the
+/// wall time spent so far and the timeline so far (the campaign saves checkpoints, frames
+/// and particle files).
+pub type StepHook<'a> = dyn FnMut(&Simulation, &Emitter, f64, &[TimelineSample]) -> Result<()> + 'a;
 
 /// One eruption on `dem`, from the start or from a saved state: returns the finished
 /// simulation, its emitter and its report (deposit fields still zero).
@@ -302,18 +340,25 @@ pub fn run_eruption(
     let mut sim = Simulation::new(params, scene.solid.clone(), ground, dt_mode);
     sim.kernel = scene.pair_kernel()?;
     let mut wall_before = 0.0;
+    let mut timeline = Vec::with_capacity(TIMELINE_SAMPLES + 1);
     if let Some(state) = resume {
         sim.restore(state.sim);
         emitter = state.emitter;
         wall_before = state.wall_s;
+        timeline = state.timeline;
     }
     let t_end = opts.max_model_time.map_or(e.steps, |m| e.steps.min(m));
+    let sample_every = t_end / TIMELINE_SAMPLES as f64;
     while sim.time < t_end {
         let dt = sim.next_dt();
         emitter.emit(&mut sim, dt);
         sim.step();
         if sim.counters.steps.is_multiple_of(256) {
             progress(sim.time / t_end);
+        }
+        if sim.time >= (timeline.len() + 1) as f64 * sample_every && sim.time < t_end {
+            let wall = wall_before + start.elapsed().as_secs_f64();
+            timeline.push(TimelineSample::of(&sim, wall));
         }
         if emitter.finished(sim.time)
             && !sim.is_empty()
@@ -322,16 +367,15 @@ pub fn run_eruption(
             break;
         }
         if sim.time < t_end {
-            on_step(&sim, &emitter, wall_before + start.elapsed().as_secs_f64())?;
+            let wall = wall_before + start.elapsed().as_secs_f64();
+            on_step(&sim, &emitter, wall, &timeline)?;
         }
     }
     progress(1.0);
-    let report = report(
-        &sim,
-        &emitter,
-        &units,
-        wall_before + start.elapsed().as_secs_f64(),
-    );
+    let wall = wall_before + start.elapsed().as_secs_f64();
+    timeline.push(TimelineSample::of(&sim, wall));
+    let mut report = report(&sim, &emitter, &units, wall);
+    report.timeline = timeline;
     Ok((sim, emitter, report))
 }
 
@@ -390,6 +434,7 @@ fn report(sim: &Simulation, emitter: &Emitter, units: &Units, wall_s: f64) -> Er
         footprint_area_m2: 0.0,
         max_thickness_m: 0.0,
         fit_s: 0.0,
+        timeline: Vec::new(),
     }
 }
 

@@ -150,14 +150,15 @@ impl FastPairs {
                 }
                 s.r2[n] = r2 as f32;
                 s.j[n] = j;
-                any_solid |= inside && parts.phase[j as usize] == Phase::Solid;
                 n += inside as usize;
             }
             if n == 0 {
                 continue;
             }
             for l in 0..n {
-                let [t, vx, vy, vz] = self.tv[s.j[l] as usize];
+                let j = s.j[l] as usize;
+                any_solid |= parts.phase[j] == Phase::Solid;
+                let [t, vx, vy, vz] = self.tv[j];
                 s.tj[l] = t;
                 s.v[0][l] = vx;
                 s.v[1][l] = vy;

@@ -107,19 +107,26 @@ impl CellGrid {
     /// Indices refer to the particle arrays *after* they were permuted by `build`'s order.
     #[inline]
     pub fn for_each_near(&self, p: &[f64; 3], mut f: impl FnMut(usize)) {
+        self.for_each_row_near(p, |row| row.for_each(&mut f));
+    }
+
+    /// Calls `f(js)` for the 9 rows of 3 cells around `p`: each row's particles are one
+    /// index range (cells are numbered along x).
+    #[inline]
+    pub fn for_each_row_near(&self, p: &[f64; 3], mut f: impl FnMut(std::ops::Range<usize>)) {
         if self.start.is_empty() {
             return;
         }
         let c = self.coords(p);
         let range = |k: usize| c[k].saturating_sub(1)..=(c[k] + 1).min(self.dims[k] - 1);
+        let (x0, x1) = (c[0].saturating_sub(1), (c[0] + 1).min(self.dims[0] - 1));
         for z in range(2) {
             for y in range(1) {
                 let row = self.dims[0] * (y + self.dims[1] * z);
-                let (x0, x1) = (c[0].saturating_sub(1), (c[0] + 1).min(self.dims[0] - 1));
                 let s = self.start[row + x0] as usize;
                 let e = self.start[row + x1 + 1] as usize;
-                for j in s..e {
-                    f(j);
+                if s < e {
+                    f(s..e);
                 }
             }
         }
@@ -164,12 +171,21 @@ impl VerletLists {
                     let before = idx.len();
                     if wants[i] {
                         let p = pos[i];
-                        grid.for_each_near(&p, |j| {
-                            let q = pos[j];
-                            let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-                            if j != i && d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach2 {
-                                idx.push(j as u32);
+                        // Branch-free: every candidate of a row is written, and the end
+                        // advances only past those within reach (about 1 in 6 is: a
+                        // branch per candidate mispredicts often).
+                        grid.for_each_row_near(&p, |row| {
+                            let at = idx.len();
+                            idx.resize(at + row.len(), 0);
+                            let out = &mut idx[at..];
+                            let mut kept = 0;
+                            for (j, q) in row.clone().zip(&pos[row]) {
+                                let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                                let near = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach2;
+                                out[kept] = j as u32;
+                                kept += (near && j != i) as usize;
                             }
+                            idx.truncate(at + kept);
                         });
                     }
                     counts.push((idx.len() - before) as u32);
