@@ -50,9 +50,9 @@ fn a_state_saved_between_list_rebuilds_continues_bit_for_bit() {
     assert_eq!(a.counters, b.counters);
     // The lists were reused: far fewer rebuilds than steps.
     assert!(
-        a.list_builds < 60,
+        a.counters.list_builds < 60,
         "{} rebuilds in 103 steps",
-        a.list_builds
+        a.counters.list_builds
     );
 }
 

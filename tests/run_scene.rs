@@ -94,6 +94,13 @@ fn the_paper_scene_is_bit_identical_with_one_and_two_threads() {
     // Emission is steady, so the particles carried grow along the timeline.
     let carried = |s: &Value| num(s, "fluid") + num(s, "solid_active") + num(s, "dormant");
     assert!(carried(&timeline[49]) < carried(last));
+    // Every burst of particles forces a rebuild: at least 20 in 5,000 units.
+    assert!(num(last, "list_rebuilds") >= 20.0);
+    assert!(
+        timeline
+            .windows(2)
+            .all(|w| num(&w[0], "list_rebuilds") <= num(&w[1], "list_rebuilds"))
+    );
 }
 
 #[test]

@@ -69,6 +69,8 @@ pub struct TimelineSample {
     pub solid_active: u64,
     /// Solid particles set aside (`particles::dormant`).
     pub dormant: u64,
+    /// Neighbour-list rebuilds so far.
+    pub list_rebuilds: u64,
     /// Wall time spent on the eruption so far, seconds.
     pub wall_s: f64,
 }
@@ -82,6 +84,7 @@ impl TimelineSample {
             fluid: sim.particles.len() as u64 - solid_active,
             solid_active,
             dormant: sim.dormant_count() as u64,
+            list_rebuilds: sim.counters.list_builds,
             wall_s,
         }
     }

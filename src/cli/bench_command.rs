@@ -49,13 +49,13 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
         kernel: a.kernel,
     })?;
     let pairs = sim.directed_pairs();
-    let builds0 = sim.list_builds;
+    let builds0 = sim.counters.list_builds;
     let start = Instant::now();
     for _ in 0..a.steps {
         sim.step();
     }
     let secs = start.elapsed().as_secs_f64();
-    let rebuilds = sim.list_builds - builds0;
+    let rebuilds = sim.counters.list_builds - builds0;
     let pairs_after = sim.directed_pairs();
     let pairs_per_step = (pairs + pairs_after) as f64 / 2.0;
     let threads = rayon::current_num_threads();

@@ -60,6 +60,8 @@ pub struct Counters {
     pub max_speed: f64,
     pub dt_min: f64,
     pub dt_max: f64,
+    /// Times the neighbour lists were rebuilt (a diagnostic of what the steps cost).
+    pub list_builds: u64,
 }
 
 /// What a checkpoint needs to continue a simulation bit for bit (the ground is rebuilt
@@ -99,8 +101,6 @@ pub struct Simulation {
     lists: VerletLists,
     /// Particles were added, removed or woken: rebuild the lists at the next step.
     lists_dirty: bool,
-    /// Times the neighbour lists were rebuilt (a diagnostic).
-    pub list_builds: u64,
     /// Solid particles out of the flow's reach, out of the per-step work.
     dormant: Dormant,
     /// Set idle solid particles aside once at least this many (and an eighth of the dormant
@@ -130,7 +130,6 @@ impl Simulation {
             dt_next: 0.1,
             lists: VerletLists::default(),
             lists_dirty: true,
-            list_builds: 0,
             dormant: Dormant::default(),
             dormant_batch: DORMANT_BATCH,
         }
@@ -233,7 +232,7 @@ impl Simulation {
             self.build_lists(reach);
         }
         self.lists_dirty = false;
-        self.list_builds += 1;
+        self.counters.list_builds += 1;
     }
 
     fn build_lists(&mut self, reach: f64) {
