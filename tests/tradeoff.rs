@@ -162,3 +162,103 @@ fn tradeoff_compares_the_fast_kernel_with_the_exact_reference() {
             .is_file()
     );
 }
+
+/// `bench --scene S --checkpoint F` times the steps of a saved eruption: its particles, its
+/// kernel, its bursts; a checkpoint of another scene is refused.
+#[test]
+fn bench_times_a_saved_eruption() {
+    use lavascape::campaign::checkpoint::{Checkpoint, InProgress, digest};
+    use lavascape::campaign::run::{RunOptions, load_terrain, run_eruption, units};
+    use lavascape::campaign::scene::Scene;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene_path = dir.path().join("scene.toml");
+    std::fs::write(&scene_path, format!("{SCENE}[model]\nkernel = \"fast\"\n")).expect("write");
+    let scene = Scene::load(&scene_path).expect("scene");
+    let dem = load_terrain(&scene).expect("terrain");
+    let ckpt = dir.path().join("checkpoint.bin");
+    let mut saved = 0;
+    let stopped = run_eruption(
+        &scene,
+        0,
+        &dem,
+        &RunOptions::default(),
+        None,
+        &mut |_| {},
+        &mut |sim, emitter, wall_s, timeline| {
+            if sim.time < 1500.0 {
+                return Ok(());
+            }
+            saved = sim.len();
+            Checkpoint {
+                scene_digest: digest(&scene.source),
+                eruption: 0,
+                dem: dem.clone(),
+                total_thickness: vec![0.0; dem.rows() * dem.cols()],
+                reports: Vec::new(),
+                in_progress: Some(InProgress {
+                    sim: sim.snapshot(),
+                    emitter: emitter.clone(),
+                    wall_s,
+                    timeline: timeline.to_vec(),
+                }),
+                spacing_m: units(&scene, &dem)?.length_m,
+                t_max: sim.params.t_max,
+            }
+            .save(&ckpt)?;
+            Err(lavascape::Error::Interrupted {
+                checkpoint: ckpt.clone(),
+            })
+        },
+    );
+    assert!(matches!(stopped, Err(lavascape::Error::Interrupted { .. })));
+    assert!(saved > 20, "{saved} particles at the checkpoint");
+    let (s, c) = (
+        scene_path.to_str().expect("utf8"),
+        ckpt.to_str().expect("utf8"),
+    );
+    let o = lavascape(&[
+        "bench",
+        "--scene",
+        s,
+        "--checkpoint",
+        c,
+        "--steps",
+        "10",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["kernel"], "fast", "the scene's kernel");
+    // 13 steps of at most 0.5 units: at most one burst of 4 comes out.
+    let n = v["particles"].as_u64().expect("particles") as usize;
+    assert!((saved..=saved + 4).contains(&n), "{n} vs {saved}");
+    assert!(v["pairs_per_step"].as_f64().expect("pairs") > n as f64);
+    // --kernel overrides the scene's.
+    let o = lavascape(&[
+        "bench",
+        "--scene",
+        s,
+        "--checkpoint",
+        c,
+        "--steps",
+        "2",
+        "--kernel",
+        "exact",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["kernel"], "exact");
+    // Another scene's checkpoint, and a checkpoint without its scene.
+    let other = dir.path().join("other.toml");
+    std::fs::write(&other, SCENE).expect("write");
+    let o = lavascape(&[
+        "bench",
+        "--scene",
+        other.to_str().expect("utf8"),
+        "--checkpoint",
+        c,
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("another scene"));
+    assert!(!lavascape(&["bench", "--checkpoint", c]).status.success());
+}

@@ -308,6 +308,46 @@ pub fn preflight(scene: &Scene, dem: &Heightfield) -> Result<()> {
     Ok(())
 }
 
+/// Eruption `index` of the scene on `dem`, before its first step: the simulation and its
+/// emitter.
+pub fn new_eruption(
+    scene: &Scene,
+    index: usize,
+    dem: &Heightfield,
+) -> Result<(Simulation, Emitter)> {
+    let e = &scene.eruption[index];
+    let params = scene.model_params()?;
+    let units = units(scene, dem)?;
+    let ground = GroundModel::new(dem.clone(), units.length_m, params.ground.spacing);
+    let emitter = emitter(e, &ground, &units, params.t_max, index)?;
+    let mut sim = Simulation::new(params, scene.solid.clone(), ground, scene.time_step()?);
+    sim.kernel = scene.pair_kernel()?;
+    Ok((sim, emitter))
+}
+
+/// The eruption a checkpoint of `scene` stopped in, as it was (what `--resume` continues).
+pub fn restore_eruption(
+    scene: &Scene,
+    ckpt: crate::campaign::checkpoint::Checkpoint,
+    path: &Path,
+) -> Result<(Simulation, Emitter)> {
+    if ckpt.scene_digest != crate::campaign::checkpoint::digest(&scene.source) {
+        return Err(Error::format(
+            path,
+            "this checkpoint belongs to another scene (the scene file changed)",
+        ));
+    }
+    let Some(state) = ckpt.in_progress else {
+        return Err(Error::format(
+            path,
+            "this checkpoint was saved between eruptions, not during one; use one saved mid-eruption (`[output] checkpoint_every`, or an interrupted run)",
+        ));
+    };
+    let (mut sim, _) = new_eruption(scene, ckpt.eruption, &ckpt.dem)?;
+    sim.restore(state.sim);
+    Ok((sim, state.emitter))
+}
+
 /// A hook called after every step, except the last, with the simulation, its emitter, the
 /// wall time spent so far and the timeline so far (the campaign saves checkpoints, frames
 /// and particle files).
@@ -326,10 +366,8 @@ pub fn run_eruption(
 ) -> Result<(Simulation, Emitter, EruptionReport)> {
     let start = Instant::now();
     let e = &scene.eruption[index];
-    let params = scene.model_params()?;
     let units = units(scene, dem)?;
-    let dt_mode = scene.time_step()?;
-    if let TimeStep::Fixed(dt) = dt_mode
+    if let TimeStep::Fixed(dt) = scene.time_step()?
         && dt > crate::particles::stepper::STABLE_DT
         && resume.is_none()
     {
@@ -338,10 +376,7 @@ pub fn run_eruption(
             crate::particles::stepper::STABLE_DT
         );
     }
-    let ground = GroundModel::new(dem.clone(), units.length_m, params.ground.spacing);
-    let mut emitter = emitter(e, &ground, &units, params.t_max, index)?;
-    let mut sim = Simulation::new(params, scene.solid.clone(), ground, dt_mode);
-    sim.kernel = scene.pair_kernel()?;
+    let (mut sim, mut emitter) = new_eruption(scene, index, dem)?;
     let mut wall_before = 0.0;
     let mut timeline = Vec::with_capacity(TIMELINE_SAMPLES + 1);
     if let Some(state) = resume {

@@ -1,10 +1,15 @@
 //! `lavascape bench`: the step kernel's figures on the benchmark block
-//! ([`lavascape::particles::block`]), as text or JSON.
+//! ([`lavascape::particles::block`]), or on a real eruption saved in a checkpoint, as text
+//! or JSON.
 
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Result;
 use clap::Args;
+use lavascape::campaign::checkpoint::Checkpoint;
+use lavascape::campaign::run::restore_eruption;
+use lavascape::campaign::scene::Scene;
 use lavascape::particles::PairKernel;
 use lavascape::particles::block::{BlockSpec, hot_block};
 
@@ -22,9 +27,17 @@ pub struct BenchArgs {
     /// DEM side in cells (1 m cells); default: what the particles need.
     #[arg(long)]
     dem_size: Option<usize>,
-    /// Lava pair kernel: exact (f64, libm exp) or fast (f32 lanes, polynomial exp).
-    #[arg(long, default_value = "exact")]
-    kernel: PairKernel,
+    /// Lava pair kernel: exact (f64, libm exp) or fast (f32 lanes, polynomial exp);
+    /// default exact, or the scene's with --checkpoint.
+    #[arg(long)]
+    kernel: Option<PairKernel>,
+    /// Time the steps of a real eruption instead of the block: a checkpoint saved during
+    /// one (`[output] checkpoint_every`, or an interrupted run), with --scene.
+    #[arg(long, requires = "scene")]
+    checkpoint: Option<PathBuf>,
+    /// The scene the checkpoint belongs to.
+    #[arg(long, requires = "checkpoint")]
+    scene: Option<PathBuf>,
     /// Machine-readable output.
     #[arg(long)]
     json: bool,
@@ -42,16 +55,41 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
     if a.steps == 0 {
         anyhow::bail!("--steps must be at least 1");
     }
-    let mut sim = hot_block(BlockSpec {
-        fluid: a.particles,
-        solid: a.solid,
-        dem_size: a.dem_size,
-        kernel: a.kernel,
-    })?;
+    // The block, or the saved eruption with its emitter (bursts fall due as in the run).
+    let (mut sim, mut emitter) = match (&a.checkpoint, &a.scene) {
+        (Some(ckpt), Some(scene)) => {
+            let scene = Scene::load(scene)?;
+            let (mut sim, emitter) = restore_eruption(&scene, Checkpoint::load(ckpt)?, ckpt)?;
+            if let Some(k) = a.kernel {
+                sim.kernel = k;
+            }
+            let mut emitter = emitter;
+            // Three warm-up steps, as the block takes.
+            for _ in 0..3 {
+                let dt = sim.next_dt();
+                emitter.emit(&mut sim, dt);
+                sim.step();
+            }
+            (sim, Some(emitter))
+        }
+        _ => {
+            let sim = hot_block(BlockSpec {
+                fluid: a.particles,
+                solid: a.solid,
+                dem_size: a.dem_size,
+                kernel: a.kernel.unwrap_or_default(),
+            })?;
+            (sim, None)
+        }
+    };
     let pairs = sim.directed_pairs();
     let builds0 = sim.counters.list_builds;
     let start = Instant::now();
     for _ in 0..a.steps {
+        if let Some(e) = emitter.as_mut() {
+            let dt = sim.next_dt();
+            e.emit(&mut sim, dt);
+        }
         sim.step();
     }
     let secs = start.elapsed().as_secs_f64();
@@ -72,7 +110,7 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
             "ns_per_pair_per_core": ns_pair_core,
             "particle_steps_per_s": psteps,
             "threads": threads,
-            "kernel": a.kernel.name(),
+            "kernel": sim.kernel.name(),
             "particles": total,
             "fluid_particles": fluid,
             "solid_particles": total - fluid,
@@ -92,7 +130,7 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
             dem.cols(),
             dem.rows(),
             a.steps,
-            a.kernel.name()
+            sim.kernel.name()
         );
         println!("  {:.3} ms per step", step_s * 1e3);
         println!(
