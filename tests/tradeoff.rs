@@ -261,4 +261,16 @@ fn bench_times_a_saved_eruption() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("another scene"));
     assert!(!lavascape(&["bench", "--checkpoint", c]).status.success());
+    // The block's options do not apply to a saved eruption.
+    let o = lavascape(&[
+        "bench",
+        "--scene",
+        s,
+        "--checkpoint",
+        c,
+        "--particles",
+        "10",
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("cannot be used with"));
 }

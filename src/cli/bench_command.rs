@@ -33,7 +33,7 @@ pub struct BenchArgs {
     kernel: Option<PairKernel>,
     /// Time the steps of a real eruption instead of the block: a checkpoint saved during
     /// one (`[output] checkpoint_every`, or an interrupted run), with --scene.
-    #[arg(long, requires = "scene")]
+    #[arg(long, requires = "scene", conflicts_with_all = ["particles", "solid", "dem_size"])]
     checkpoint: Option<PathBuf>,
     /// The scene the checkpoint belongs to.
     #[arg(long, requires = "checkpoint")]
