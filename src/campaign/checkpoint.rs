@@ -69,6 +69,20 @@ impl Checkpoint {
         atomic::write_bytes_atomic(path, &bytes)
     }
 
+    /// Refuses a checkpoint saved by another scene (or by this scene's file before it
+    /// changed); `what_to_do` ends the message.
+    pub fn check_scene(&self, scene_source: &str, path: &Path, what_to_do: &str) -> Result<()> {
+        if self.scene_digest == digest(scene_source) {
+            return Ok(());
+        }
+        Err(Error::format(
+            path,
+            format!(
+                "this checkpoint belongs to another scene (the scene file changed); {what_to_do}"
+            ),
+        ))
+    }
+
     /// Reads a checkpoint, refusing other files, other versions and corrupt data.
     pub fn load(path: &Path) -> Result<Checkpoint> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;

@@ -47,12 +47,7 @@ pub fn run_campaign(
     let digest = checkpoint::digest(&scene.source);
     let (mut dem, mut total, mut reports, first, mut resume) = if opts.resume {
         let c = Checkpoint::load(&ckpt_path)?;
-        if c.scene_digest != digest {
-            return Err(Error::format(
-                &ckpt_path,
-                "this checkpoint belongs to another scene (the scene file changed); rerun without --resume",
-            ));
-        }
+        c.check_scene(&scene.source, &ckpt_path, "rerun without --resume")?;
         (
             c.dem,
             c.total_thickness,

@@ -331,12 +331,7 @@ pub fn restore_eruption(
     ckpt: crate::campaign::checkpoint::Checkpoint,
     path: &Path,
 ) -> Result<(Simulation, Emitter)> {
-    if ckpt.scene_digest != crate::campaign::checkpoint::digest(&scene.source) {
-        return Err(Error::format(
-            path,
-            "this checkpoint belongs to another scene (the scene file changed)",
-        ));
-    }
+    ckpt.check_scene(&scene.source, path, "save one with this scene")?;
     let Some(state) = ckpt.in_progress else {
         return Err(Error::format(
             path,

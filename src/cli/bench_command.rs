@@ -10,8 +10,8 @@ use clap::Args;
 use lavascape::campaign::checkpoint::Checkpoint;
 use lavascape::campaign::run::restore_eruption;
 use lavascape::campaign::scene::Scene;
-use lavascape::particles::PairKernel;
 use lavascape::particles::block::{BlockSpec, hot_block};
+use lavascape::particles::{Emitter, PairKernel, Simulation};
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
@@ -51,6 +51,15 @@ fn peak_rss() -> Option<u64> {
     Some(kb * 1024)
 }
 
+/// One step, after the emitter's burst when one falls due (as `run` steps).
+fn step_with_bursts(sim: &mut Simulation, emitter: Option<&mut Emitter>) {
+    if let Some(e) = emitter {
+        let dt = sim.next_dt();
+        e.emit(sim, dt);
+    }
+    sim.step();
+}
+
 pub fn bench(a: &BenchArgs) -> Result<()> {
     if a.steps == 0 {
         anyhow::bail!("--steps must be at least 1");
@@ -59,16 +68,13 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
     let (mut sim, mut emitter) = match (&a.checkpoint, &a.scene) {
         (Some(ckpt), Some(scene)) => {
             let scene = Scene::load(scene)?;
-            let (mut sim, emitter) = restore_eruption(&scene, Checkpoint::load(ckpt)?, ckpt)?;
+            let (mut sim, mut emitter) = restore_eruption(&scene, Checkpoint::load(ckpt)?, ckpt)?;
             if let Some(k) = a.kernel {
                 sim.kernel = k;
             }
-            let mut emitter = emitter;
             // Three warm-up steps, as the block takes.
             for _ in 0..3 {
-                let dt = sim.next_dt();
-                emitter.emit(&mut sim, dt);
-                sim.step();
+                step_with_bursts(&mut sim, Some(&mut emitter));
             }
             (sim, Some(emitter))
         }
@@ -86,11 +92,7 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
     let builds0 = sim.counters.list_builds;
     let start = Instant::now();
     for _ in 0..a.steps {
-        if let Some(e) = emitter.as_mut() {
-            let dt = sim.next_dt();
-            e.emit(&mut sim, dt);
-        }
-        sim.step();
+        step_with_bursts(&mut sim, emitter.as_mut());
     }
     let secs = start.elapsed().as_secs_f64();
     let rebuilds = sim.counters.list_builds - builds0;
