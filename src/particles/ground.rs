@@ -12,12 +12,19 @@ use rayon::prelude::*;
 use crate::terrain::Heightfield;
 
 const TILE: usize = 32;
+/// Lattice points per side of a block, the unit of the height skip in `for_each_near`.
+const BLOCK: usize = 4;
+const BLOCKS: usize = TILE / BLOCK;
 
 struct Tile {
     /// Lattice heights (model units), NaN where the DEM has no data.
     h: Vec<f32>,
     /// Highest lattice point of the tile.
     max: f32,
+    /// Highest lattice point of each BLOCK x BLOCK block (-inf where all are nodata), so
+    /// that a particle far above the ground (most of a thick flow) skips its lattice box in
+    /// a few comparisons.
+    block_max: [f32; BLOCKS * BLOCKS],
 }
 
 /// The terrain as the particles see it.
@@ -140,6 +147,7 @@ impl GroundModel {
         let (ti, tj) = (t % self.tiles_x, t / self.tiles_x);
         let mut h = vec![f32::NAN; TILE * TILE];
         let mut max = f32::NEG_INFINITY;
+        let mut block_max = [f32::NEG_INFINITY; BLOCKS * BLOCKS];
         for b in 0..TILE {
             for a in 0..TILE {
                 let (i, j) = (ti * TILE + a, tj * TILE + b);
@@ -149,10 +157,12 @@ impl GroundModel {
                 if let Some(z) = self.surface(i as f64 * self.spacing, j as f64 * self.spacing) {
                     h[b * TILE + a] = z as f32;
                     max = max.max(z as f32);
+                    let k = (b / BLOCK) * BLOCKS + a / BLOCK;
+                    block_max[k] = block_max[k].max(z as f32);
                 }
             }
         }
-        Tile { h, max }
+        Tile { h, max, block_max }
     }
 
     /// Drops every cached tile (after the DEM changed).
@@ -161,10 +171,13 @@ impl GroundModel {
     }
 
     /// Calls `f(ground particle position)` for every ground particle within `radius` of
-    /// `p` (3-D distance test left to the caller; this visits the lattice box). Tiles must
-    /// have been ensured; a tile whose highest point is more than `radius` below `p` is skipped.
+    /// `p` (3-D distance test left to the caller; this visits the lattice box, in rows, and
+    /// may visit points farther than `radius`). Tiles must have been ensured. The part of the
+    /// box in a tile is skipped when every lattice block it overlaps lies more than `radius`
+    /// below `p` (with a margin far above rounding), so that skipping changes no result.
     #[inline]
     pub fn for_each_near(&self, p: &[f64; 3], radius: f64, mut f: impl FnMut([f64; 3])) {
+        let floor = p[2] - radius - 1e-9 * (1.0 + p[2].abs() + radius);
         let (Some((i0, i1)), Some((j0, j1))) = (
             self.lattice_range(p[0] - radius, p[0] + radius, self.nx),
             self.lattice_range(p[1] - radius, p[1] + radius, self.ny),
@@ -176,11 +189,21 @@ impl GroundModel {
                 let Some(tile) = &self.tiles[tj * self.tiles_x + ti] else {
                     continue;
                 };
-                if (tile.max as f64) < p[2] - radius {
+                if (tile.max as f64) < floor {
                     continue;
                 }
                 let (a0, a1) = (i0.max(ti * TILE), i1.min(ti * TILE + TILE - 1));
                 let (b0, b1) = (j0.max(tj * TILE), j1.min(tj * TILE + TILE - 1));
+                let (ba, bb) = ((a0 - ti * TILE) / BLOCK, (a1 - ti * TILE) / BLOCK);
+                let (ca, cb) = ((b0 - tj * TILE) / BLOCK, (b1 - tj * TILE) / BLOCK);
+                let all_below = (ca..=cb).all(|c| {
+                    tile.block_max[c * BLOCKS + ba..=c * BLOCKS + bb]
+                        .iter()
+                        .all(|&m| (m as f64) < floor)
+                });
+                if all_below {
+                    continue;
+                }
                 for j in b0..=b1 {
                     for i in a0..=a1 {
                         let z = tile.h[(j - tj * TILE) * TILE + (i - ti * TILE)];
@@ -224,6 +247,40 @@ mod tests {
             n += 1;
         });
         assert_eq!(n, 7 * 7, "a 3 x 3 box at spacing 0.5 holds 7 x 7 points");
+        // Far above the ground (a particle on top of a thick flow) the box is skipped; just
+        // within reach, every lattice point within the radius is still visited.
+        let mut far = 0;
+        g.for_each_near(&[p[0], p[1], p[2] + 5.0], 1.5, |_| far += 1);
+        assert_eq!(far, 0);
+        // Just within reach of a flat ground (1.49 above it, radius 1.5) the one lattice
+        // point below is visited, and on the 30-degree incline every point within reach.
+        let mut flat = GroundModel::new(synthetic::plane(100, 2.0, 10.0).expect("dem"), 2.0, 0.5);
+        let low = [20.0, 30.0, 5.0 + 1.49];
+        flat.ensure_tiles(std::iter::once(&low), 1.5);
+        let mut hits = Vec::new();
+        flat.for_each_near(&low, 1.5, |q| {
+            if (0..3).map(|k| (q[k] - low[k]).powi(2)).sum::<f64>() < 1.5 * 1.5 {
+                hits.push(q);
+            }
+        });
+        assert_eq!(hits, vec![[20.0, 30.0, 5.0]]);
+        let high = [p[0], p[1], p[2] - 0.5 + 1.4];
+        let mut within = 0;
+        g.for_each_near(&high, 1.5, |q| {
+            within += ((0..3).map(|k| (q[k] - high[k]).powi(2)).sum::<f64>() < 1.5 * 1.5) as usize;
+        });
+        let mut brute = 0;
+        for j in 0..g.ny {
+            for i in 0..g.nx {
+                let (x, y) = (i as f64 * 0.5, j as f64 * 0.5);
+                let Some(z) = g.surface(x, y) else { continue };
+                let z = z as f32 as f64;
+                let d2 = (x - high[0]).powi(2) + (y - high[1]).powi(2) + (z - high[2]).powi(2);
+                brute += (d2 < 1.5 * 1.5) as usize;
+            }
+        }
+        assert!(brute > 0, "some ground within reach");
+        assert_eq!(within, brute, "the skip loses no point within the radius");
         // Model <-> map.
         let (mx, my) = g.to_map(1.0, 2.0);
         assert_eq!(g.from_map(mx, my), (1.0, 2.0));
