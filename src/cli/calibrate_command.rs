@@ -83,7 +83,7 @@ pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
         .iter()
         .max_by(|x, y| x.jaccard.total_cmp(&y.jaccard).then(y.index.cmp(&x.index)))
         .context("no trial ran")?;
-    let toml = best_scene_toml(&scene, &a.params, best)?;
+    let toml = best_scene_toml(&scene, &a.params, best, &a.out)?;
     let best_path = a.out.join("best.toml");
     lavascape::dem::atomic::write_bytes_atomic(&best_path, toml.as_bytes())?;
     if !quiet {

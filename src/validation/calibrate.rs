@@ -273,19 +273,47 @@ pub fn trials_csv(names: &[String], trials: &[Trial]) -> String {
     s
 }
 
-/// The scene file text with the best trial's parameters as `[model]` overrides (and the
-/// terrain path made absolute, so the file works from the output folder).
-pub fn best_scene_toml(scene: &Scene, names: &[String], best: &Trial) -> Result<String> {
+/// The scene file text with the best trial's parameters as `[model]` overrides, to be
+/// written into the folder `dest`: the terrain path is rewritten relative to `dest` (so the
+/// file keeps working when the project moves), and the output folder becomes the scene's
+/// with `_calibrated` appended (so running it does not overwrite the original's outputs).
+pub fn best_scene_toml(
+    scene: &Scene,
+    names: &[String],
+    best: &Trial,
+    dest: &Path,
+) -> Result<String> {
     let mut table: toml::Table =
         toml::from_str(&scene.source).map_err(|e| Error::invalid(e.to_string()))?;
+    let relocate = |p: &str| -> String {
+        let abs = scene.base_dir.join(p);
+        let abs = abs.canonicalize().unwrap_or(abs);
+        let path = match dest.canonicalize() {
+            Ok(d) => relative_path(&abs, &d),
+            Err(_) => abs,
+        };
+        path.to_string_lossy().into_owned()
+    };
     if let Some(toml::Value::Table(t)) = table.get_mut("terrain")
         && let Some(toml::Value::String(p)) = t.get("dem").cloned()
     {
-        let abs = scene.base_dir.join(&p);
-        let abs = abs.canonicalize().unwrap_or(abs);
+        t.insert("dem".into(), toml::Value::String(relocate(&p)));
+    }
+    if let Some(toml::Value::Table(t)) = table.get_mut("output")
+        && let Some(toml::Value::String(p)) = t.get("dir").cloned()
+    {
+        let dir = format!("{}_calibrated", p.trim_end_matches(['/', '\\']));
+        // The folder may not exist yet: relative to its parent, which usually does.
+        let path = Path::new(&dir);
+        let moved = match (path.parent(), path.file_name()) {
+            (Some(parent), Some(name)) => {
+                Path::new(&relocate(&parent.to_string_lossy())).join(name)
+            }
+            _ => Path::new(&relocate(&dir)).to_path_buf(),
+        };
         t.insert(
-            "dem".into(),
-            toml::Value::String(abs.to_string_lossy().into_owned()),
+            "dir".into(),
+            toml::Value::String(moved.to_string_lossy().into_owned()),
         );
     }
     let model = table
@@ -301,4 +329,73 @@ pub fn best_scene_toml(scene: &Scene, names: &[String], best: &Trial) -> Result<
         "# Calibrated by lavascape calibrate: Jaccard {:.4} at trial {}.\n{body}",
         best.jaccard, best.index
     ))
+}
+
+/// `target` relative to the folder `base` (both absolute and canonical), with `..` where
+/// needed; `target` itself when they share no root (another drive).
+fn relative_path(target: &Path, base: &Path) -> PathBuf {
+    let t: Vec<_> = target.components().collect();
+    let b: Vec<_> = base.components().collect();
+    let common = t.iter().zip(&b).take_while(|(x, y)| x == y).count();
+    if common == 0 {
+        return target.to_path_buf();
+    }
+    let mut out = PathBuf::new();
+    for _ in common..b.len() {
+        out.push("..");
+    }
+    for c in &t[common..] {
+        out.push(c);
+    }
+    if out.as_os_str().is_empty() {
+        out.push(".");
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// best.toml names the terrain relative to its own folder, and its outputs go beside
+    /// the original's instead of over them.
+    #[test]
+    fn best_scene_keeps_working_from_its_folder() {
+        let root = tempfile::tempdir().expect("tempdir");
+        let root = root.path().canonicalize().expect("canonical");
+        for d in ["examples", "terrains", "out/cal"] {
+            std::fs::create_dir_all(root.join(d)).expect("mkdir");
+        }
+        std::fs::write(root.join("terrains/cone.asc"), "not read here").expect("write");
+        let text = "[terrain]\ndem = \"../terrains/cone.asc\"\n[[eruption]]\nvent_cell = [1, 1]\nsteps = 100\nparticles_per_burst = 4\nburst_interval_steps = 50\n[output]\ndir = \"../out/run\"\n";
+        let scene = Scene::from_toml(text, &root.join("examples")).expect("scene");
+        let trial = Trial {
+            index: 3,
+            values: vec![1.5],
+            jaccard: 0.9,
+            wall_s: 1.0,
+        };
+        let dest = root.join("out/cal");
+        let best = best_scene_toml(&scene, &["b_v".to_string()], &trial, &dest).expect("toml");
+        let table: toml::Table = toml::from_str(&best).expect("parses");
+        assert_eq!(
+            table["terrain"]["dem"].as_str(),
+            Some("../../terrains/cone.asc")
+        );
+        assert_eq!(table["output"]["dir"].as_str(), Some("../run_calibrated"));
+        assert_eq!(table["model"]["b_v"].as_float(), Some(1.5));
+        let again = Scene::from_toml(&best, &dest).expect("scene");
+        assert_eq!(
+            again
+                .base_dir
+                .join(again.terrain.dem.as_ref().expect("dem"))
+                .canonicalize()
+                .expect("exists"),
+            root.join("terrains/cone.asc")
+        );
+        assert_eq!(
+            relative_path(&root.join("a/b"), &root.join("a/b")),
+            PathBuf::from(".")
+        );
+    }
 }
