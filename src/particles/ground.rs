@@ -108,10 +108,23 @@ impl GroundModel {
         self.dem.normal_at(mx, my)
     }
 
+    /// The lattice indices in `lo..=hi` (one axis, model units), clamped to `0..n`; `None`
+    /// when empty or not finite. Ceil and floor by truncation (for non-negative values):
+    /// `f64::floor` is a libm call on baseline x86-64, and this runs per particle per step.
+    #[inline]
     fn lattice_range(&self, lo: f64, hi: f64, n: usize) -> Option<(usize, usize)> {
-        let a = (lo / self.spacing).ceil().max(0.0);
-        let b = (hi / self.spacing).floor().min(n as f64 - 1.0);
-        (a <= b).then_some((a as usize, b as usize))
+        let (lo, hi) = (lo / self.spacing, hi / self.spacing);
+        if !(hi >= 0.0 && lo <= hi && n > 0 && lo <= (n - 1) as f64) {
+            return None;
+        }
+        let a = if lo > 0.0 {
+            let t = lo as usize;
+            t + ((t as f64) < lo) as usize
+        } else {
+            0
+        };
+        let b = (hi as usize).min(n - 1);
+        (a <= b).then_some((a, b))
     }
 
     /// Makes sure the tiles that lattice points within `radius` of `points` need exist.
@@ -226,6 +239,29 @@ impl GroundModel {
 mod tests {
     use super::*;
     use crate::terrain::synthetic;
+
+    /// The truncating lattice range agrees with ceil / floor, and refuses what is empty or
+    /// not finite (a NaN position once made it the whole lattice).
+    #[test]
+    fn lattice_range_is_ceil_to_floor_clamped() {
+        let g = GroundModel::new(synthetic::plane(20, 1.0, 0.0).expect("dem"), 1.0, 0.5);
+        let n = 40;
+        let mut x = -3.0f64;
+        while x < 25.0 {
+            for w in [0.0, 0.2, 0.5, 1.5, 3.0] {
+                let (lo, hi) = (x, x + w);
+                let a = (lo / 0.5).ceil().max(0.0);
+                let b = (hi / 0.5).floor().min(n as f64 - 1.0);
+                let want = (a <= b).then_some((a as usize, b as usize));
+                assert_eq!(g.lattice_range(lo, hi, n), want, "{lo}..{hi}");
+            }
+            x += 0.05;
+        }
+        assert_eq!(g.lattice_range(f64::NAN, 1.0, n), None);
+        assert_eq!(g.lattice_range(0.0, f64::NAN, n), None);
+        assert_eq!(g.lattice_range(1e300, 1e301, n), None);
+        assert_eq!(g.lattice_range(-1e301, 1e301, n), Some((0, n - 1)));
+    }
 
     #[test]
     fn lattice_sits_on_the_surface_and_is_lazy() {

@@ -41,11 +41,12 @@ const DT_FLOOR: f64 = 0.01;
 /// Particles per parallel task at least: below a few thousand particles, splitting the
 /// per-step loops over threads costs more than it saves.
 pub(crate) const MIN_CHUNK: usize = 128;
-/// The same for loops that do a few dozen operations per particle (integration, the ground
-/// constraint, the dt maxima, the list check): below this, waking a second thread costs
-/// more than the loop (measured on the paper scene, docs/performance.md). The split never
-/// changes a result: every loop is per particle, its reductions integer sums and maxima.
-pub(crate) const LIGHT_CHUNK: usize = 8192;
+/// The same for loops that do a few dozen operations per particle (the dt maxima, the list
+/// check), and the chunk of the integration and the ground constraint, which run a plain
+/// loop per chunk: below this, waking a second thread costs more than the loop (measured on
+/// the paper scene, docs/performance.md). The split never changes a result: every loop is
+/// per particle, its reductions integer sums and maxima.
+pub(crate) const LIGHT_CHUNK: usize = 4096;
 
 /// Running totals of one simulation.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -348,49 +349,62 @@ impl Simulation {
         let vcap = 0.5 * p.c / dt;
         let (k_ha, k_hg) = (p.k_ha, p.ground.k_hg);
         let parts = &mut self.particles;
+        // In chunks: a plain loop per chunk (a six-way zip of per-item parallel iterators
+        // cost more than the loop body).
         let clamps: u64 = parts
             .pos
-            .par_iter_mut()
-            .zip(parts.vel.par_iter_mut())
-            .zip(parts.temp.par_iter_mut())
+            .par_chunks_mut(LIGHT_CHUNK)
+            .zip(parts.vel.par_chunks_mut(LIGHT_CHUNK))
+            .zip(parts.temp.par_chunks_mut(LIGHT_CHUNK))
             .zip(
                 parts
                     .exposed
-                    .par_iter_mut()
-                    .zip(parts.contact.par_iter_mut()),
+                    .par_chunks_mut(LIGHT_CHUNK)
+                    .zip(parts.contact.par_chunks_mut(LIGHT_CHUNK)),
             )
-            .zip(parts.phase.par_iter().zip(sums.par_iter()))
-            .with_min_len(LIGHT_CHUNK)
-            .map(|((((x, v), t), (exposed, contact)), (phase, g))| {
-                if *phase == Phase::Solid {
-                    // Frozen in place; it still cools to air and ground at its last exposure.
-                    let mut dtemp = heat::air_cooling(k_ha, *exposed as u32, *t);
-                    if *contact {
-                        dtemp += heat::ground_cooling(k_hg, *t);
+            .zip(
+                parts
+                    .phase
+                    .par_chunks(LIGHT_CHUNK)
+                    .zip(sums.par_chunks(LIGHT_CHUNK)),
+            )
+            .map(|((((xs, vs), ts), (es, cs)), (phs, gs))| {
+                let mut clamps = 0;
+                let items = xs.iter_mut().zip(vs).zip(ts).zip(es.iter_mut().zip(cs));
+                for ((((x, v), t), (exposed, contact)), (phase, g)) in items.zip(phs.iter().zip(gs))
+                {
+                    if *phase == Phase::Solid {
+                        // Frozen in place; it still cools to air and ground at its last
+                        // exposure.
+                        let mut dtemp = heat::air_cooling(k_ha, *exposed as u32, *t);
+                        if *contact {
+                            dtemp += heat::ground_cooling(k_hg, *t);
+                        }
+                        *t = (*t + dt * dtemp).max(0.0);
+                        continue;
                     }
-                    *t = (*t + dt * dtemp).max(0.0);
-                    return 0;
+                    let denom = 1.0 + dt * g.damping / m;
+                    let ext = [0.0, 0.0, m * gz];
+                    let mut nv = [0.0; 3];
+                    for k in 0..3 {
+                        nv[k] = (v[k] + dt / m * (g.force[k] + ext[k] + g.vsum[k])) / denom;
+                    }
+                    let speed = (nv[0] * nv[0] + nv[1] * nv[1] + nv[2] * nv[2]).sqrt();
+                    let clamped = speed > vcap;
+                    if clamped {
+                        let s = vcap / speed;
+                        nv = nv.map(|c| c * s);
+                    }
+                    for k in 0..3 {
+                        x[k] += dt * nv[k];
+                    }
+                    *v = nv;
+                    *t = (*t + dt * g.dtemp).max(0.0);
+                    *exposed = heat::exposed_octants(g.occupied) as u8;
+                    *contact = g.contact;
+                    clamps += clamped as u64;
                 }
-                let denom = 1.0 + dt * g.damping / m;
-                let ext = [0.0, 0.0, m * gz];
-                let mut nv = [0.0; 3];
-                for k in 0..3 {
-                    nv[k] = (v[k] + dt / m * (g.force[k] + ext[k] + g.vsum[k])) / denom;
-                }
-                let speed = (nv[0] * nv[0] + nv[1] * nv[1] + nv[2] * nv[2]).sqrt();
-                let clamped = speed > vcap;
-                if clamped {
-                    let s = vcap / speed;
-                    nv = nv.map(|c| c * s);
-                }
-                for k in 0..3 {
-                    x[k] += dt * nv[k];
-                }
-                *v = nv;
-                *t = (*t + dt * g.dtemp).max(0.0);
-                *exposed = heat::exposed_octants(g.occupied) as u8;
-                *contact = g.contact;
-                clamped as u64
+                clamps
             })
             .sum();
         self.counters.speed_clamps += clamps;
@@ -430,38 +444,42 @@ impl Simulation {
         let mut keep = vec![true; parts.len()];
         let tally = parts
             .pos
-            .par_iter_mut()
-            .zip(parts.vel.par_iter_mut())
-            .zip(parts.temp.par_iter())
+            .par_chunks_mut(LIGHT_CHUNK)
+            .zip(parts.vel.par_chunks_mut(LIGHT_CHUNK))
+            .zip(parts.temp.par_chunks(LIGHT_CHUNK))
             .zip(
                 parts
                     .phase
-                    .par_iter_mut()
-                    .zip(parts.slow_steps.par_iter_mut()),
+                    .par_chunks_mut(LIGHT_CHUNK)
+                    .zip(parts.slow_steps.par_chunks_mut(LIGHT_CHUNK)),
             )
-            .zip(keep.par_iter_mut())
-            .with_min_len(LIGHT_CHUNK)
-            .fold(
-                Tally::default,
-                |mut t, ((((x, v), temp), (phase, slow)), k)| {
+            .zip(keep.par_chunks_mut(LIGHT_CHUNK))
+            .map(|((((xs, vs), temps), (phs, slows)), ks)| {
+                let mut t = Tally::default();
+                let items = xs
+                    .iter_mut()
+                    .zip(vs)
+                    .zip(temps)
+                    .zip(phs.iter_mut().zip(slows));
+                for ((((x, v), temp), (phase, slow)), k) in items.zip(ks) {
                     if *phase == Phase::Solid {
                         // Frozen: it stays where it froze, on or above the terrain.
-                        return t;
+                        continue;
                     }
                     if !(x.iter().chain(v.iter()).all(|c| c.is_finite()) && temp.is_finite()) {
                         t.nonfinite += 1;
                         *k = false;
-                        return t;
+                        continue;
                     }
                     let Some(h) = ground.surface(x[0], x[1]) else {
                         t.lost += 1;
                         *k = false;
-                        return t;
+                        continue;
                     };
                     if x[2] > escape {
                         t.lost += 1;
                         *k = false;
-                        return t;
+                        continue;
                     }
                     if x[2] < h {
                         x[2] = h;
@@ -489,9 +507,9 @@ impl Simulation {
                     } else {
                         *slow = 0;
                     }
-                    t
-                },
-            )
+                }
+                t
+            })
             .reduce(Tally::default, |a, b| Tally {
                 nonfinite: a.nonfinite + b.nonfinite,
                 lost: a.lost + b.lost,

@@ -210,8 +210,9 @@ impl Heightfield {
         if !(gc >= 0.0 && gr >= 0.0 && gc <= max_c && gr <= max_r) {
             return None;
         }
-        let c0 = (gc.floor() as usize).min(self.cols.saturating_sub(2));
-        let r0 = (gr.floor() as usize).min(self.rows.saturating_sub(2));
+        // gc, gr >= 0 here: truncation is floor (and inlines, where `floor` is a libm call).
+        let c0 = (gc as usize).min(self.cols.saturating_sub(2));
+        let r0 = (gr as usize).min(self.rows.saturating_sub(2));
         let c1 = (c0 + 1).min(self.cols - 1);
         let r1 = (r0 + 1).min(self.rows - 1);
         let z = [
