@@ -97,11 +97,13 @@ impl Dormant {
             .with_min_len(256)
             .flat_map_iter(|p| {
                 let mut v = Vec::new();
-                grid.for_each_near(p, |j| {
-                    let q = pos[j];
-                    let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-                    if !self.gone[j] && d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r2 {
-                        v.push(j);
+                grid.for_each_row_within(p, self.reach, |row| {
+                    for j in row {
+                        let q = pos[j];
+                        let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                        if !self.gone[j] && d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r2 {
+                            v.push(j);
+                        }
                     }
                 });
                 v

@@ -133,6 +133,56 @@ impl CellGrid {
     }
 }
 
+impl CellGrid {
+    /// [`CellGrid::for_each_row_near`] without the rows whose y-z band lies farther than
+    /// `reach` from `p` (a corner row often does: about one row in ten): the rows left hold
+    /// every particle within `reach` of `p`, in the same order.
+    #[inline]
+    pub fn for_each_row_within(
+        &self,
+        p: &[f64; 3],
+        reach: f64,
+        mut f: impl FnMut(std::ops::Range<usize>),
+    ) {
+        if self.start.is_empty() {
+            return;
+        }
+        let c = self.coords(p);
+        // A lower bound of the distance from p to the band of cells `k` along an axis (0
+        // for p's own cell, also where p lies outside the grid and was clamped to it).
+        let gap = |axis: usize, k: usize| -> f64 {
+            let lo = self.origin[axis] + k as f64 * self.cell;
+            let hi = lo + self.cell;
+            if k < c[axis] {
+                (p[axis] - hi).max(0.0)
+            } else if k > c[axis] {
+                (lo - p[axis]).max(0.0)
+            } else {
+                0.0
+            }
+        };
+        // A margin far above the rounding of the coordinates: skipping is exact.
+        let limit = reach * reach * (1.0 + 1e-9) + 1e-12;
+        let range = |k: usize| c[k].saturating_sub(1)..=(c[k] + 1).min(self.dims[k] - 1);
+        let (x0, x1) = (c[0].saturating_sub(1), (c[0] + 1).min(self.dims[0] - 1));
+        for z in range(2) {
+            let gz = gap(2, z);
+            for y in range(1) {
+                let gy = gap(1, y);
+                if gy * gy + gz * gz > limit {
+                    continue;
+                }
+                let row = self.dims[0] * (y + self.dims[1] * z);
+                let s = self.start[row + x0] as usize;
+                let e = self.start[row + x1 + 1] as usize;
+                if s < e {
+                    f(s..e);
+                }
+            }
+        }
+    }
+}
+
 /// Per-particle neighbour candidates within `R + skin`, in CSR form.
 #[derive(Clone, Debug, Default)]
 pub struct VerletLists {
@@ -157,7 +207,8 @@ impl VerletLists {
         skin: f64,
     ) -> Self {
         use rayon::prelude::*;
-        let reach2 = (radius + skin) * (radius + skin);
+        let reach = radius + skin;
+        let reach2 = reach * reach;
         // Fixed blocks of particles (not one Vec per particle), joined in order: the same
         // lists for any thread count.
         const BLOCK: usize = 1024;
@@ -174,7 +225,7 @@ impl VerletLists {
                         // Branch-free: every candidate of a row is written, and the end
                         // advances only past those within reach (about 1 in 6 is: a
                         // branch per candidate mispredicts often).
-                        grid.for_each_row_near(&p, |row| {
+                        grid.for_each_row_within(&p, reach, |row| {
                             let at = idx.len();
                             idx.resize(at + row.len(), 0);
                             let out = &mut idx[at..];
@@ -282,6 +333,7 @@ mod tests {
         let r = 1.5;
         let (grid, order) = CellGrid::build(&pos, r);
         let sorted: Vec<[f64; 3]> = order.iter().map(|&i| pos[i as usize]).collect();
+        let (mut visited_within, mut visited_all) = (0usize, 0usize);
         for (i, p) in sorted.iter().enumerate() {
             let mut found = Vec::new();
             grid.for_each_near(p, |j| {
@@ -298,7 +350,24 @@ mod tests {
                 .collect();
             found.sort_unstable();
             assert_eq!(found, brute, "particle {i}");
+            // The pruned rows hold the same pairs, in the same order as the full scan's.
+            let mut within = Vec::new();
+            grid.for_each_row_within(p, r, |row| {
+                for j in row {
+                    visited_within += 1;
+                    let d2 = (0..3).map(|k| (p[k] - sorted[j][k]).powi(2)).sum::<f64>();
+                    if j != i && d2 < r * r {
+                        within.push(j);
+                    }
+                }
+            });
+            grid.for_each_near(p, |_| visited_all += 1);
+            assert_eq!(within, found, "particle {i}");
         }
+        assert!(
+            visited_within < visited_all * 95 / 100,
+            "corner rows skipped: {visited_within} of {visited_all} candidates"
+        );
     }
 
     #[test]
