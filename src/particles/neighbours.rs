@@ -137,7 +137,7 @@ impl CellGrid {
     /// [`CellGrid::for_each_row_near`] without the rows whose y-z band lies farther than
     /// `reach` from `p` (a corner row often does: about one row in ten): the rows left hold
     /// every particle within `reach` of `p`, in the same order.
-    #[inline]
+    #[inline(always)]
     pub fn for_each_row_within(
         &self,
         p: &[f64; 3],
@@ -183,32 +183,53 @@ impl CellGrid {
     }
 }
 
-/// Per-particle neighbour candidates within `R + skin`, in CSR form.
+/// Per-particle neighbour candidates within `R + skin`: the spans of one index array.
 #[derive(Clone, Debug, Default)]
 pub struct VerletLists {
-    /// `start[i]..start[i + 1]` index `idx` for particle i (empty for solid particles).
-    start: Vec<u32>,
+    /// `span[i][0]..span[i][1]` index `idx` for particle i (empty for particles without a
+    /// list: solid ones).
+    span: Vec<[u32; 2]>,
     idx: Vec<u32>,
-    /// Positions when the lists were built.
+    /// Positions when the lists were built, and the grid over them (for lists added later).
     built_at: Vec<[f64; 3]>,
+    grid: CellGrid,
     /// Which particles got a list.
     wanted: Vec<bool>,
+    reach: f64,
     skin: f64,
+}
+
+/// Appends to `idx` the particles within `reach` of particle i at `pos` (ascending, i
+/// excluded), scanning `grid`. Inlined into the build's loop (called through a reference,
+/// the scan ran 1.3x slower).
+#[inline(always)]
+fn scan_candidates(grid: &CellGrid, pos: &[[f64; 3]], i: usize, reach: f64, idx: &mut Vec<u32>) {
+    let reach2 = reach * reach;
+    let p = pos[i];
+    // Branch-free: every candidate of a row is written, and the end advances only past
+    // those within reach (about 1 in 6 is: a branch per candidate mispredicts often).
+    grid.for_each_row_within(&p, reach, |row| {
+        let at = idx.len();
+        idx.resize(at + row.len(), 0);
+        let out = &mut idx[at..];
+        let mut kept = 0;
+        for (j, q) in row.clone().zip(&pos[row]) {
+            let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+            let near = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach2;
+            out[kept] = j as u32;
+            kept += (near && j != i) as usize;
+        }
+        idx.truncate(at + kept);
+    });
 }
 
 impl VerletLists {
     /// Builds the lists for particles `pos` (already in cell order for `grid`, whose cells
-    /// are at least `radius + skin` wide); only particles with `wants[i]` get a list.
-    pub fn build(
-        grid: &CellGrid,
-        pos: &[[f64; 3]],
-        wants: &[bool],
-        radius: f64,
-        skin: f64,
-    ) -> Self {
+    /// are at least `radius + skin` wide); only particles with `wants[i]` get a list. The
+    /// grid is kept for [`VerletLists::add_list`].
+    pub fn build(grid: CellGrid, pos: &[[f64; 3]], wants: &[bool], radius: f64, skin: f64) -> Self {
         use rayon::prelude::*;
         let reach = radius + skin;
-        let reach2 = reach * reach;
         // Fixed blocks of particles (not one Vec per particle), joined in order: the same
         // lists for any thread count.
         const BLOCK: usize = 1024;
@@ -221,36 +242,19 @@ impl VerletLists {
                 for i in range {
                     let before = idx.len();
                     if wants[i] {
-                        let p = pos[i];
-                        // Branch-free: every candidate of a row is written, and the end
-                        // advances only past those within reach (about 1 in 6 is: a
-                        // branch per candidate mispredicts often).
-                        grid.for_each_row_within(&p, reach, |row| {
-                            let at = idx.len();
-                            idx.resize(at + row.len(), 0);
-                            let out = &mut idx[at..];
-                            let mut kept = 0;
-                            for (j, q) in row.clone().zip(&pos[row]) {
-                                let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-                                let near = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach2;
-                                out[kept] = j as u32;
-                                kept += (near && j != i) as usize;
-                            }
-                            idx.truncate(at + kept);
-                        });
+                        scan_candidates(&grid, pos, i, reach, &mut idx);
                     }
                     counts.push((idx.len() - before) as u32);
                 }
                 (counts, idx)
             })
             .collect();
-        let mut start = Vec::with_capacity(pos.len() + 1);
-        start.push(0u32);
+        let mut span = Vec::with_capacity(pos.len());
         let mut total = 0u32;
         for (counts, _) in &blocks {
             for &c in counts {
+                span.push([total, total + c]);
                 total += c;
-                start.push(total);
             }
         }
         let mut idx = Vec::with_capacity(total as usize);
@@ -258,18 +262,35 @@ impl VerletLists {
             idx.extend_from_slice(&l);
         }
         VerletLists {
-            start,
+            span,
             idx,
             built_at: pos.to_vec(),
+            grid,
             wanted: wants.to_vec(),
+            reach,
             skin,
         }
+    }
+
+    /// Gives particle i the list the last build would have given it had it wanted one
+    /// (a solid particle woken since: it has not moved since the build, so the lists stay
+    /// valid under the same skin rule, and the next rebuild is not brought forward). Does
+    /// nothing if it has a list.
+    pub fn add_list(&mut self, i: usize) {
+        if self.wanted[i] {
+            return;
+        }
+        let at = self.idx.len() as u32;
+        scan_candidates(&self.grid, &self.built_at, i, self.reach, &mut self.idx);
+        self.span[i] = [at, self.idx.len() as u32];
+        self.wanted[i] = true;
     }
 
     /// The candidates of particle i.
     #[inline]
     pub fn of(&self, i: usize) -> &[u32] {
-        &self.idx[self.start[i] as usize..self.start[i + 1] as usize]
+        let [a, b] = self.span[i];
+        &self.idx[a as usize..b as usize]
     }
 
     /// Whether the lists still hold every pair within the radius they were built for: same
@@ -277,7 +298,7 @@ impl VerletLists {
     /// `skin / 2`.
     pub fn valid_for(&self, pos: &[[f64; 3]], wants: impl Fn(usize) -> bool + Sync) -> bool {
         use rayon::prelude::*;
-        if pos.len() != self.built_at.len() || self.start.len() != pos.len() + 1 {
+        if pos.len() != self.built_at.len() || self.span.len() != pos.len() {
             return false;
         }
         let half2 = 0.25 * self.skin * self.skin;
@@ -387,7 +408,7 @@ mod tests {
         let (grid, order) = CellGrid::build(&pos, r + skin);
         let mut sorted: Vec<[f64; 3]> = order.iter().map(|&i| pos[i as usize]).collect();
         let wants = vec![true; sorted.len()];
-        let lists = VerletLists::build(&grid, &sorted, &wants, r, skin);
+        let lists = VerletLists::build(grid, &sorted, &wants, r, skin);
         // Move every particle by just under skin / 2 in a pseudo-random direction.
         for p in sorted.iter_mut() {
             let a = next() * std::f64::consts::TAU;
@@ -414,6 +435,43 @@ mod tests {
             !lists.valid_for(&sorted, |_| true),
             "a move past skin / 2 invalidates"
         );
+    }
+
+    /// A list added after the build (a woken solid particle) is the one the build would
+    /// have made, and the lists then count as valid for the new fluid particle.
+    #[test]
+    fn an_added_list_is_the_one_a_build_would_make() {
+        let mut pos = Vec::new();
+        let mut s = 4242u64;
+        let mut next = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..300 {
+            pos.push([next() * 6.0, next() * 6.0, next() * 3.0]);
+        }
+        let (r, skin) = (1.5, 0.3);
+        let (grid, order) = CellGrid::build(&pos, r + skin);
+        let sorted: Vec<[f64; 3]> = order.iter().map(|&i| pos[i as usize]).collect();
+        let all = VerletLists::build(grid.clone(), &sorted, &vec![true; sorted.len()], r, skin);
+        let mut wants: Vec<bool> = (0..sorted.len()).map(|i| i % 3 != 0).collect();
+        let mut lists = VerletLists::build(grid, &sorted, &wants, r, skin);
+        let k = 150;
+        assert!(!wants[k] && lists.of(k).is_empty());
+        assert!(!lists.valid_for(&sorted, |i| i == k || wants[i]));
+        lists.add_list(k);
+        wants[k] = true;
+        assert!(!lists.of(k).is_empty());
+        assert_eq!(lists.of(k), all.of(k));
+        for i in (0..sorted.len()).filter(|&i| wants[i]) {
+            assert_eq!(lists.of(i), all.of(i), "particle {i}");
+        }
+        assert!(lists.valid_for(&sorted, |i| wants[i]));
+        let n = lists.len();
+        lists.add_list(k);
+        assert_eq!(lists.len(), n, "a second call adds nothing");
     }
 
     #[test]

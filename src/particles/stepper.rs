@@ -174,8 +174,7 @@ impl Simulation {
                     at.iter().zip(&wanted).filter(|(_, w)| **w).map(|(x, _)| x),
                     reach,
                 );
-                self.lists =
-                    VerletLists::build(&grid, &at, &wanted, self.params.r_cut, self.skin());
+                self.lists = VerletLists::build(grid, &at, &wanted, self.params.r_cut, self.skin());
                 self.lists_dirty = false;
             }
         }
@@ -256,7 +255,7 @@ impl Simulation {
             .map(|p| *p == Phase::Fluid)
             .collect();
         self.lists = VerletLists::build(
-            &grid,
+            grid,
             &self.particles.pos,
             &wants,
             self.params.r_cut,
@@ -411,7 +410,10 @@ impl Simulation {
     }
 
     /// Crust breaking (phenomenon 6): a solid particle pushed harder than `wake_force` by a
-    /// fluid neighbour becomes fluid again. Serial, in index order: deterministic.
+    /// fluid neighbour becomes fluid again. Serial, in index order: deterministic. The woken
+    /// particle gets the list the last build would have given it (it has not moved since:
+    /// solid particles are frozen), so a wake does not force a rebuild: on the paper's run
+    /// woken particles (746,000 in 2 million steps) had more than doubled the rebuilds.
     fn wake(&mut self, sums: &[Gather]) {
         for (i, g) in sums.iter().enumerate() {
             if self.particles.phase[i] == Phase::Fluid && g.solid_push > self.solid.wake_force {
@@ -420,7 +422,12 @@ impl Simulation {
                     self.particles.phase[j] = Phase::Fluid;
                     self.particles.slow_steps[j] = 0;
                     self.counters.woken += 1;
-                    self.lists_dirty = true;
+                    if !self.lists_dirty {
+                        let reach = self.params.r_cut + self.skin();
+                        self.ground
+                            .ensure_tiles(std::iter::once(&self.particles.pos[j]), reach);
+                        self.lists.add_list(j);
+                    }
                 }
             }
         }
