@@ -337,20 +337,26 @@ impl VerletLists {
 mod tests {
     use super::*;
 
-    #[test]
-    fn finds_exactly_the_pairs_a_brute_force_finds() {
-        // A deterministic scatter of 500 points in a 10 x 10 x 4 box.
-        let mut pos = Vec::new();
-        let mut s = 12345u64;
-        let mut next = || {
+    /// A deterministic scatter of `n` points in the box `0..size`, and the generator for
+    /// more pseudo-random numbers in [0, 1).
+    fn scatter(seed: u64, n: usize, size: [f64; 3]) -> (Vec<[f64; 3]>, impl FnMut() -> f64) {
+        let mut s = seed;
+        let mut next = move || {
             s = s
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
-        for _ in 0..500 {
-            pos.push([next() * 10.0, next() * 10.0, next() * 4.0]);
-        }
+        let pos = (0..n)
+            .map(|_| [next() * size[0], next() * size[1], next() * size[2]])
+            .collect();
+        (pos, next)
+    }
+
+    #[test]
+    fn finds_exactly_the_pairs_a_brute_force_finds() {
+        // A deterministic scatter of 500 points in a 10 x 10 x 4 box.
+        let (pos, _) = scatter(12345, 500, [10.0, 10.0, 4.0]);
         let r = 1.5;
         let (grid, order) = CellGrid::build(&pos, r);
         let sorted: Vec<[f64; 3]> = order.iter().map(|&i| pos[i as usize]).collect();
@@ -393,17 +399,7 @@ mod tests {
 
     #[test]
     fn verlet_lists_hold_every_pair_until_a_particle_moves_half_the_skin() {
-        let mut pos = Vec::new();
-        let mut s = 777u64;
-        let mut next = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
-        for _ in 0..400 {
-            pos.push([next() * 8.0, next() * 8.0, next() * 3.0]);
-        }
+        let (pos, mut next) = scatter(777, 400, [8.0, 8.0, 3.0]);
         let (r, skin) = (1.5, 0.3);
         let (grid, order) = CellGrid::build(&pos, r + skin);
         let mut sorted: Vec<[f64; 3]> = order.iter().map(|&i| pos[i as usize]).collect();
@@ -441,17 +437,7 @@ mod tests {
     /// have made, and the lists then count as valid for the new fluid particle.
     #[test]
     fn an_added_list_is_the_one_a_build_would_make() {
-        let mut pos = Vec::new();
-        let mut s = 4242u64;
-        let mut next = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
-        for _ in 0..300 {
-            pos.push([next() * 6.0, next() * 6.0, next() * 3.0]);
-        }
+        let (pos, _) = scatter(4242, 300, [6.0, 6.0, 3.0]);
         let (r, skin) = (1.5, 0.3);
         let (grid, order) = CellGrid::build(&pos, r + skin);
         let sorted: Vec<[f64; 3]> = order.iter().map(|&i| pos[i as usize]).collect();

@@ -159,7 +159,7 @@ impl Simulation {
         self.dormant = state.dormant;
         if !self.dormant.particles.is_empty() {
             // Sorted when it was last built: the same grid comes back.
-            self.dormant.reindex(self.params.r_cut + self.skin());
+            self.dormant.reindex(self.reach());
         }
         if let Some((at, wanted)) = state.lists_built_at
             && at.len() == self.particles.len()
@@ -167,7 +167,7 @@ impl Simulation {
         {
             // The particles are still in the order the lists were built in: the grid over
             // the same positions sorts them to themselves, and the lists come out the same.
-            let reach = self.params.r_cut + self.skin();
+            let reach = self.reach();
             let (grid, order) = CellGrid::build(&at, reach);
             if order.iter().enumerate().all(|(k, &i)| k == i as usize) {
                 self.ground.ensure_tiles(
@@ -184,6 +184,11 @@ impl Simulation {
         SKIN_FRACTION * self.params.c
     }
 
+    /// The lists' radius, R + skin.
+    fn reach(&self) -> f64 {
+        self.params.r_cut + self.skin()
+    }
+
     /// Rebuilds the cell order and the neighbour lists when particles changed or moved more
     /// than half the skin since the last build.
     fn refresh_lists(&mut self) {
@@ -195,7 +200,7 @@ impl Simulation {
         {
             return;
         }
-        let reach = self.params.r_cut + self.skin();
+        let reach = self.reach();
         let (k_ha, k_hg) = (self.params.k_ha, self.params.ground.k_hg);
         // Solid lava the flow has come back to returns to the active set.
         if !self.dormant.is_empty() {
@@ -412,8 +417,8 @@ impl Simulation {
     /// Crust breaking (phenomenon 6): a solid particle pushed harder than `wake_force` by a
     /// fluid neighbour becomes fluid again. Serial, in index order: deterministic. The woken
     /// particle gets the list the last build would have given it (it has not moved since:
-    /// solid particles are frozen), so a wake does not force a rebuild: on the paper's run
-    /// woken particles (746,000 in 2 million steps) had more than doubled the rebuilds.
+    /// solid particles are frozen), so a wake does not force a rebuild (the paper's run has
+    /// 746,000 wakes in 2 million steps; 15 % fewer rebuilds on its 270,000-unit state).
     fn wake(&mut self, sums: &[Gather]) {
         for (i, g) in sums.iter().enumerate() {
             if self.particles.phase[i] == Phase::Fluid && g.solid_push > self.solid.wake_force {
@@ -423,9 +428,9 @@ impl Simulation {
                     self.particles.slow_steps[j] = 0;
                     self.counters.woken += 1;
                     if !self.lists_dirty {
-                        let reach = self.params.r_cut + self.skin();
-                        self.ground
-                            .ensure_tiles(std::iter::once(&self.particles.pos[j]), reach);
+                        let reach = self.reach();
+                        let at = &self.particles.pos[j];
+                        self.ground.ensure_tiles(std::iter::once(at), reach);
                         self.lists.add_list(j);
                     }
                 }

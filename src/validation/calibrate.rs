@@ -285,36 +285,32 @@ pub fn best_scene_toml(
 ) -> Result<String> {
     let mut table: toml::Table =
         toml::from_str(&scene.source).map_err(|e| Error::invalid(e.to_string()))?;
-    let relocate = |p: &str| -> String {
+    let dest = dest.canonicalize().ok();
+    // A path of the scene (relative to its folder) as seen from `dest`.
+    let relocate = |p: &Path| -> PathBuf {
         let abs = scene.base_dir.join(p);
         let abs = abs.canonicalize().unwrap_or(abs);
-        let path = match dest.canonicalize() {
-            Ok(d) => relative_path(&abs, &d),
-            Err(_) => abs,
-        };
-        path.to_string_lossy().into_owned()
+        match &dest {
+            Some(d) => relative_path(&abs, d),
+            None => abs,
+        }
     };
+    let text = |p: PathBuf| toml::Value::String(p.to_string_lossy().into_owned());
     if let Some(toml::Value::Table(t)) = table.get_mut("terrain")
         && let Some(toml::Value::String(p)) = t.get("dem").cloned()
     {
-        t.insert("dem".into(), toml::Value::String(relocate(&p)));
+        t.insert("dem".into(), text(relocate(Path::new(&p))));
     }
     if let Some(toml::Value::Table(t)) = table.get_mut("output")
         && let Some(toml::Value::String(p)) = t.get("dir").cloned()
     {
-        let dir = format!("{}_calibrated", p.trim_end_matches(['/', '\\']));
+        let dir = PathBuf::from(format!("{}_calibrated", p.trim_end_matches(['/', '\\'])));
         // The folder may not exist yet: relative to its parent, which usually does.
-        let path = Path::new(&dir);
-        let moved = match (path.parent(), path.file_name()) {
-            (Some(parent), Some(name)) => {
-                Path::new(&relocate(&parent.to_string_lossy())).join(name)
-            }
-            _ => Path::new(&relocate(&dir)).to_path_buf(),
+        let moved = match (dir.parent(), dir.file_name()) {
+            (Some(parent), Some(name)) => relocate(parent).join(name),
+            _ => relocate(&dir),
         };
-        t.insert(
-            "dir".into(),
-            toml::Value::String(moved.to_string_lossy().into_owned()),
-        );
+        t.insert("dir".into(), text(moved));
     }
     let model = table
         .entry("model")
