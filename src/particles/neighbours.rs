@@ -3,8 +3,8 @@
 //! reads memory nearly in sequence and the result does not depend on thread count.
 //!
 //! [`VerletLists`] keep, for every fluid particle, the particles within `R + skin` (in
-//! ascending index order); they stay valid while no particle has moved more than `skin / 2`
-//! since they were built (the standard Verlet-list bound), so the grid, the reordering and the
+//! ascending index order); they stay valid while the two largest displacements since the
+//! build add up to at most `skin` (the standard Verlet-list bound), so the grid, the reordering and the
 //! 27-cell scan happen only every few steps, and the per-step gather visits about 1.7
 //! candidates per real neighbour instead of 6.5.
 
@@ -199,6 +199,15 @@ pub struct VerletLists {
     skin: f64,
 }
 
+/// The two largest of two pairs of values, largest first (each pair largest first).
+fn top_two(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    if a[0] >= b[0] {
+        [a[0], a[1].max(b[0])]
+    } else {
+        [b[0], b[1].max(a[0])]
+    }
+}
+
 /// Appends to `idx` the particles within `reach` of particle i at `pos` (ascending, i
 /// excluded), scanning `grid`. Inlined into the build's loop (called through a reference,
 /// the scan ran 1.3x slower).
@@ -294,22 +303,30 @@ impl VerletLists {
     }
 
     /// Whether the lists still hold every pair within the radius they were built for: same
-    /// particles, every particle in `wants` has a list, and none has moved more than
-    /// `skin / 2`.
+    /// particles, every particle in `wants` has a list, and the two largest displacements
+    /// since the build add up to at most `skin`. A pair left out was at least `R + skin`
+    /// apart, and has closed by at most the sum of its two displacements, which is at most
+    /// that of the two largest (the usual `skin / 2` per particle is the special case of
+    /// equal displacements: one fast particle no longer forces a rebuild at half the skin).
     pub fn valid_for(&self, pos: &[[f64; 3]], wants: impl Fn(usize) -> bool + Sync) -> bool {
         use rayon::prelude::*;
         if pos.len() != self.built_at.len() || self.span.len() != pos.len() {
             return false;
         }
-        let half2 = 0.25 * self.skin * self.skin;
-        (0..pos.len())
+        let skin2 = self.skin * self.skin;
+        // The two largest squared displacements (exact maxima: the same for any split),
+        // or None once a list is missing or one particle alone has moved the whole skin.
+        let top = (0..pos.len())
             .into_par_iter()
             .with_min_len(crate::particles::stepper::LIGHT_CHUNK)
-            .all(|i| {
+            .map(|i| {
                 let (p, q) = (pos[i], self.built_at[i]);
                 let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-                d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= half2 && (self.wanted[i] || !wants(i))
+                let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                (d2 <= skin2 && (self.wanted[i] || !wants(i))).then_some([d2, 0.0])
             })
+            .try_reduce(|| [0.0, 0.0], |a, b| Some(top_two(a, b)));
+        top.is_some_and(|[a, b]| a.sqrt() + b.sqrt() <= self.skin)
     }
 
     /// Positions the lists were built at (saved in checkpoints so that a resumed run rebuilds
@@ -398,7 +415,7 @@ mod tests {
     }
 
     #[test]
-    fn verlet_lists_hold_every_pair_until_a_particle_moves_half_the_skin() {
+    fn verlet_lists_hold_every_pair_until_two_displacements_add_up_to_the_skin() {
         let (pos, mut next) = scatter(777, 400, [8.0, 8.0, 3.0]);
         let (r, skin) = (1.5, 0.3);
         let (grid, order) = CellGrid::build(&pos, r + skin);
@@ -431,6 +448,62 @@ mod tests {
             !lists.valid_for(&sorted, |_| true),
             "a move past skin / 2 invalidates"
         );
+    }
+
+    /// One particle may move most of the skin while the others stay: the lists stay valid
+    /// (and hold every pair) while the two largest displacements add up to at most the skin.
+    #[test]
+    fn one_fast_particle_may_move_most_of_the_skin() {
+        let (pos, _) = scatter(99, 400, [8.0, 8.0, 3.0]);
+        let (r, skin) = (1.5, 0.3);
+        let (grid, order) = CellGrid::build(&pos, r + skin);
+        let mut sorted: Vec<[f64; 3]> = order.iter().map(|&i| pos[i as usize]).collect();
+        let lists = VerletLists::build(grid, &sorted, &vec![true; sorted.len()], r, skin);
+        let missed = |sorted: &[[f64; 3]]| -> usize {
+            (0..sorted.len())
+                .map(|i| {
+                    (0..sorted.len())
+                        .filter(|&j| {
+                            let d2: f64 =
+                                (0..3).map(|k| (sorted[i][k] - sorted[j][k]).powi(2)).sum();
+                            j != i && d2 < r * r && !lists.of(i).contains(&(j as u32))
+                        })
+                        .count()
+                })
+                .sum()
+        };
+        // Particle 200 moves 0.25 towards its nearest particle outside its list.
+        let k = 200;
+        let target = (0..sorted.len())
+            .filter(|&j| j != k && !lists.of(k).contains(&(j as u32)))
+            .min_by(|&a, &b| {
+                let d = |j: usize| {
+                    (0..3)
+                        .map(|c| (sorted[k][c] - sorted[j][c]).powi(2))
+                        .sum::<f64>()
+                };
+                d(a).total_cmp(&d(b))
+            })
+            .unwrap();
+        let built_k = sorted[k];
+        let dir: Vec<f64> = (0..3).map(|c| sorted[target][c] - sorted[k][c]).collect();
+        let len = dir.iter().map(|c| c * c).sum::<f64>().sqrt();
+        for c in 0..3 {
+            sorted[k][c] += 0.25 * dir[c] / len;
+        }
+        assert!(lists.valid_for(&sorted, |_| true), "0.25 + 0 <= skin");
+        assert_eq!(missed(&sorted), 0);
+        // A second particle moving 0.04 keeps the sum within the skin, 0.06 does not.
+        sorted[target][0] += 0.04;
+        assert!(lists.valid_for(&sorted, |_| true), "0.25 + 0.04 <= skin");
+        assert_eq!(missed(&sorted), 0);
+        sorted[target][0] += 0.02;
+        assert!(!lists.valid_for(&sorted, |_| true), "0.25 + 0.06 > skin");
+        // One particle past the whole skin alone invalidates.
+        sorted[target][0] -= 0.06;
+        sorted[k] = built_k;
+        sorted[k][2] += 0.31;
+        assert!(!lists.valid_for(&sorted, |_| true));
     }
 
     /// A list added after the build (a woken solid particle) is the one the build would
