@@ -109,43 +109,26 @@ pub fn main() -> ExitCode {
         .with_target(false)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
-    if let Some(n) = cli.threads
-        && let Err(e) = rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-    {
-        eprintln!("error: could not start {n} threads: {e}");
-        return ExitCode::FAILURE;
+    // The whole command runs on a worker of its own pool: the per-step parallel loops then
+    // start from a worker instead of handing each loop from the main thread to the pool and
+    // blocking until it returns (two thread switches per loop; 9 % of a one-thread step of
+    // the paper scene in the kernel's scheduler, perf).
+    let mut pool = rayon::ThreadPoolBuilder::new().stack_size(8 << 20);
+    if let Some(n) = cli.threads {
+        pool = pool.num_threads(n);
     }
-    let result = match cli.command {
-        Command::Info { dem, json, read } => dem_commands::info(&dem, json, &read),
-        Command::Convert {
-            input,
-            output,
-            read,
-        } => dem_commands::convert(&input, &output, &read, cli.quiet),
-        Command::Run {
-            scene,
-            out,
-            quick,
-            resume,
-        } => run_command::run(&scene, out.as_ref(), quick, resume, cli.quiet),
-        Command::Render(args) => render_command::render(&args, cli.quiet),
-        Command::Bench(args) => bench_command::bench(&args),
-        Command::Score(args) => score_command::run(&args),
-        Command::Calibrate(args) => calibrate_command::run(&args, cli.quiet),
-        Command::Tradeoff(args) => tradeoff_command::tradeoff(&args, cli.quiet),
-        Command::RemoveFlow {
-            post,
-            mask,
-            out,
-            thickness,
-            read,
-        } => dem_commands::remove_flow(&post, &mask, &out, thickness.as_deref(), &read, cli.quiet),
-        Command::Terrain { kind, output, opts } => {
-            dem_commands::terrain(kind, &output, &opts, cli.quiet)
+    let pool = match pool.build() {
+        Ok(pool) => pool,
+        Err(e) => {
+            let n = cli
+                .threads
+                .map_or_else(|| "the".to_string(), |n| n.to_string());
+            eprintln!("error: could not start {n} threads: {e}");
+            return ExitCode::FAILURE;
         }
     };
+    let quiet = cli.quiet;
+    let result = pool.install(|| dispatch(cli.command, quiet));
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e)
@@ -160,6 +143,39 @@ pub fn main() -> ExitCode {
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
+        }
+    }
+}
+
+/// Runs one subcommand.
+fn dispatch(command: Command, quiet: bool) -> anyhow::Result<()> {
+    match command {
+        Command::Info { dem, json, read } => dem_commands::info(&dem, json, &read),
+        Command::Convert {
+            input,
+            output,
+            read,
+        } => dem_commands::convert(&input, &output, &read, quiet),
+        Command::Run {
+            scene,
+            out,
+            quick,
+            resume,
+        } => run_command::run(&scene, out.as_ref(), quick, resume, quiet),
+        Command::Render(args) => render_command::render(&args, quiet),
+        Command::Bench(args) => bench_command::bench(&args),
+        Command::Score(args) => score_command::run(&args),
+        Command::Calibrate(args) => calibrate_command::run(&args, quiet),
+        Command::Tradeoff(args) => tradeoff_command::tradeoff(&args, quiet),
+        Command::RemoveFlow {
+            post,
+            mask,
+            out,
+            thickness,
+            read,
+        } => dem_commands::remove_flow(&post, &mask, &out, thickness.as_deref(), &read, quiet),
+        Command::Terrain { kind, output, opts } => {
+            dem_commands::terrain(kind, &output, &opts, quiet)
         }
     }
 }
