@@ -15,6 +15,8 @@
 //! x86-64 (SSE2) and for AVX2, picked at run time, and neither uses FMA (tested bit for
 //! bit). What f32 costs in accuracy is measured in docs/tradeoff.md.
 
+use rayon::prelude::*;
+
 use crate::particles::gather::{Gather, coincident_direction};
 use crate::particles::params::ModelParams;
 use crate::particles::state::{Particles, Phase};
@@ -87,10 +89,14 @@ impl Default for Scratch {
 impl FastPairs {
     pub fn new(p: &ModelParams, parts: &Particles) -> Self {
         let rc = p.r_cut - p.c;
+        // In parallel, although it is light: a serial pass here would let the other workers
+        // fall asleep just before the gather needs them (waking one takes 50-140 us on the
+        // 2-core build machine, against 18 us with no pause before a parallel loop).
         let tv = parts
             .temp
-            .iter()
+            .par_iter()
             .zip(&parts.vel)
+            .with_min_len(crate::particles::stepper::LIGHT_CHUNK)
             .map(|(t, v)| [*t as f32, v[0] as f32, v[1] as f32, v[2] as f32])
             .collect();
         FastPairs {
