@@ -324,8 +324,8 @@ impl Simulation {
         if n > 0 {
             self.refresh_lists();
             let sums = self.gather();
-            self.integrate(&sums, dt);
-            self.wake(&sums);
+            let pushed = self.integrate(&sums, dt);
+            self.wake(&pushed);
             self.constrain_and_solidify();
             self.control_dt(&sums);
         }
@@ -347,15 +347,21 @@ impl Simulation {
         )
     }
 
-    fn integrate(&mut self, sums: &[Gather], dt: f64) {
+    /// Integrates every particle and returns the solid neighbours that fluid particles pushed
+    /// harder than `wake_force`, in the fluid particles' index order (found here,
+    /// in the parallel pass, so that no serial pass over the particles stands between the
+    /// integration and the ground constraint: a worker left idle for more than about 20 us
+    /// falls asleep and takes 50-140 us to wake on the 2-core build machine).
+    fn integrate(&mut self, sums: &[Gather], dt: f64) -> Vec<u32> {
         let p = &self.params;
+        let wake_force = self.solid.wake_force;
         let (m, gz) = (p.m, -p.g);
         let vcap = 0.5 * p.c / dt;
         let (k_ha, k_hg) = (p.k_ha, p.ground.k_hg);
         let parts = &mut self.particles;
         // In chunks: a plain loop per chunk (a six-way zip of per-item parallel iterators
         // cost more than the loop body).
-        let clamps: u64 = parts
+        let (clamps, pushed): (u64, Vec<u32>) = parts
             .pos
             .par_chunks_mut(LIGHT_CHUNK)
             .zip(parts.vel.par_chunks_mut(LIGHT_CHUNK))
@@ -374,6 +380,7 @@ impl Simulation {
             )
             .map(|((((xs, vs), ts), (es, cs)), (phs, gs))| {
                 let mut clamps = 0;
+                let mut pushed = Vec::new();
                 let items = xs.iter_mut().zip(vs).zip(ts).zip(es.iter_mut().zip(cs));
                 for ((((x, v), t), (exposed, contact)), (phase, g)) in items.zip(phs.iter().zip(gs))
                 {
@@ -407,11 +414,21 @@ impl Simulation {
                     *exposed = heat::exposed_octants(g.occupied) as u8;
                     *contact = g.contact;
                     clamps += clamped as u64;
+                    if g.solid_push > wake_force {
+                        pushed.push(g.solid_j);
+                    }
                 }
-                clamps
+                (clamps, pushed)
             })
-            .sum();
+            .reduce(
+                || (0, Vec::new()),
+                |(ca, mut pa), (cb, pb)| {
+                    pa.extend(pb);
+                    (ca + cb, pa)
+                },
+            );
         self.counters.speed_clamps += clamps;
+        pushed
     }
 
     /// Crust breaking (phenomenon 6): a solid particle pushed harder than `wake_force` by a
@@ -419,20 +436,20 @@ impl Simulation {
     /// particle gets the list the last build would have given it (it has not moved since:
     /// solid particles are frozen), so a wake does not force a rebuild (the paper's run has
     /// 746,000 wakes in 2 million steps; 15 % fewer rebuilds on its 270,000-unit state).
-    fn wake(&mut self, sums: &[Gather]) {
-        for (i, g) in sums.iter().enumerate() {
-            if self.particles.phase[i] == Phase::Fluid && g.solid_push > self.solid.wake_force {
-                let j = g.solid_j as usize;
-                if self.particles.phase[j] == Phase::Solid {
-                    self.particles.phase[j] = Phase::Fluid;
-                    self.particles.slow_steps[j] = 0;
-                    self.counters.woken += 1;
-                    if !self.lists_dirty {
-                        let reach = self.reach();
-                        let at = &self.particles.pos[j];
-                        self.ground.ensure_tiles(std::iter::once(at), reach);
-                        self.lists.add_list(j);
-                    }
+    /// `pushed`: the solid particles pushed harder than `wake_force`, in the order of the
+    /// fluid particles that pushed them (from [`Simulation::integrate`]).
+    fn wake(&mut self, pushed: &[u32]) {
+        for &j in pushed {
+            let j = j as usize;
+            if self.particles.phase[j] == Phase::Solid {
+                self.particles.phase[j] = Phase::Fluid;
+                self.particles.slow_steps[j] = 0;
+                self.counters.woken += 1;
+                if !self.lists_dirty {
+                    let reach = self.reach();
+                    let at = &self.particles.pos[j];
+                    self.ground.ensure_tiles(std::iter::once(at), reach);
+                    self.lists.add_list(j);
                 }
             }
         }
