@@ -56,6 +56,56 @@ fn a_state_saved_between_list_rebuilds_continues_bit_for_bit() {
     );
 }
 
+/// A particle carried off the DEM leaves the lists instead of forcing a rebuild, and a state
+/// saved just after it (whose particles are then out of the cell order of a grid over them)
+/// continues bit for bit.
+#[test]
+fn a_particle_lost_off_the_grid_keeps_the_lists_and_resumes_bit_for_bit() {
+    use lavascape::particles::neighbours::CellGrid;
+    let mut a = block();
+    // The DEM's west edge, on the line of the block's first row.
+    let y = a
+        .particles
+        .pos
+        .iter()
+        .map(|p| p[1])
+        .fold(f64::INFINITY, f64::min);
+    let mut x = 20.0;
+    while a.ground.surface(x - 0.25, y).is_some() {
+        x -= 0.25;
+    }
+    // A particle just inside it, a little lower than the block and south of it (so that it
+    // sets the grid's origin on every axis), moving out faster than the speed cap (half a
+    // spacing per step), so it leaves in its first step.
+    let z = a.ground.surface(x, y).expect("inside the DEM") + 0.5;
+    a.add_particle([x + 0.1, y - 0.7, z], 1000.0, 9_999_999);
+    let last = a.particles.len() - 1;
+    a.particles.vel[last] = [-5.0, 0.0, 0.0];
+    let builds = a.counters.list_builds;
+    a.step();
+    assert_eq!(a.counters.lost, 1, "the particle left the grid");
+    assert_eq!(
+        a.counters.list_builds,
+        builds + 1,
+        "one rebuild: for the added particle"
+    );
+    let snap = a.snapshot();
+    let (at, _) = snap
+        .lists_built_at
+        .clone()
+        .expect("the lists outlived the loss");
+    // The lost particle set the grid's origin: a grid over the rest sorts them differently,
+    // so the resumed lists come from the any-order build.
+    let (_, order) = CellGrid::build(&at, 1.5 + 0.3);
+    assert!(order.iter().enumerate().any(|(k, &i)| k != i as usize));
+    let mut b = block();
+    b.restore(snap);
+    run(&mut a, 60);
+    run(&mut b, 60);
+    assert_eq!(a.particles, b.particles, "the resumed run diverged");
+    assert_eq!(a.counters, b.counters);
+}
+
 #[test]
 fn steps_are_identical_on_one_and_two_threads() {
     for kernel in [PairKernel::Exact, PairKernel::Fast] {

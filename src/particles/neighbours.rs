@@ -190,9 +190,11 @@ pub struct VerletLists {
     /// list: solid ones).
     span: Vec<[u32; 2]>,
     idx: Vec<u32>,
-    /// Positions when the lists were built, and the grid over them (for lists added later).
+    /// Positions when the lists were built, and the grid over them in the particles' order
+    /// (for lists added later); None once particles were removed or the lists were rebuilt
+    /// for particles out of cell order.
     built_at: Vec<[f64; 3]>,
-    grid: CellGrid,
+    grid: Option<CellGrid>,
     /// Which particles got a list.
     wanted: Vec<bool>,
     reach: f64,
@@ -274,7 +276,7 @@ impl VerletLists {
             span,
             idx,
             built_at: pos.to_vec(),
-            grid,
+            grid: Some(grid),
             wanted: wants.to_vec(),
             reach,
             skin,
@@ -290,9 +292,93 @@ impl VerletLists {
             return;
         }
         let at = self.idx.len() as u32;
-        scan_candidates(&self.grid, &self.built_at, i, self.reach, &mut self.idx);
+        match &self.grid {
+            Some(grid) => scan_candidates(grid, &self.built_at, i, self.reach, &mut self.idx),
+            None => {
+                // Every particle, in index order: the same list, at the cost of one distance
+                // per particle (a wake, until the next rebuild brings the grid back).
+                let reach2 = self.reach * self.reach;
+                let p = self.built_at[i];
+                for (j, q) in self.built_at.iter().enumerate() {
+                    let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                    if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach2 && j != i {
+                        self.idx.push(j as u32);
+                    }
+                }
+            }
+        }
         self.span[i] = [at, self.idx.len() as u32];
         self.wanted[i] = true;
+    }
+
+    /// The lists for particles in any order (a resumed state whose particles are no longer
+    /// in the cell order of a grid over them, because particles were removed after the
+    /// build): built in cell order and mapped back, each list ascending. The same lists as
+    /// [`VerletLists::build`] makes for particles in cell order: every particle within
+    /// `radius + skin`, ascending.
+    pub fn build_any_order(pos: &[[f64; 3]], wants: &[bool], radius: f64, skin: f64) -> Self {
+        let (grid, order) = CellGrid::build(pos, radius + skin);
+        if order.iter().enumerate().all(|(k, &i)| k == i as usize) {
+            return VerletLists::build(grid, pos, wants, radius, skin);
+        }
+        let sorted: Vec<[f64; 3]> = order.iter().map(|&i| pos[i as usize]).collect();
+        let sorted_wants: Vec<bool> = order.iter().map(|&i| wants[i as usize]).collect();
+        let in_order = VerletLists::build(grid, &sorted, &sorted_wants, radius, skin);
+        let mut slot = vec![0u32; pos.len()];
+        for (k, &i) in order.iter().enumerate() {
+            slot[i as usize] = k as u32;
+        }
+        let mut span = Vec::with_capacity(pos.len());
+        let mut idx = Vec::with_capacity(in_order.idx.len());
+        for &k in &slot {
+            let at = idx.len();
+            idx.extend(in_order.of(k as usize).iter().map(|&kk| order[kk as usize]));
+            idx[at..].sort_unstable();
+            span.push([at as u32, idx.len() as u32]);
+        }
+        VerletLists {
+            span,
+            idx,
+            built_at: pos.to_vec(),
+            grid: None,
+            wanted: wants.to_vec(),
+            reach: in_order.reach,
+            skin,
+        }
+    }
+
+    /// Drops the particles with `keep[i] == false` and renumbers the rest (the particle
+    /// arrays' `retain`): the lists stay the ones a build over the kept particles would make,
+    /// so losing a particle off the grid does not force a rebuild (the paper's run loses
+    /// 84,000 of them).
+    pub fn retain(&mut self, keep: &[bool]) {
+        let mut new_index = vec![u32::MAX; keep.len()];
+        let mut n = 0u32;
+        for (slot, &k) in new_index.iter_mut().zip(keep) {
+            if k {
+                *slot = n;
+                n += 1;
+            }
+        }
+        let mut span = Vec::with_capacity(n as usize);
+        let mut idx = Vec::with_capacity(self.idx.len());
+        for i in (0..keep.len()).filter(|&i| keep[i]) {
+            let at = idx.len() as u32;
+            idx.extend(
+                self.of(i)
+                    .iter()
+                    .map(|&j| new_index[j as usize])
+                    .filter(|&j| j != u32::MAX),
+            );
+            span.push([at, idx.len() as u32]);
+        }
+        self.span = span;
+        self.idx = idx;
+        let mut k = keep.iter();
+        self.built_at.retain(|_| *k.next().unwrap_or(&false));
+        let mut k = keep.iter();
+        self.wanted.retain(|_| *k.next().unwrap_or(&false));
+        self.grid = None;
     }
 
     /// The candidates of particle i.
@@ -531,6 +617,54 @@ mod tests {
         let n = lists.len();
         lists.add_list(k);
         assert_eq!(lists.len(), n, "a second call adds nothing");
+    }
+
+    /// After particles are removed, the lists are the ones a build over the rest makes, and
+    /// a list added then (without the grid) too; so are lists built for particles out of
+    /// cell order.
+    #[test]
+    fn removing_particles_keeps_the_lists_a_build_would_make() {
+        let (pos, _) = scatter(5150, 300, [6.0, 6.0, 3.0]);
+        let (r, skin) = (1.5, 0.3);
+        let (grid, order) = CellGrid::build(&pos, r + skin);
+        let sorted: Vec<[f64; 3]> = order.iter().map(|&i| pos[i as usize]).collect();
+        let wants: Vec<bool> = (0..sorted.len()).map(|i| i % 4 != 1).collect();
+        let mut lists = VerletLists::build(grid, &sorted, &wants, r, skin);
+        let keep: Vec<bool> = (0..sorted.len()).map(|i| i % 7 != 3).collect();
+        lists.retain(&keep);
+        let rest: Vec<[f64; 3]> = (0..sorted.len())
+            .filter(|&i| keep[i])
+            .map(|i| sorted[i])
+            .collect();
+        let mut rest_wants: Vec<bool> = (0..sorted.len())
+            .filter(|&i| keep[i])
+            .map(|i| wants[i])
+            .collect();
+        let fresh = VerletLists::build_any_order(&rest, &vec![true; rest.len()], r, skin);
+        for i in (0..rest.len()).filter(|&i| rest_wants[i]) {
+            assert_eq!(lists.of(i), fresh.of(i), "particle {i}");
+        }
+        assert!(lists.valid_for(&rest, |i| rest_wants[i]));
+        let k = (0..rest.len())
+            .find(|&i| !rest_wants[i])
+            .expect("one without a list");
+        lists.add_list(k);
+        rest_wants[k] = true;
+        assert_eq!(lists.of(k), fresh.of(k));
+        // Out of cell order: the same lists as a brute-force search, ascending.
+        for i in 0..rest.len() {
+            let brute: Vec<u32> = (0..rest.len())
+                .filter(|&j| {
+                    j != i
+                        && (0..3)
+                            .map(|c| (rest[i][c] - rest[j][c]).powi(2))
+                            .sum::<f64>()
+                            < (r + skin).powi(2)
+                })
+                .map(|j| j as u32)
+                .collect();
+            assert_eq!(fresh.of(i), &brute[..], "particle {i}");
+        }
     }
 
     #[test]

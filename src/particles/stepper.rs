@@ -165,18 +165,15 @@ impl Simulation {
             && at.len() == self.particles.len()
             && wanted.len() == at.len()
         {
-            // The particles are still in the order the lists were built in: the grid over
-            // the same positions sorts them to themselves, and the lists come out the same.
+            // The lists are every particle within reach of each one at these positions,
+            // ascending: they come out the same whatever order the particles are in now.
             let reach = self.reach();
-            let (grid, order) = CellGrid::build(&at, reach);
-            if order.iter().enumerate().all(|(k, &i)| k == i as usize) {
-                self.ground.ensure_tiles(
-                    at.iter().zip(&wanted).filter(|(_, w)| **w).map(|(x, _)| x),
-                    reach,
-                );
-                self.lists = VerletLists::build(grid, &at, &wanted, self.params.r_cut, self.skin());
-                self.lists_dirty = false;
-            }
+            self.ground.ensure_tiles(
+                at.iter().zip(&wanted).filter(|(_, w)| **w).map(|(x, _)| x),
+                reach,
+            );
+            self.lists = VerletLists::build_any_order(&at, &wanted, self.params.r_cut, self.skin());
+            self.lists_dirty = false;
         }
     }
 
@@ -554,7 +551,9 @@ impl Simulation {
         c.max_speed = c.max_speed.max(tally.max_speed);
         if tally.nonfinite + tally.lost > 0 {
             self.particles.retain(&keep);
-            self.lists_dirty = true;
+            if !self.lists_dirty {
+                self.lists.retain(&keep);
+            }
         }
     }
 
