@@ -33,6 +33,16 @@ fn run(sim: &mut Simulation, steps: usize) {
     }
 }
 
+/// Restores `snap` into a fresh block and runs it and `a` for `steps`: the two end alike.
+fn continues_like(a: &mut Simulation, snap: lavascape::particles::SimState, steps: usize) {
+    let mut b = block();
+    b.restore(snap);
+    run(a, steps);
+    run(&mut b, steps);
+    assert_eq!(a.particles, b.particles, "the resumed run diverged");
+    assert_eq!(a.counters, b.counters);
+}
+
 #[test]
 fn a_state_saved_between_list_rebuilds_continues_bit_for_bit() {
     let mut a = block();
@@ -42,12 +52,7 @@ fn a_state_saved_between_list_rebuilds_continues_bit_for_bit() {
         snap.lists_built_at.is_some(),
         "the snapshot falls between rebuilds (else this test checks nothing)"
     );
-    let mut b = block();
-    b.restore(snap);
-    run(&mut a, 60);
-    run(&mut b, 60);
-    assert_eq!(a.particles, b.particles, "the resumed run diverged");
-    assert_eq!(a.counters, b.counters);
+    continues_like(&mut a, snap, 60);
     // The lists were reused: far fewer rebuilds than steps.
     assert!(
         a.counters.list_builds < 60,
@@ -98,12 +103,7 @@ fn a_particle_lost_off_the_grid_keeps_the_lists_and_resumes_bit_for_bit() {
     // so the resumed lists come from the any-order build.
     let (_, order) = CellGrid::build(&at, 1.5 + 0.3);
     assert!(order.iter().enumerate().any(|(k, &i)| k != i as usize));
-    let mut b = block();
-    b.restore(snap);
-    run(&mut a, 60);
-    run(&mut b, 60);
-    assert_eq!(a.particles, b.particles, "the resumed run diverged");
-    assert_eq!(a.counters, b.counters);
+    continues_like(&mut a, snap, 60);
 }
 
 #[test]

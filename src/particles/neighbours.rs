@@ -8,6 +8,8 @@
 //! 27-cell scan happen only every few steps, and the per-step gather visits about 1.7
 //! candidates per real neighbour instead of 6.5.
 
+use crate::particles::state::retain_flagged;
+
 /// A uniform grid of cells at least `R` wide over the particles.
 #[derive(Clone, Debug, Default)]
 pub struct CellGrid {
@@ -215,23 +217,33 @@ fn top_two(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
 /// the scan ran 1.3x slower).
 #[inline(always)]
 fn scan_candidates(grid: &CellGrid, pos: &[[f64; 3]], i: usize, reach: f64, idx: &mut Vec<u32>) {
+    grid.for_each_row_within(&pos[i], reach, |row| keep_within(pos, i, row, reach, idx));
+}
+
+/// Appends to `idx` the particles of `js` (an index range, ascending) within `reach` of
+/// particle i, i excluded. Branch-free: every candidate is written, and the end advances
+/// only past those within reach (about 1 in 6 is: a branch per candidate mispredicts often).
+#[inline(always)]
+fn keep_within(
+    pos: &[[f64; 3]],
+    i: usize,
+    js: std::ops::Range<usize>,
+    reach: f64,
+    idx: &mut Vec<u32>,
+) {
     let reach2 = reach * reach;
     let p = pos[i];
-    // Branch-free: every candidate of a row is written, and the end advances only past
-    // those within reach (about 1 in 6 is: a branch per candidate mispredicts often).
-    grid.for_each_row_within(&p, reach, |row| {
-        let at = idx.len();
-        idx.resize(at + row.len(), 0);
-        let out = &mut idx[at..];
-        let mut kept = 0;
-        for (j, q) in row.clone().zip(&pos[row]) {
-            let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-            let near = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach2;
-            out[kept] = j as u32;
-            kept += (near && j != i) as usize;
-        }
-        idx.truncate(at + kept);
-    });
+    let at = idx.len();
+    idx.resize(at + js.len(), 0);
+    let out = &mut idx[at..];
+    let mut kept = 0;
+    for (j, q) in js.clone().zip(&pos[js]) {
+        let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+        let near = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach2;
+        out[kept] = j as u32;
+        kept += (near && j != i) as usize;
+    }
+    idx.truncate(at + kept);
 }
 
 impl VerletLists {
@@ -294,17 +306,11 @@ impl VerletLists {
         let at = self.idx.len() as u32;
         match &self.grid {
             Some(grid) => scan_candidates(grid, &self.built_at, i, self.reach, &mut self.idx),
+            // Every particle, in index order: the same list, at the cost of one distance per
+            // particle (a wake, until the next rebuild brings the grid back).
             None => {
-                // Every particle, in index order: the same list, at the cost of one distance
-                // per particle (a wake, until the next rebuild brings the grid back).
-                let reach2 = self.reach * self.reach;
-                let p = self.built_at[i];
-                for (j, q) in self.built_at.iter().enumerate() {
-                    let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-                    if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach2 && j != i {
-                        self.idx.push(j as u32);
-                    }
-                }
+                let all = 0..self.built_at.len();
+                keep_within(&self.built_at, i, all, self.reach, &mut self.idx);
             }
         }
         self.span[i] = [at, self.idx.len() as u32];
@@ -374,10 +380,8 @@ impl VerletLists {
         }
         self.span = span;
         self.idx = idx;
-        let mut k = keep.iter();
-        self.built_at.retain(|_| *k.next().unwrap_or(&false));
-        let mut k = keep.iter();
-        self.wanted.retain(|_| *k.next().unwrap_or(&false));
+        retain_flagged(&mut self.built_at, keep);
+        retain_flagged(&mut self.wanted, keep);
         self.grid = None;
     }
 

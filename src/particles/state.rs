@@ -26,6 +26,13 @@ pub struct Particles {
     pub id: Vec<u64>,
 }
 
+/// Keeps the items of `v` whose flag in `keep` is true, in order (items past the end of
+/// `keep` stay): what every parallel array does when particles are removed.
+pub(crate) fn retain_flagged<T>(v: &mut Vec<T>, keep: &[bool]) {
+    let mut k = keep.iter();
+    v.retain(|_| *k.next().unwrap_or(&true));
+}
+
 impl Particles {
     pub fn len(&self) -> usize {
         self.pos.len()
@@ -73,18 +80,14 @@ impl Particles {
 
     /// Keeps the particles for which `keep` is true, in order.
     pub fn retain(&mut self, keep: &[bool]) {
-        fn filter<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
-            let mut k = keep.iter();
-            v.retain(|_| *k.next().unwrap_or(&true));
-        }
-        filter(&mut self.pos, keep);
-        filter(&mut self.vel, keep);
-        filter(&mut self.temp, keep);
-        filter(&mut self.phase, keep);
-        filter(&mut self.slow_steps, keep);
-        filter(&mut self.exposed, keep);
-        filter(&mut self.contact, keep);
-        filter(&mut self.id, keep);
+        retain_flagged(&mut self.pos, keep);
+        retain_flagged(&mut self.vel, keep);
+        retain_flagged(&mut self.temp, keep);
+        retain_flagged(&mut self.phase, keep);
+        retain_flagged(&mut self.slow_steps, keep);
+        retain_flagged(&mut self.exposed, keep);
+        retain_flagged(&mut self.contact, keep);
+        retain_flagged(&mut self.id, keep);
     }
 
     /// Removes the particles for which `keep` is false and returns them, both in order.
