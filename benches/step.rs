@@ -35,7 +35,7 @@ fn block_with(
     let pairs = s.directed_pairs();
     eprintln!(
         "{} particles ({solid} solid): {pairs} directed pairs per step ({:.1} per fluid particle), {} threads",
-        s.particles.len(),
+        s.particles().len(),
         pairs as f64 / fluid as f64,
         rayon::current_num_threads()
     );

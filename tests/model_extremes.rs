@@ -15,7 +15,7 @@ fn sim(dem: Heightfield, dt: TimeStep) -> Simulation {
 
 /// A block of nx x ny x nz particles at spacing c, its lowest layer 0.9 above the surface.
 fn block(s: &mut Simulation, x0: f64, y0: f64, n: [usize; 3], temp: f64) {
-    let mut id = s.particles.len() as u64;
+    let mut id = s.particles().len() as u64;
     for k in 0..n[2] {
         for j in 0..n[1] {
             for i in 0..n[0] {
@@ -38,7 +38,7 @@ fn run_checked(s: &mut Simulation, n: usize, mut emitter: Option<&mut Emitter>) 
             e.emit(s, dt);
         }
         s.step();
-        let p = &s.particles;
+        let p = &s.particles();
         for (i, x) in p.pos.iter().enumerate() {
             assert!(
                 x.iter().all(|c| c.is_finite()) && p.temp[i].is_finite(),
@@ -82,7 +82,7 @@ fn everything_cold_with_the_papers_dt_of_one() {
     block(&mut s, 15.0, 15.0, [6, 6, 4], 0.0);
     let ke = run_checked(&mut s, 3000, None);
     assert!(ke < KE_BOUND, "KE per particle {ke}");
-    assert_eq!(s.particles.len(), 144, "nothing flew off the DEM");
+    assert_eq!(s.particles().len(), 144, "nothing flew off the DEM");
 }
 
 #[test]
@@ -92,7 +92,7 @@ fn everything_cold_with_auto_dt() {
     let ke = run_checked(&mut s, 3000, None);
     assert!(ke < KE_BOUND, "KE per particle {ke}");
     // Cold lava barely moves: the block stays a block.
-    let zmax = s.particles.pos.iter().map(|x| x[2]).fold(0.0, f64::max);
+    let zmax = s.particles().pos.iter().map(|x| x[2]).fold(0.0, f64::max);
     assert!(zmax > 3.0, "cold block kept its height: {zmax}");
 }
 
@@ -167,7 +167,7 @@ fn vertical_cliff() {
     );
     let ke = run_checked(&mut s, 8000, Some(&mut e));
     assert!(ke < ke_bound_for_relief(30.0), "KE per particle {ke}");
-    let fell = s.particles.pos.iter().filter(|x| x[0] > 31.0).count();
+    let fell = s.particles().pos.iter().filter(|x| x[0] > 31.0).count();
     assert!(fell > 0, "some lava went over the cliff");
 }
 
@@ -189,7 +189,7 @@ fn two_thousand_particles_into_one_covered_vent() {
     );
     e.emit(&mut s, 0.1);
     // Placed without overlap: no two particles closer than 0.9 c.
-    let p = &s.particles.pos;
+    let p = &s.particles().pos;
     let mut min_d: f64 = f64::INFINITY;
     for i in 0..p.len() {
         for j in 0..i {
@@ -213,7 +213,7 @@ fn two_particles_at_the_same_point_separate() {
     s.add_particle([10.0, 10.0, 0.9], 1000.0, 0);
     s.add_particle([10.0, 10.0, 0.9], 1000.0, 1);
     run_checked(&mut s, 2000, None);
-    let (a, b) = (s.particles.pos[0], s.particles.pos[1]);
+    let (a, b) = (s.particles().pos[0], s.particles().pos[1]);
     let d = (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt();
     assert!(d > 0.8, "pushed apart to about the rest spacing: {d}");
 }
@@ -223,8 +223,8 @@ fn a_single_particle_settles_on_the_ground() {
     let mut s = sim(synthetic::plane(20, 1.0, 5.0).expect("dem"), TimeStep::Auto);
     s.add_particle([10.0, 10.0, 8.0], 1000.0, 0);
     run_checked(&mut s, 3000, None);
-    let x = s.particles.pos[0];
-    let v = s.particles.vel[0];
+    let x = s.particles().pos[0];
+    let v = s.particles().vel[0];
     assert!(
         x[2] > 5.0 && x[2] < 6.1,
         "rests just above the ground: {}",
@@ -237,7 +237,7 @@ fn a_single_particle_settles_on_the_ground() {
 fn zero_particles() {
     let mut s = sim(synthetic::plane(10, 1.0, 0.0).expect("dem"), TimeStep::Auto);
     run_checked(&mut s, 1000, None);
-    assert!(s.time > 0.0 && s.particles.is_empty());
+    assert!(s.time > 0.0 && s.particles().is_empty());
     assert_eq!(s.counters.steps, 1000);
 }
 
@@ -260,7 +260,7 @@ fn lava_reaching_the_dem_edge_is_removed_and_counted() {
     let ke = run_checked(&mut s, 5000, Some(&mut e));
     assert!(s.counters.lost > 0, "some lava ran off the east edge");
     assert_eq!(
-        s.counters.lost + s.particles.len() as u64,
+        s.counters.lost + s.particles().len() as u64,
         e.emitted,
         "every particle accounted for"
     );
@@ -297,9 +297,9 @@ fn a_nodata_hole_swallows_lava_and_counts_it() {
     );
     run_checked(&mut s, 6000, Some(&mut e));
     assert!(s.counters.lost > 0, "lava flowing into the hole is removed");
-    assert_eq!(s.counters.lost + s.particles.len() as u64, e.emitted);
+    assert_eq!(s.counters.lost + s.particles().len() as u64, e.emitted);
     assert!(
-        s.particles
+        s.particles()
             .phase
             .iter()
             .all(|p| matches!(p, Phase::Fluid | Phase::Solid))

@@ -29,7 +29,7 @@ fn erupt(dem: Heightfield, vent: [f64; 2], time: f64) -> (Simulation, Emitter) {
 }
 
 fn extents(s: &Simulation) -> ([f64; 2], [f64; 2], [f64; 2]) {
-    let p = &s.particles.pos;
+    let p = &s.particles().pos;
     let (mut lo, mut hi, mut mean) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2], [0.0; 2]);
     for x in p {
         for k in 0..2 {
@@ -95,7 +95,7 @@ fn hot_lava_moves_faster_and_the_surface_holds_hot_and_cold() {
         [30.0, 60.0],
         6000.0,
     );
-    let p = &s.particles;
+    let p = &s.particles();
     // Leave out the last burst, still falling from the vent.
     let settled: Vec<usize> = (0..p.len())
         .filter(|&i| p.id[i] + 25 < e.emitted && p.phase[i] == Phase::Fluid)
@@ -152,7 +152,7 @@ fn hot_lava_breaks_a_solid_crust() {
             id += 1;
         }
     }
-    for ph in s.particles.phase.iter_mut() {
+    for ph in s.particles_mut().phase.iter_mut() {
         *ph = Phase::Solid;
     }
     let mut e = Emitter::new(
@@ -173,8 +173,8 @@ fn hot_lava_breaks_a_solid_crust() {
     eprintln!(
         "crust: {} woken, {} solid of {}",
         s.counters.woken,
-        s.particles.solid_count(),
-        s.particles.len()
+        s.particles().solid_count(),
+        s.particles().len()
     );
     assert!(s.counters.woken > 0, "no crust particle was woken");
 }

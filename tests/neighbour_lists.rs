@@ -39,7 +39,7 @@ fn continues_like(a: &mut Simulation, snap: lavascape::particles::SimState, step
     b.restore(snap);
     run(a, steps);
     run(&mut b, steps);
-    assert_eq!(a.particles, b.particles, "the resumed run diverged");
+    assert_eq!(a.particles(), b.particles(), "the resumed run diverged");
     assert_eq!(a.counters, b.counters);
 }
 
@@ -70,7 +70,7 @@ fn a_particle_lost_off_the_grid_keeps_the_lists_and_resumes_bit_for_bit() {
     let mut a = block();
     // The DEM's west edge, on the line of the block's first row.
     let y = a
-        .particles
+        .particles()
         .pos
         .iter()
         .map(|p| p[1])
@@ -84,8 +84,8 @@ fn a_particle_lost_off_the_grid_keeps_the_lists_and_resumes_bit_for_bit() {
     // spacing per step), so it leaves in its first step.
     let z = a.ground.surface(x, y).expect("inside the DEM") + 0.5;
     a.add_particle([x + 0.1, y - 0.7, z], 1000.0, 9_999_999);
-    let last = a.particles.len() - 1;
-    a.particles.vel[last] = [-5.0, 0.0, 0.0];
+    let last = a.particles().len() - 1;
+    a.particles_mut().vel[last] = [-5.0, 0.0, 0.0];
     let builds = a.counters.list_builds;
     a.step();
     assert_eq!(a.counters.lost, 1, "the particle left the grid");
@@ -113,7 +113,7 @@ fn steps_are_identical_on_one_and_two_threads() {
             on_threads(threads, || {
                 let mut s = block_with(kernel);
                 run(&mut s, 80);
-                s.particles
+                s.particles().clone()
             })
         };
         assert_eq!(go(1), go(2), "{kernel:?}");

@@ -77,11 +77,11 @@ pub struct TimelineSample {
 
 impl TimelineSample {
     fn of(sim: &Simulation, wall_s: f64) -> Self {
-        let solid_active = sim.particles.solid_count() as u64;
+        let solid_active = sim.particles().solid_count() as u64;
         TimelineSample {
             model_time: sim.time,
             steps: sim.counters.steps,
-            fluid: sim.particles.len() as u64 - solid_active,
+            fluid: sim.particles().len() as u64 - solid_active,
             solid_active,
             dormant: sim.dormant_count() as u64,
             list_rebuilds: sim.counters.list_builds,
@@ -395,7 +395,7 @@ pub fn run_eruption(
         }
         if emitter.finished(sim.time)
             && !sim.is_empty()
-            && sim.particles.phase.iter().all(|&p| p == Phase::Solid)
+            && sim.particles().phase.iter().all(|&p| p == Phase::Solid)
         {
             break;
         }

@@ -67,8 +67,8 @@ pub fn hot_block(spec: BlockSpec) -> Result<Simulation> {
             100.0,
             id,
         );
-        let last = s.particles.len() - 1;
-        s.particles.phase[last] = Phase::Solid;
+        let last = s.particles().len() - 1;
+        s.particles_mut().phase[last] = Phase::Solid;
         id += 1;
     }
     for _ in 0..3 {
@@ -90,8 +90,8 @@ mod tests {
             kernel: PairKernel::Exact,
         })
         .expect("block");
-        assert_eq!(s.particles.len(), 2500);
-        assert_eq!(s.particles.solid_count(), 500);
+        assert_eq!(s.particles().len(), 2500);
+        assert_eq!(s.particles().solid_count(), 500);
         let per = s.directed_pairs() as f64 / 2000.0;
         // Spacing 0.95 c with R = 1.5 c: about 14 neighbours inside, fewer at the faces.
         assert!((6.0..20.0).contains(&per), "{per} pairs per particle");

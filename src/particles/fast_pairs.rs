@@ -87,18 +87,25 @@ impl Default for Scratch {
 }
 
 impl FastPairs {
-    pub fn new(p: &ModelParams, parts: &Particles) -> Self {
+    /// The kernel for `parts`; `tv`: their T and v as f32 (`advance::f32_tv`) where the
+    /// last step's pass made them, else empty.
+    pub fn new(p: &ModelParams, parts: &Particles, tv: Vec<[f32; 4]>) -> Self {
         let rc = p.r_cut - p.c;
-        // In parallel, although it is light: a serial pass here would let the other workers
-        // fall asleep just before the gather needs them (waking one takes 50-140 us on the
-        // 2-core build machine, against 18 us with no pause before a parallel loop).
-        let tv = parts
-            .temp
-            .par_iter()
-            .zip(&parts.vel)
-            .with_min_len(crate::particles::stepper::LIGHT_CHUNK)
-            .map(|(t, v)| [*t as f32, v[0] as f32, v[1] as f32, v[2] as f32])
-            .collect();
+        let tv = if tv.len() == parts.len() {
+            tv
+        } else {
+            // In parallel, although it is light: a serial pass here would let the other
+            // workers fall asleep just before the gather needs them (waking one takes 50-140
+            // us on the 2-core build machine, against 18 us with no pause before a parallel
+            // loop).
+            parts
+                .temp
+                .par_iter()
+                .zip(&parts.vel)
+                .with_min_len(crate::particles::stepper::LIGHT_CHUNK)
+                .map(|(t, v)| crate::particles::advance::f32_tv(*t, v))
+                .collect()
+        };
         FastPairs {
             k: Consts {
                 c: p.c as f32,
@@ -420,7 +427,7 @@ mod tests {
             if !same {
                 p.a_v = 0.004;
             }
-            let fast = FastPairs::new(&p, &Particles::default());
+            let fast = FastPairs::new(&p, &Particles::default(), Vec::new());
             let ti = 950.0;
             for l in 0..CHUNK {
                 let (r, tj) = (0.05 + 1.44 * l as f64 / CHUNK as f64, 20.0 * l as f64);
@@ -476,7 +483,7 @@ mod tests {
     #[test]
     fn lane_widths_agree_bit_for_bit() {
         let p = ModelParams::paper();
-        let fast = FastPairs::new(&p, &Particles::default());
+        let fast = FastPairs::new(&p, &Particles::default(), Vec::new());
         let pairs: Vec<(f64, f64)> = (0..CHUNK - 3)
             .map(|l| {
                 (

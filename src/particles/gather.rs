@@ -88,15 +88,17 @@ pub(crate) fn coincident_direction(id_i: u64, id_j: u64) -> [f64; 3] {
     [sign * u.cos(), sign * u.sin(), 0.0]
 }
 
-/// The gather of every particle (solid ones get zeros).
+/// The gather of every particle (solid ones get zeros). `tv`: every particle's T and v as
+/// f32 where the caller has them (the last step's pass), else empty.
 pub(crate) fn gather(
     p: &ModelParams,
     parts: &Particles,
     lists: &VerletLists,
     ground: &GroundModel,
     kernel: PairKernel,
+    tv: Vec<[f32; 4]>,
 ) -> Vec<Gather> {
-    let fast = (kernel == PairKernel::Fast).then(|| FastPairs::new(p, parts));
+    let fast = (kernel == PairKernel::Fast).then(|| FastPairs::new(p, parts, tv));
     (0..parts.len())
         .into_par_iter()
         .with_min_len(MIN_CHUNK)
@@ -226,24 +228,24 @@ mod tests {
             s
         };
         let (a, b) = (run(PairKernel::Exact), run(PairKernel::Fast));
-        assert_eq!(a.particles.len(), b.particles.len());
+        assert_eq!(a.particles().len(), b.particles().len());
         assert_eq!(b.counters.lost + b.counters.nonfinite_events, 0);
         let mean = |s: &crate::particles::Simulation, f: &dyn Fn(usize) -> f64| {
-            (0..s.particles.len()).map(f).sum::<f64>() / s.particles.len() as f64
+            (0..s.particles().len()).map(f).sum::<f64>() / s.particles().len() as f64
         };
         for k in 0..3 {
             let (ca, cb) = (
-                mean(&a, &|i| a.particles.pos[i][k]),
-                mean(&b, &|i| b.particles.pos[i][k]),
+                mean(&a, &|i| a.particles().pos[i][k]),
+                mean(&b, &|i| b.particles().pos[i][k]),
             );
             assert!((ca - cb).abs() < 1e-3, "centre of mass {k}: {ca} vs {cb}");
         }
         // The block spread: the comparison is not between two resting blocks.
         let z0 = 1.0 + 0.9 + 3.5 * 0.95;
-        assert!(mean(&a, &|i| a.particles.pos[i][2]) < z0 - 0.05);
+        assert!(mean(&a, &|i| a.particles().pos[i][2]) < z0 - 0.05);
         let (ta, tb) = (
-            mean(&a, &|i| a.particles.temp[i]),
-            mean(&b, &|i| b.particles.temp[i]),
+            mean(&a, &|i| a.particles().temp[i]),
+            mean(&b, &|i| b.particles().temp[i]),
         );
         assert!((ta - tb).abs() / ta < 1e-6, "mean temperature {ta} vs {tb}");
     }

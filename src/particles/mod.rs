@@ -6,11 +6,14 @@
 //! neighbours; the exact kernel), `fast_pairs` (the fast kernel), `heat` (eqs. 8-10 and the
 //! octant rule), `state` (parallel arrays), `neighbours` (cell grid, Verlet lists),
 //! `dormant` (solid lava out of the lava's reach), `ground` (virtual ground particles,
-//! lazily), `stepper` (the integrator), `vents` (emission), `block` (the benchmark scene).
+//! lazily), `stepper` (a step's stages), `advance` (the integration, the ground constraint
+//! and solidification, one parallel pass), `vents` (emission), `block` (the benchmark
+//! scene).
 
 // Three-component vector arithmetic reads best as index loops.
 #![allow(clippy::needless_range_loop)]
 
+pub(crate) mod advance;
 pub mod block;
 pub mod dormant;
 pub(crate) mod fast_pairs;

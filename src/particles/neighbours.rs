@@ -137,8 +137,9 @@ impl CellGrid {
 
 impl CellGrid {
     /// [`CellGrid::for_each_row_near`] without the rows whose y-z band lies farther than
-    /// `reach` from `p` (a corner row often does: about one row in ten): the rows left hold
-    /// every particle within `reach` of `p`, in the same order.
+    /// `reach` from `p` (a corner row often does: about one row in ten), and each row without
+    /// its end cells where they lie farther than `reach`: what is left holds every particle
+    /// within `reach` of `p`, in the same order. `reach` must not exceed the cell size.
     #[inline(always)]
     pub fn for_each_row_within(
         &self,
@@ -167,13 +168,19 @@ impl CellGrid {
         let limit = reach * reach * (1.0 + 1e-9) + 1e-12;
         let range = |k: usize| c[k].saturating_sub(1)..=(c[k] + 1).min(self.dims[k] - 1);
         let (x0, x1) = (c[0].saturating_sub(1), (c[0] + 1).min(self.dims[0] - 1));
+        let (gx0, gx1) = (gap(0, x0), gap(0, x1));
+        let (gx0, gx1) = (gx0 * gx0, gx1 * gx1);
         for z in range(2) {
             let gz = gap(2, z);
             for y in range(1) {
                 let gy = gap(1, y);
-                if gy * gy + gz * gz > limit {
+                let band = gy * gy + gz * gz;
+                if band > limit {
                     continue;
                 }
+                // The row's end cells only where the sphere reaches into them.
+                let x0 = x0 + (gx0 + band > limit) as usize;
+                let x1 = x1 - (gx1 + band > limit) as usize;
                 let row = self.dims[0] * (y + self.dims[1] * z);
                 let s = self.start[row + x0] as usize;
                 let e = self.start[row + x1 + 1] as usize;
@@ -204,7 +211,7 @@ pub struct VerletLists {
 }
 
 /// The two largest of two pairs of values, largest first (each pair largest first).
-fn top_two(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+pub(crate) fn top_two(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
     if a[0] >= b[0] {
         [a[0], a[1].max(b[0])]
     } else {
@@ -416,7 +423,17 @@ impl VerletLists {
                 (d2 <= skin2 && (self.wanted[i] || !wants(i))).then_some([d2, 0.0])
             })
             .try_reduce(|| [0.0, 0.0], |a, b| Some(top_two(a, b)));
-        top.is_some_and(|[a, b]| a.sqrt() + b.sqrt() <= self.skin)
+        self.valid_given(pos.len(), top)
+    }
+
+    /// [`VerletLists::valid_for`] for `n` particles whose two largest squared displacements
+    /// since the build, `top`, were found elsewhere (None: one exceeds the skin, or a
+    /// particle that wants a list has none); the step's own pass finds them
+    /// (`particles::advance`).
+    pub fn valid_given(&self, n: usize, top: Option<[f64; 2]>) -> bool {
+        n == self.built_at.len()
+            && self.span.len() == n
+            && top.is_some_and(|[a, b]| a.sqrt() + b.sqrt() <= self.skin)
     }
 
     /// Positions the lists were built at (saved in checkpoints so that a resumed run rebuilds

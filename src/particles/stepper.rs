@@ -14,16 +14,22 @@
 //!   0.5 c / dt (counted in `speed_clamps`); this keeps the paper's dt = 1 bounded.
 //! - No particle ends a step below the terrain: it is put back on the surface and loses its
 //!   velocity into the ground.
+//!
+//! A step's stages ([`Simulation::step`]): refresh the neighbour lists where the last step
+//! found them invalid; the gather (`gather`: one parallel loop, and the fast kernel's f32
+//! copy of T and v where a rebuild reordered the particles); one parallel pass over every
+//! particle (`advance`: the integration, the constraint, solidification, and what the next
+//! step needs); the wakes and removals, serial and in index order; the next dt.
 
 use rayon::prelude::*;
 
+use crate::particles::advance::{self, Advanced, ListsBuilt, StepInputs};
 use crate::particles::dormant::Dormant;
 use crate::particles::gather::{self, Gather, PairKernel};
 use crate::particles::ground::GroundModel;
-use crate::particles::heat;
 use crate::particles::neighbours::{CellGrid, VerletLists};
 use crate::particles::params::{ModelParams, SolidParams};
-use crate::particles::state::{Particles, Phase};
+use crate::particles::state::{Particles, Phase, retain_flagged};
 
 /// How dt is chosen.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -92,7 +98,9 @@ pub struct Simulation {
     pub params: ModelParams,
     pub solid: SolidParams,
     pub ground: GroundModel,
-    pub particles: Particles,
+    /// Read through [`Simulation::particles`]; changed only by the step, by
+    /// [`Simulation::add_particle`] and through [`Simulation::particles_mut`].
+    particles: Particles,
     pub time: f64,
     pub counters: Counters,
     pub dt_mode: TimeStep,
@@ -107,6 +115,17 @@ pub struct Simulation {
     /// Set idle solid particles aside once at least this many (and an eighth of the dormant
     /// store, so re-sorting the store stays amortised) are idle.
     pub dormant_batch: usize,
+    /// What the last step's pass found for this one; None once the particles changed since.
+    carry: Option<Carry>,
+}
+
+/// What a step's pass ([`advance::advance`]) finds for the next step, so that the next step
+/// needs no parallel pass of its own before the gather.
+struct Carry {
+    /// The lists' two largest squared displacements ([`Advanced::top`]).
+    top: Option<[f64; 2]>,
+    /// T and v as f32 for the fast kernel, in the particles' order (empty for the exact one).
+    tv: Vec<[f32; 4]>,
 }
 
 impl Simulation {
@@ -133,6 +152,7 @@ impl Simulation {
             lists_dirty: true,
             dormant: Dormant::default(),
             dormant_batch: DORMANT_BATCH,
+            carry: None,
         }
     }
 
@@ -149,8 +169,22 @@ impl Simulation {
         }
     }
 
+    /// The particles that take part in the steps (the dormant ones are not among them:
+    /// [`Simulation::all_particles`] has every particle).
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+
+    /// The particles, to change between steps (what the last step found for the next one
+    /// is dropped: the next step checks the neighbour lists against the particles again).
+    pub fn particles_mut(&mut self) -> &mut Particles {
+        self.carry = None;
+        &mut self.particles
+    }
+
     /// Continues from a saved state.
     pub fn restore(&mut self, state: SimState) {
+        self.carry = None;
         self.particles = state.particles;
         self.time = state.time;
         self.counters = state.counters;
@@ -188,14 +222,19 @@ impl Simulation {
 
     /// Rebuilds the cell order and the neighbour lists when particles changed or moved more
     /// than half the skin since the last build.
-    fn refresh_lists(&mut self) {
+    /// Returns the last step's f32 copy of T and v where it still holds (no rebuild).
+    fn refresh_lists(&mut self, carry: Option<Carry>) -> Vec<[f32; 4]> {
         let parts = &self.particles;
-        if !self.lists_dirty
-            && self
-                .lists
-                .valid_for(&parts.pos, |i| parts.phase[i] == Phase::Fluid)
-        {
-            return;
+        if !self.lists_dirty {
+            let valid = match &carry {
+                Some(c) => self.lists.valid_given(parts.len(), c.top),
+                None => self
+                    .lists
+                    .valid_for(&parts.pos, |i| parts.phase[i] == Phase::Fluid),
+            };
+            if valid {
+                return carry.map(|c| c.tv).unwrap_or_default();
+            }
         }
         let reach = self.reach();
         let (k_ha, k_hg) = (self.params.k_ha, self.params.ground.k_hg);
@@ -235,6 +274,7 @@ impl Simulation {
         }
         self.lists_dirty = false;
         self.counters.list_builds += 1;
+        Vec::new()
     }
 
     fn build_lists(&mut self, reach: f64) {
@@ -318,13 +358,11 @@ impl Simulation {
     pub fn step(&mut self) -> f64 {
         let dt = self.next_dt();
         let n = self.particles.len();
+        let carry = self.carry.take();
         if n > 0 {
-            self.refresh_lists();
-            let sums = self.gather();
-            let pushed = self.integrate(&sums, dt);
-            self.wake(&pushed);
-            self.constrain_and_solidify();
-            self.control_dt(&sums);
+            let tv = self.refresh_lists(carry);
+            let sums = self.gather(tv);
+            self.advance(&sums, dt);
         }
         self.time += dt;
         let c = &mut self.counters;
@@ -334,248 +372,122 @@ impl Simulation {
         dt
     }
 
-    fn gather(&self) -> Vec<Gather> {
+    /// The gather; `tv`: the fast kernel's f32 copy of T and v where the last step left
+    /// one that still holds (else empty).
+    fn gather(&self, tv: Vec<[f32; 4]>) -> Vec<Gather> {
         gather::gather(
             &self.params,
             &self.particles,
             &self.lists,
             &self.ground,
             self.kernel,
+            tv,
         )
     }
 
-    /// Integrates every particle and returns the solid neighbours that fluid particles pushed
-    /// harder than `wake_force`, in the fluid particles' index order (found here,
-    /// in the parallel pass, so that no serial pass over the particles stands between the
-    /// integration and the ground constraint: a worker left idle for more than about 20 us
-    /// falls asleep and takes 50-140 us to wake on the 2-core build machine).
-    fn integrate(&mut self, sums: &[Gather], dt: f64) -> Vec<u32> {
-        let p = &self.params;
-        let wake_force = self.solid.wake_force;
-        let (m, gz) = (p.m, -p.g);
-        let vcap = 0.5 * p.c / dt;
-        let (k_ha, k_hg) = (p.k_ha, p.ground.k_hg);
-        let parts = &mut self.particles;
-        // In chunks: a plain loop per chunk (a six-way zip of per-item parallel iterators
-        // cost more than the loop body).
-        let (clamps, pushed): (u64, Vec<u32>) = parts
-            .pos
-            .par_chunks_mut(LIGHT_CHUNK)
-            .zip(parts.vel.par_chunks_mut(LIGHT_CHUNK))
-            .zip(parts.temp.par_chunks_mut(LIGHT_CHUNK))
-            .zip(
-                parts
-                    .exposed
-                    .par_chunks_mut(LIGHT_CHUNK)
-                    .zip(parts.contact.par_chunks_mut(LIGHT_CHUNK)),
-            )
-            .zip(
-                parts
-                    .phase
-                    .par_chunks(LIGHT_CHUNK)
-                    .zip(sums.par_chunks(LIGHT_CHUNK)),
-            )
-            .map(|((((xs, vs), ts), (es, cs)), (phs, gs))| {
-                let mut clamps = 0;
-                let mut pushed = Vec::new();
-                let items = xs.iter_mut().zip(vs).zip(ts).zip(es.iter_mut().zip(cs));
-                for ((((x, v), t), (exposed, contact)), (phase, g)) in items.zip(phs.iter().zip(gs))
-                {
-                    if *phase == Phase::Solid {
-                        // Frozen in place; it still cools to air and ground at its last
-                        // exposure.
-                        let mut dtemp = heat::air_cooling(k_ha, *exposed as u32, *t);
-                        if *contact {
-                            dtemp += heat::ground_cooling(k_hg, *t);
-                        }
-                        *t = (*t + dt * dtemp).max(0.0);
-                        continue;
-                    }
-                    let denom = 1.0 + dt * g.damping / m;
-                    let ext = [0.0, 0.0, m * gz];
-                    let mut nv = [0.0; 3];
-                    for k in 0..3 {
-                        nv[k] = (v[k] + dt / m * (g.force[k] + ext[k] + g.vsum[k])) / denom;
-                    }
-                    let speed = (nv[0] * nv[0] + nv[1] * nv[1] + nv[2] * nv[2]).sqrt();
-                    let clamped = speed > vcap;
-                    if clamped {
-                        let s = vcap / speed;
-                        nv = nv.map(|c| c * s);
-                    }
-                    for k in 0..3 {
-                        x[k] += dt * nv[k];
-                    }
-                    *v = nv;
-                    *t = (*t + dt * g.dtemp).max(0.0);
-                    *exposed = heat::exposed_octants(g.occupied) as u8;
-                    *contact = g.contact;
-                    clamps += clamped as u64;
-                    if g.solid_push > wake_force {
-                        pushed.push(g.solid_j);
-                    }
-                }
-                (clamps, pushed)
-            })
-            .reduce(
-                || (0, Vec::new()),
-                |(ca, mut pa), (cb, pb)| {
-                    pa.extend(pb);
-                    (ca + cb, pa)
-                },
-            );
-        self.counters.speed_clamps += clamps;
-        pushed
+    /// The second half of the step ([`advance::advance`]: integration, the ground
+    /// constraint and solidification in one parallel pass), then the wakes, the removals and
+    /// the next dt.
+    fn advance(&mut self, sums: &[Gather], dt: f64) {
+        let skin2 = self.skin() * self.skin();
+        let inputs = StepInputs {
+            params: &self.params,
+            solid: &self.solid,
+            ground: &self.ground,
+            dt,
+            built: (!self.lists_dirty).then(|| ListsBuilt {
+                at: self.lists.built_at(),
+                wanted: self.lists.wanted(),
+                skin2,
+            }),
+            want_tv: self.kernel == PairKernel::Fast,
+        };
+        let mut adv = advance::advance(&inputs, &mut self.particles, sums);
+        self.wake(&mut adv, dt);
+        let (t, c) = (&adv.tally, &mut self.counters);
+        c.speed_clamps += t.clamps;
+        c.nonfinite_events += t.nonfinite;
+        c.lost += t.lost;
+        c.below_ground += t.below;
+        c.solidified += t.solidified;
+        c.max_speed = c.max_speed.max(t.max_speed);
+        if t.nonfinite + t.lost > 0 {
+            self.particles.retain(&adv.keep);
+            if !self.lists_dirty {
+                self.lists.retain(&adv.keep);
+            }
+            retain_flagged(&mut adv.tv, &adv.keep);
+        }
+        if self.dt_mode == TimeStep::Auto {
+            self.control_dt(adv.k_max, adv.v_max);
+        }
+        self.carry = Some(Carry {
+            top: adv.top,
+            tv: adv.tv,
+        });
     }
 
     /// Crust breaking (phenomenon 6): a solid particle pushed harder than `wake_force` by a
-    /// fluid neighbour becomes fluid again. Serial, in index order: deterministic. The woken
-    /// particle gets the list the last build would have given it (it has not moved since:
-    /// solid particles are frozen), so a wake does not force a rebuild (the paper's run has
-    /// 746,000 wakes in 2 million steps; 15 % fewer rebuilds on its 270,000-unit state).
-    /// `pushed`: the solid particles pushed harder than `wake_force`, in the order of the
-    /// fluid particles that pushed them (from [`Simulation::integrate`]).
-    fn wake(&mut self, pushed: &[u32]) {
-        for &j in pushed {
+    /// fluid neighbour becomes fluid again. Serial, in the order of the fluid particles
+    /// that pushed them: deterministic. The woken particle gets the list the last build
+    /// would have given it (it has not moved since: solid particles are frozen), so a wake
+    /// does not force a rebuild (the paper's run has 746,000 wakes in 2 million steps; 15 %
+    /// fewer rebuilds on its 270,000-unit state). It then gets the ground constraint and
+    /// the solidification count of a fluid particle, as if woken before the pass.
+    fn wake(&mut self, adv: &mut Advanced, dt: f64) {
+        let reach = self.reach();
+        for &j in &adv.pushed {
             let j = j as usize;
-            if self.particles.phase[j] == Phase::Solid {
-                self.particles.phase[j] = Phase::Fluid;
-                self.particles.slow_steps[j] = 0;
-                self.counters.woken += 1;
-                if !self.lists_dirty {
-                    let reach = self.reach();
-                    let at = &self.particles.pos[j];
-                    self.ground.ensure_tiles(std::iter::once(at), reach);
-                    self.lists.add_list(j);
-                }
+            if self.particles.phase[j] != Phase::Solid {
+                continue;
             }
-        }
-    }
-
-    /// The ground constraint and solidification, per particle in parallel; the counters are
-    /// summed afterwards (integer sums and a max: the same for any thread count).
-    fn constrain_and_solidify(&mut self) {
-        #[derive(Default)]
-        struct Tally {
-            nonfinite: u64,
-            lost: u64,
-            below: u64,
-            solidified: u64,
-            max_speed: f64,
-        }
-        let escape = self.ground.top() + 1000.0 * self.params.c;
-        let ground = &self.ground;
-        let solid = &self.solid;
-        let parts = &mut self.particles;
-        let mut keep = vec![true; parts.len()];
-        let tally = parts
-            .pos
-            .par_chunks_mut(LIGHT_CHUNK)
-            .zip(parts.vel.par_chunks_mut(LIGHT_CHUNK))
-            .zip(parts.temp.par_chunks(LIGHT_CHUNK))
-            .zip(
-                parts
-                    .phase
-                    .par_chunks_mut(LIGHT_CHUNK)
-                    .zip(parts.slow_steps.par_chunks_mut(LIGHT_CHUNK)),
-            )
-            .zip(keep.par_chunks_mut(LIGHT_CHUNK))
-            .map(|((((xs, vs), temps), (phs, slows)), ks)| {
-                let mut t = Tally::default();
-                let items = xs
-                    .iter_mut()
-                    .zip(vs)
-                    .zip(temps)
-                    .zip(phs.iter_mut().zip(slows));
-                for ((((x, v), temp), (phase, slow)), k) in items.zip(ks) {
-                    if *phase == Phase::Solid {
-                        // Frozen: it stays where it froze, on or above the terrain.
-                        continue;
-                    }
-                    if !(x.iter().chain(v.iter()).all(|c| c.is_finite()) && temp.is_finite()) {
-                        t.nonfinite += 1;
-                        *k = false;
-                        continue;
-                    }
-                    let Some(h) = ground.surface(x[0], x[1]) else {
-                        t.lost += 1;
-                        *k = false;
-                        continue;
-                    };
-                    if x[2] > escape {
-                        t.lost += 1;
-                        *k = false;
-                        continue;
-                    }
-                    if x[2] < h {
-                        x[2] = h;
-                        if let Some(nrm) = ground.normal(x[0], x[1]) {
-                            let vn = v[0] * nrm[0] + v[1] * nrm[1] + v[2] * nrm[2];
-                            if vn < 0.0 {
-                                for c in 0..3 {
-                                    v[c] -= vn * nrm[c];
-                                }
-                            }
-                        }
-                    }
-                    if x[2] < h - 1e-9 {
-                        t.below += 1;
-                    }
-                    let speed = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-                    t.max_speed = t.max_speed.max(speed);
-                    if *temp < solid.temperature && speed < solid.speed {
-                        *slow += 1;
-                        if *slow >= solid.steps {
-                            *phase = Phase::Solid;
-                            *v = [0.0; 3];
-                            t.solidified += 1;
-                        }
-                    } else {
-                        *slow = 0;
-                    }
-                }
-                t
-            })
-            .reduce(Tally::default, |a, b| Tally {
-                nonfinite: a.nonfinite + b.nonfinite,
-                lost: a.lost + b.lost,
-                below: a.below + b.below,
-                solidified: a.solidified + b.solidified,
-                max_speed: a.max_speed.max(b.max_speed),
-            });
-        let c = &mut self.counters;
-        c.nonfinite_events += tally.nonfinite;
-        c.lost += tally.lost;
-        c.below_ground += tally.below;
-        c.solidified += tally.solidified;
-        c.max_speed = c.max_speed.max(tally.max_speed);
-        if tally.nonfinite + tally.lost > 0 {
-            self.particles.retain(&keep);
+            let parts = &mut self.particles;
+            parts.phase[j] = Phase::Fluid;
+            parts.slow_steps[j] = 0;
+            self.counters.woken += 1;
             if !self.lists_dirty {
-                self.lists.retain(&keep);
+                self.ground
+                    .ensure_tiles(std::iter::once(&parts.pos[j]), reach);
+                self.lists.add_list(j);
+            }
+            let inputs = StepInputs {
+                params: &self.params,
+                solid: &self.solid,
+                ground: &self.ground,
+                dt,
+                built: None,
+                want_tv: false,
+            };
+            let at = parts.pos[j];
+            adv.keep[j] = advance::constrain(
+                &inputs,
+                &mut parts.pos[j],
+                &mut parts.vel[j],
+                parts.temp[j],
+                &mut parts.phase[j],
+                &mut parts.slow_steps[j],
+                &mut adv.tally,
+            );
+            // Frozen on or above the terrain, a woken particle does not move here; were it
+            // moved, the pass's displacement bound would not hold for it.
+            if parts.pos[j] != at {
+                adv.top = None;
+            }
+            if parts.phase[j] == Phase::Fluid {
+                let v = parts.vel[j];
+                adv.v_max = adv
+                    .v_max
+                    .max((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt());
+            }
+            if let Some(tv) = adv.tv.get_mut(j) {
+                *tv = advance::f32_tv(parts.temp[j], &parts.vel[j]);
             }
         }
     }
 
-    fn control_dt(&mut self, sums: &[Gather]) {
-        if self.dt_mode != TimeStep::Auto {
-            return;
-        }
-        let parts = &self.particles;
-        // sums were gathered before removals; use the stiffness maximum over all of them.
-        let k_max = sums
-            .par_iter()
-            .with_min_len(LIGHT_CHUNK)
-            .map(|g| g.stiffness)
-            .reduce(|| 0.0, f64::max);
-        let v_max = parts
-            .vel
-            .par_iter()
-            .zip(parts.phase.par_iter())
-            .with_min_len(LIGHT_CHUNK)
-            .filter(|(_, ph)| **ph == Phase::Fluid)
-            .map(|(v, _)| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
-            .reduce(|| 0.0, f64::max);
+    /// The next dt of `dt = "auto"` from the stiffness maximum over the step's gathers
+    /// (taken before removals) and the largest fluid speed after it.
+    fn control_dt(&mut self, k_max: f64, v_max: f64) {
         let omega = (k_max / self.params.m).sqrt();
         let mut dt = STABLE_DT;
         if omega > 0.0 {
@@ -620,5 +532,81 @@ impl Simulation {
     pub fn add_particle(&mut self, pos: [f64; 3], temp: f64, id: u64) {
         self.particles.push(pos, temp, id);
         self.lists_dirty = true;
+        self.carry = None;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::particles::vents::{Emitter, Schedule, VentShape};
+    use crate::terrain::synthetic;
+
+    /// What the last step carried over equals what a fresh pass finds now; returns whether
+    /// the lists hold.
+    fn check_carry(s: &Simulation) -> bool {
+        let c = s.carry.as_ref().expect("a step leaves what it found");
+        let p = &s.particles;
+        let fresh: Vec<[f32; 4]> = (0..p.len())
+            .map(|i| advance::f32_tv(p.temp[i], &p.vel[i]))
+            .collect();
+        assert!(c.tv == fresh, "f32 copy of T and v");
+        let given = s.lists.valid_given(p.len(), c.top);
+        let fresh = s.lists.valid_for(&p.pos, |i| p.phase[i] == Phase::Fluid);
+        assert_eq!(given, fresh, "list validity at step {}", s.counters.steps);
+        given
+    }
+
+    /// A solid crust that hot lava breaks (wakes), on a DEM it flows off (losses), with the
+    /// fast kernel: after every step, the f32 copy and the lists' displacement bound that
+    /// the step's pass carried over are those a separate pass over the new state finds.
+    #[test]
+    fn what_a_step_carries_over_matches_a_fresh_pass() {
+        let p = ModelParams::paper();
+        let dem = synthetic::incline(40, 1.0, 25.0).expect("dem");
+        let g = GroundModel::new(dem, 1.0, p.ground.spacing);
+        let mut s = Simulation::new(p, SolidParams::default(), g, TimeStep::Fixed(0.5));
+        s.kernel = PairKernel::Fast;
+        let mut id = 1_000_000;
+        for layer in 0..2 {
+            for j in 12..28 {
+                let (x, y) = (14.0 + layer as f64, j as f64);
+                let h = s.ground.surface(x, y).expect("on the DEM");
+                s.add_particle([x, y, h + 0.9], 0.0, id);
+                id += 1;
+            }
+        }
+        for ph in s.particles_mut().phase.iter_mut() {
+            *ph = Phase::Solid;
+        }
+        let mut e = Emitter::new(
+            VentShape::Points(vec![[8.0, 20.0], [32.0, 20.0]]),
+            Schedule::Bursts {
+                per_burst: 16,
+                interval: 50.0,
+            },
+            1000.0,
+            1000.0,
+            0,
+        );
+        let (mut held, mut broke) = (0, 0);
+        while s.time < 1500.0 {
+            let dt = s.next_dt();
+            e.emit(&mut s, dt);
+            let dirty = s.lists_dirty;
+            s.step();
+            if check_carry(&s) {
+                held += 1;
+            } else if !dirty {
+                broke += 1;
+            }
+        }
+        eprintln!(
+            "{held} steps kept the lists, {broke} did not; {} woken, {} lost",
+            s.counters.woken, s.counters.lost
+        );
+        assert!(held > 100 && broke > 10, "both outcomes compared");
+        assert!(s.counters.woken > 0, "a crust particle was woken");
+        assert!(s.counters.lost > 0, "lava left the DEM");
     }
 }

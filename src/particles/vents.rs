@@ -234,14 +234,14 @@ mod tests {
         );
         assert_eq!(e.emit(&mut s, 0.1), 10);
         let near = |v: [f64; 2]| {
-            s.particles
+            s.particles()
                 .pos
                 .iter()
                 .filter(|p| (p[0] - v[0]).abs() < 5.0 && (p[1] - v[1]).abs() < 5.0)
                 .count()
         };
         assert_eq!((near([10.0, 10.0]), near([40.0, 40.0])), (5, 5));
-        assert!(s.particles.temp.iter().all(|&t| t == 900.0));
+        assert!(s.particles().temp.iter().all(|&t| t == 900.0));
     }
 
     #[test]
@@ -287,8 +287,11 @@ mod tests {
             0,
         );
         assert_eq!(e.emit(&mut s, 0.1), 21);
-        let xs: Vec<f64> = s.particles.pos.iter().map(|p| p[0]).collect();
-        assert!(s.particles.pos.iter().all(|p| p[1] == 30.0), "on the line");
+        let xs: Vec<f64> = s.particles().pos.iter().map(|p| p[0]).collect();
+        assert!(
+            s.particles().pos.iter().all(|p| p[1] == 30.0),
+            "on the line"
+        );
         assert_eq!(xs.iter().cloned().fold(f64::INFINITY, f64::min), 10.0);
         assert_eq!(xs.iter().cloned().fold(0.0, f64::max), 30.0);
     }
