@@ -354,8 +354,9 @@ pub(crate) fn constrain(
     true
 }
 
+/// The length of a vector (a speed).
 #[inline(always)]
-fn norm(v: &[f64; 3]) -> f64 {
+pub(crate) fn norm(v: &[f64; 3]) -> f64 {
     (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 

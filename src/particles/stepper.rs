@@ -474,10 +474,7 @@ impl Simulation {
                 adv.top = None;
             }
             if parts.phase[j] == Phase::Fluid {
-                let v = parts.vel[j];
-                adv.v_max = adv
-                    .v_max
-                    .max((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt());
+                adv.v_max = adv.v_max.max(advance::norm(&parts.vel[j]));
             }
             if let Some(tv) = adv.tv.get_mut(j) {
                 *tv = advance::f32_tv(parts.temp[j], &parts.vel[j]);
