@@ -113,7 +113,8 @@ pub fn main() -> ExitCode {
     // start from a worker instead of handing each loop from the main thread to the pool and
     // blocking until it returns (two thread switches per loop; 9 % of a one-thread step of
     // the paper scene in the kernel's scheduler, perf). Its workers get the main thread's
-    // usual 8 MiB of stack, since the command now runs on one of them.
+    // usual 8 MiB of stack, since the command now runs on one of them. A simulation's step
+    // runs its loops on its own team (`particles::team`) of as many threads as this pool.
     let mut pool = rayon::ThreadPoolBuilder::new().stack_size(8 << 20);
     if let Some(n) = cli.threads {
         pool = pool.num_threads(n);

@@ -15,20 +15,20 @@
 //! The scheme (MODEL.md section 5 explains why the obvious one fails) is in
 //! [`crate::particles::stepper`]'s module docs.
 
-use rayon::prelude::*;
-
 use crate::particles::gather::Gather;
 use crate::particles::ground::GroundModel;
 use crate::particles::heat;
 use crate::particles::neighbours::top_two;
 use crate::particles::params::{ModelParams, SolidParams};
 use crate::particles::state::{Particles, Phase};
+use crate::particles::stepper::TASK;
+use crate::particles::team::Team;
 
-/// Particles per parallel task. Smaller than the stepper's `LIGHT_CHUNK`: the fluid
-/// particles, which cost most here, cluster in the cell order, and three tasks of 4096 on
-/// the paper run's 8,500 active particles left one of two threads idle (2 threads, 120k-unit
-/// state: 1.41 ms per step with 4096, 1.33 with 1024 and 512; docs/performance.md).
-const CHUNK: usize = 512;
+/// Particles per task: the gather's ([`TASK`]), so that task k reads the gather's task k.
+/// Three tasks of 4096 on the paper run's 8,500 active particles left one of two threads
+/// idle (2 threads, 120k-unit state: 1.41 ms per step with 4096, 1.33 with 1024 and 512;
+/// docs/performance.md).
+const CHUNK: usize = TASK;
 
 /// What one step needs besides the particles.
 pub(crate) struct StepInputs<'a> {
@@ -40,6 +40,7 @@ pub(crate) struct StepInputs<'a> {
     pub built: Option<ListsBuilt<'a>>,
     /// Whether to return the f32 copy of T and v (the fast kernel's).
     pub want_tv: bool,
+    pub team: &'a Team,
 }
 
 /// What the displacement bound of the Verlet lists needs.
@@ -112,7 +113,8 @@ struct Chunk<'a> {
 }
 
 /// The pass over every particle (see the module docs).
-pub(crate) fn advance(s: &StepInputs, parts: &mut Particles, sums: &[Gather]) -> Advanced {
+/// `sums`: the gather's tasks ([`crate::particles::gather::gather`]).
+pub(crate) fn advance(s: &StepInputs, parts: &mut Particles, sums: &[Vec<Gather>]) -> Advanced {
     let n = parts.len();
     let mut keep = vec![true; n];
     let mut tv = if s.want_tv {
@@ -149,10 +151,9 @@ pub(crate) fn advance(s: &StepInputs, parts: &mut Particles, sums: &[Gather]) ->
             },
         )
         .collect();
-    let outs: Vec<ChunkOut> = chunks
-        .into_par_iter()
-        .map(|ch| advance_chunk(s, ch, sums, built))
-        .collect();
+    let outs = s
+        .team
+        .map_items(chunks, |k, ch| advance_chunk(s, ch, &sums[k], built));
     let mut adv = Advanced {
         tally: Tally::default(),
         pushed: Vec::new(),
@@ -202,7 +203,7 @@ fn advance_chunk(
     // Integration, then the constraint: two tight loops over the chunk (one loop doing both
     // per particle ran slower at 1 thread).
     for k in 0..ch.pos.len() {
-        let g = &sums[ch.base + k];
+        let g = &sums[k];
         out.k_max = out.k_max.max(g.stiffness);
         let (x, v, t) = (&mut ch.pos[k], &mut ch.vel[k], &mut ch.temp[k]);
         if ch.phase[k] == Phase::Solid {

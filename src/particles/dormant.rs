@@ -16,6 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::particles::neighbours::CellGrid;
 use crate::particles::state::Particles;
+use crate::particles::team::Team;
 
 /// The dormant store.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -85,30 +86,31 @@ impl Dormant {
     }
 
     /// Indices (ascending) of dormant particles within `reach` of any of `points`.
-    pub fn near(&self, points: &[[f64; 3]]) -> Vec<usize> {
-        use rayon::prelude::*;
+    pub fn near(&self, points: &[[f64; 3]], team: &Team) -> Vec<usize> {
         let Some(grid) = &self.grid else {
             return Vec::new();
         };
         let r2 = self.reach * self.reach;
         let pos = &self.particles.pos;
-        let mut found: Vec<usize> = points
-            .par_iter()
-            .with_min_len(256)
-            .flat_map_iter(|p| {
+        const TASK: usize = 256;
+        let tasks = points.chunks(TASK).collect::<Vec<_>>();
+        let mut found: Vec<usize> = team
+            .map_items(tasks, |_, task| {
                 let mut v = Vec::new();
-                grid.for_each_row_within(p, self.reach, |row| {
-                    for j in row {
-                        let q = pos[j];
-                        let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-                        if !self.gone[j] && d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r2 {
-                            v.push(j);
+                for p in task {
+                    grid.for_each_row_within(p, self.reach, |row| {
+                        for j in row {
+                            let q = pos[j];
+                            let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                            if !self.gone[j] && d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r2 {
+                                v.push(j);
+                            }
                         }
-                    }
-                });
+                    });
+                }
                 v
             })
-            .collect();
+            .concat();
         found.sort_unstable();
         found.dedup();
         found
@@ -200,7 +202,7 @@ mod tests {
             1.8,
         );
         assert_eq!(d.len(), 3);
-        let near = d.near(&[[4.0, 0.5, 0.0]]);
+        let near = d.near(&[[4.0, 0.5, 0.0]], &Team::new(2));
         assert_eq!(near.len(), 1);
         assert_eq!(d.particles.pos[near[0]], [5.0, 0.0, 0.0]);
         let k = cooling_rate(8e-5, 1e-6, d.particles.exposed[near[0]], false);
@@ -208,7 +210,10 @@ mod tests {
         assert_eq!(back.len(), 1);
         assert!((back.temp[0] - 800.0 * (-k * 1000.0).exp()).abs() < 1e-9);
         assert_eq!(d.len(), 2);
-        assert!(d.near(&[[4.0, 0.5, 0.0]]).is_empty(), "gone is gone");
+        assert!(
+            d.near(&[[4.0, 0.5, 0.0]], &Team::new(2)).is_empty(),
+            "gone is gone"
+        );
         assert_eq!(d.positions_in_box([-1.0, -1.0], [11.0, 1.0]).len(), 2);
         assert_eq!(
             d.positions_in_box([9.0, -1.0], [11.0, 1.0]),

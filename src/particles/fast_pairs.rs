@@ -15,11 +15,10 @@
 //! x86-64 (SSE2) and for AVX2, picked at run time, and neither uses FMA (tested bit for
 //! bit). What f32 costs in accuracy is measured in docs/tradeoff.md.
 
-use rayon::prelude::*;
-
 use crate::particles::gather::{Gather, coincident_direction};
 use crate::particles::params::ModelParams;
 use crate::particles::state::{Particles, Phase};
+use crate::particles::team::Team;
 
 /// Neighbour candidates per batch.
 const CHUNK: usize = 64;
@@ -89,7 +88,7 @@ impl Default for Scratch {
 impl FastPairs {
     /// The kernel for `parts`; `tv`: their T and v as f32 (`advance::f32_tv`) where the
     /// last step's pass made them, else empty.
-    pub fn new(p: &ModelParams, parts: &Particles, tv: Vec<[f32; 4]>) -> Self {
+    pub fn new(p: &ModelParams, parts: &Particles, tv: Vec<[f32; 4]>, team: &Team) -> Self {
         let rc = p.r_cut - p.c;
         let tv = if tv.len() == parts.len() {
             tv
@@ -98,13 +97,15 @@ impl FastPairs {
             // workers fall asleep just before the gather needs them (waking one takes 50-140
             // us on the 2-core build machine, against 18 us with no pause before a parallel
             // loop).
-            parts
-                .temp
-                .par_iter()
-                .zip(&parts.vel)
-                .with_min_len(crate::particles::stepper::LIGHT_CHUNK)
-                .map(|(t, v)| crate::particles::advance::f32_tv(*t, v))
-                .collect()
+            let mut tv = vec![[0.0f32; 4]; parts.len()];
+            let c = crate::particles::stepper::LIGHT_CHUNK;
+            let tasks: Vec<&mut [[f32; 4]]> = tv.chunks_mut(c).collect();
+            team.map_items(tasks, |k, task| {
+                for (o, i) in task.iter_mut().zip(k * c..) {
+                    *o = crate::particles::advance::f32_tv(parts.temp[i], &parts.vel[i]);
+                }
+            });
+            tv
         };
         FastPairs {
             k: Consts {
@@ -427,7 +428,7 @@ mod tests {
             if !same {
                 p.a_v = 0.004;
             }
-            let fast = FastPairs::new(&p, &Particles::default(), Vec::new());
+            let fast = FastPairs::new(&p, &Particles::default(), Vec::new(), &Team::new(1));
             let ti = 950.0;
             for l in 0..CHUNK {
                 let (r, tj) = (0.05 + 1.44 * l as f64 / CHUNK as f64, 20.0 * l as f64);
@@ -483,7 +484,7 @@ mod tests {
     #[test]
     fn lane_widths_agree_bit_for_bit() {
         let p = ModelParams::paper();
-        let fast = FastPairs::new(&p, &Particles::default(), Vec::new());
+        let fast = FastPairs::new(&p, &Particles::default(), Vec::new(), &Team::new(1));
         let pairs: Vec<(f64, f64)> = (0..CHUNK - 3)
             .map(|l| {
                 (

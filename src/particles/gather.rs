@@ -11,8 +11,6 @@
 //! (`particles::fast_pairs`), single precision in SIMD lanes with f32 partial sums;
 //! each particle's totals are f64 in both.
 
-use rayon::prelude::*;
-
 use crate::particles::fast_pairs::{FastPairs, Scratch};
 use crate::particles::forces;
 use crate::particles::ground::GroundModel;
@@ -20,7 +18,8 @@ use crate::particles::heat;
 use crate::particles::neighbours::VerletLists;
 use crate::particles::params::ModelParams;
 use crate::particles::state::{Particles, Phase};
-use crate::particles::stepper::MIN_CHUNK;
+use crate::particles::stepper::TASK;
+use crate::particles::team::Team;
 
 /// How the lava pair laws (eqs. 3, 4, 6, 7, 8) are evaluated.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -88,8 +87,9 @@ pub(crate) fn coincident_direction(id_i: u64, id_j: u64) -> [f64; 3] {
     [sign * u.cos(), sign * u.sin(), 0.0]
 }
 
-/// The gather of every particle (solid ones get zeros). `tv`: every particle's T and v as
-/// f32 where the caller has them (the last step's pass), else empty.
+/// The gather of every particle (solid ones get zeros), in tasks of
+/// [`TASK`] particles: element k holds particles `k * TASK..`. `tv`: every particle's T and
+/// v as f32 where the caller has them (the last step's pass), else empty.
 pub(crate) fn gather(
     p: &ModelParams,
     parts: &Particles,
@@ -97,28 +97,30 @@ pub(crate) fn gather(
     ground: &GroundModel,
     kernel: PairKernel,
     tv: Vec<[f32; 4]>,
-) -> Vec<Gather> {
-    let fast = (kernel == PairKernel::Fast).then(|| FastPairs::new(p, parts, tv));
-    (0..parts.len())
-        .into_par_iter()
-        .with_min_len(MIN_CHUNK)
+    team: &Team,
+) -> Vec<Vec<Gather>> {
+    let fast = (kernel == PairKernel::Fast).then(|| FastPairs::new(p, parts, tv, team));
+    let n = parts.len();
+    // Each task allocates its own results: a serial allocation of all of them before the
+    // loop cost 10-20 % of the gather at two threads.
+    team.map(n.div_ceil(TASK), |k| {
         // One batch buffer per task, and only for the fast kernel.
-        .map_init(
-            || fast.as_ref().map(|_| Box::<Scratch>::default()),
-            |scratch, i| {
-                let mut g = Gather::default();
-                if parts.phase[i] == Phase::Solid {
-                    return g;
-                }
-                match (&fast, scratch) {
+        let mut scratch = fast.as_ref().map(|_| Box::<Scratch>::default());
+        let range = k * TASK..((k + 1) * TASK).min(n);
+        let mut out = Vec::with_capacity(range.len());
+        for i in range {
+            let mut g = Gather::default();
+            if parts.phase[i] == Phase::Fluid {
+                match (&fast, &mut scratch) {
                     (Some(f), Some(s)) => f.lava_pairs(parts, lists.of(i), i, s, &mut g),
                     _ => exact_lava_pairs(p, parts, lists.of(i), i, &mut g),
                 }
                 ground_pairs(p, ground, parts.pos[i], parts.temp[i], &mut g);
-                g
-            },
-        )
-        .collect()
+            }
+            out.push(g);
+        }
+        out
+    })
 }
 
 /// The lava pairs of fluid particle i, in f64 with libm `exp`.

@@ -7,7 +7,8 @@
 //! octant rule), `state` (parallel arrays), `neighbours` (cell grid, Verlet lists),
 //! `dormant` (solid lava out of the lava's reach), `ground` (virtual ground particles,
 //! lazily), `stepper` (a step's stages), `advance` (the integration, the ground constraint
-//! and solidification, one parallel pass), `vents` (emission), `block` (the benchmark
+//! and solidification, one parallel pass), `team` (the threads of the step's parallel
+//! loops), `vents` (emission), `block` (the benchmark
 //! scene).
 
 // Three-component vector arithmetic reads best as index loops.
@@ -25,6 +26,7 @@ pub mod neighbours;
 pub mod params;
 pub mod state;
 pub mod stepper;
+pub mod team;
 pub mod vents;
 
 pub use gather::PairKernel;

@@ -9,6 +9,7 @@
 //! candidates per real neighbour instead of 6.5.
 
 use crate::particles::state::retain_flagged;
+use crate::particles::team::Team;
 
 /// A uniform grid of cells at least `R` wide over the particles.
 #[derive(Clone, Debug, Default)]
@@ -257,28 +258,31 @@ impl VerletLists {
     /// Builds the lists for particles `pos` (already in cell order for `grid`, whose cells
     /// are at least `radius + skin` wide); only particles with `wants[i]` get a list. The
     /// grid is kept for [`VerletLists::add_list`].
-    pub fn build(grid: CellGrid, pos: &[[f64; 3]], wants: &[bool], radius: f64, skin: f64) -> Self {
-        use rayon::prelude::*;
+    pub fn build(
+        grid: CellGrid,
+        pos: &[[f64; 3]],
+        wants: &[bool],
+        radius: f64,
+        skin: f64,
+        team: &Team,
+    ) -> Self {
         let reach = radius + skin;
         // Fixed blocks of particles (not one Vec per particle), joined in order: the same
         // lists for any thread count.
         const BLOCK: usize = 1024;
-        let blocks: Vec<(Vec<u32>, Vec<u32>)> = (0..pos.len().div_ceil(BLOCK))
-            .into_par_iter()
-            .map(|b| {
-                let range = b * BLOCK..((b + 1) * BLOCK).min(pos.len());
-                let mut counts = Vec::with_capacity(range.len());
-                let mut idx = Vec::new();
-                for i in range {
-                    let before = idx.len();
-                    if wants[i] {
-                        scan_candidates(&grid, pos, i, reach, &mut idx);
-                    }
-                    counts.push((idx.len() - before) as u32);
+        let blocks: Vec<(Vec<u32>, Vec<u32>)> = team.map(pos.len().div_ceil(BLOCK), |b| {
+            let range = b * BLOCK..((b + 1) * BLOCK).min(pos.len());
+            let mut counts = Vec::with_capacity(range.len());
+            let mut idx = Vec::new();
+            for i in range {
+                let before = idx.len();
+                if wants[i] {
+                    scan_candidates(&grid, pos, i, reach, &mut idx);
                 }
-                (counts, idx)
-            })
-            .collect();
+                counts.push((idx.len() - before) as u32);
+            }
+            (counts, idx)
+        });
         let mut span = Vec::with_capacity(pos.len());
         let mut total = 0u32;
         for (counts, _) in &blocks {
@@ -329,14 +333,20 @@ impl VerletLists {
     /// build): built in cell order and mapped back, each list ascending. The same lists as
     /// [`VerletLists::build`] makes for particles in cell order: every particle within
     /// `radius + skin`, ascending.
-    pub fn build_any_order(pos: &[[f64; 3]], wants: &[bool], radius: f64, skin: f64) -> Self {
+    pub fn build_any_order(
+        pos: &[[f64; 3]],
+        wants: &[bool],
+        radius: f64,
+        skin: f64,
+        team: &Team,
+    ) -> Self {
         let (grid, order) = CellGrid::build(pos, radius + skin);
         if order.iter().enumerate().all(|(k, &i)| k == i as usize) {
-            return VerletLists::build(grid, pos, wants, radius, skin);
+            return VerletLists::build(grid, pos, wants, radius, skin, team);
         }
         let sorted: Vec<[f64; 3]> = order.iter().map(|&i| pos[i as usize]).collect();
         let sorted_wants: Vec<bool> = order.iter().map(|&i| wants[i as usize]).collect();
-        let in_order = VerletLists::build(grid, &sorted, &sorted_wants, radius, skin);
+        let in_order = VerletLists::build(grid, &sorted, &sorted_wants, radius, skin, team);
         let mut slot = vec![0u32; pos.len()];
         for (k, &i) in order.iter().enumerate() {
             slot[i as usize] = k as u32;
@@ -405,24 +415,30 @@ impl VerletLists {
     /// apart, and has closed by at most the sum of its two displacements, which is at most
     /// that of the two largest (the usual `skin / 2` per particle is the special case of
     /// equal displacements: one fast particle no longer forces a rebuild at half the skin).
-    pub fn valid_for(&self, pos: &[[f64; 3]], wants: impl Fn(usize) -> bool + Sync) -> bool {
-        use rayon::prelude::*;
+    pub fn valid_for(
+        &self,
+        pos: &[[f64; 3]],
+        wants: impl Fn(usize) -> bool + Sync,
+        team: &Team,
+    ) -> bool {
         if pos.len() != self.built_at.len() || self.span.len() != pos.len() {
             return false;
         }
         let skin2 = self.skin * self.skin;
         // The two largest squared displacements (exact maxima: the same for any split),
         // or None once a list is missing or one particle alone has moved the whole skin.
-        let top = (0..pos.len())
-            .into_par_iter()
-            .with_min_len(crate::particles::stepper::LIGHT_CHUNK)
-            .map(|i| {
+        let c = crate::particles::stepper::LIGHT_CHUNK;
+        let tops = team.map(pos.len().div_ceil(c), |k| {
+            (k * c..((k + 1) * c).min(pos.len())).try_fold([0.0, 0.0], |top, i| {
                 let (p, q) = (pos[i], self.built_at[i]);
                 let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
                 let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                (d2 <= skin2 && (self.wanted[i] || !wants(i))).then_some([d2, 0.0])
+                (d2 <= skin2 && (self.wanted[i] || !wants(i))).then(|| top_two(top, [d2, 0.0]))
             })
-            .try_reduce(|| [0.0, 0.0], |a, b| Some(top_two(a, b)));
+        });
+        let top = tops
+            .into_iter()
+            .try_fold([0.0, 0.0], |a, b| b.map(|b| top_two(a, b)));
         self.valid_given(pos.len(), top)
     }
 
@@ -528,14 +544,14 @@ mod tests {
         let (grid, order) = CellGrid::build(&pos, r + skin);
         let mut sorted: Vec<[f64; 3]> = order.iter().map(|&i| pos[i as usize]).collect();
         let wants = vec![true; sorted.len()];
-        let lists = VerletLists::build(grid, &sorted, &wants, r, skin);
+        let lists = VerletLists::build(grid, &sorted, &wants, r, skin, &Team::new(2));
         // Move every particle by just under skin / 2 in a pseudo-random direction.
         for p in sorted.iter_mut() {
             let a = next() * std::f64::consts::TAU;
             p[0] += 0.149 * a.cos();
             p[1] += 0.149 * a.sin();
         }
-        assert!(lists.valid_for(&sorted, |_| true));
+        assert!(lists.valid_for(&sorted, |_| true, &Team::new(2)));
         for i in 0..sorted.len() {
             let mut brute: Vec<u32> = (0..sorted.len())
                 .filter(|&j| {
@@ -552,7 +568,7 @@ mod tests {
         }
         sorted[7][2] += 0.2;
         assert!(
-            !lists.valid_for(&sorted, |_| true),
+            !lists.valid_for(&sorted, |_| true, &Team::new(2)),
             "a move past skin / 2 invalidates"
         );
     }
@@ -565,7 +581,14 @@ mod tests {
         let (r, skin) = (1.5, 0.3);
         let (grid, order) = CellGrid::build(&pos, r + skin);
         let mut sorted: Vec<[f64; 3]> = order.iter().map(|&i| pos[i as usize]).collect();
-        let lists = VerletLists::build(grid, &sorted, &vec![true; sorted.len()], r, skin);
+        let lists = VerletLists::build(
+            grid,
+            &sorted,
+            &vec![true; sorted.len()],
+            r,
+            skin,
+            &Team::new(2),
+        );
         let missed = |sorted: &[[f64; 3]]| -> usize {
             (0..sorted.len())
                 .map(|i| {
@@ -598,19 +621,28 @@ mod tests {
         for c in 0..3 {
             sorted[k][c] += 0.25 * dir[c] / len;
         }
-        assert!(lists.valid_for(&sorted, |_| true), "0.25 + 0 <= skin");
+        assert!(
+            lists.valid_for(&sorted, |_| true, &Team::new(2)),
+            "0.25 + 0 <= skin"
+        );
         assert_eq!(missed(&sorted), 0);
         // A second particle moving 0.04 keeps the sum within the skin, 0.06 does not.
         sorted[target][0] += 0.04;
-        assert!(lists.valid_for(&sorted, |_| true), "0.25 + 0.04 <= skin");
+        assert!(
+            lists.valid_for(&sorted, |_| true, &Team::new(2)),
+            "0.25 + 0.04 <= skin"
+        );
         assert_eq!(missed(&sorted), 0);
         sorted[target][0] += 0.02;
-        assert!(!lists.valid_for(&sorted, |_| true), "0.25 + 0.06 > skin");
+        assert!(
+            !lists.valid_for(&sorted, |_| true, &Team::new(2)),
+            "0.25 + 0.06 > skin"
+        );
         // One particle past the whole skin alone invalidates.
         sorted[target][0] -= 0.06;
         sorted[k] = built_k;
         sorted[k][2] += 0.31;
-        assert!(!lists.valid_for(&sorted, |_| true));
+        assert!(!lists.valid_for(&sorted, |_| true, &Team::new(2)));
     }
 
     /// A list added after the build (a woken solid particle) is the one the build would
@@ -621,12 +653,19 @@ mod tests {
         let (r, skin) = (1.5, 0.3);
         let (grid, order) = CellGrid::build(&pos, r + skin);
         let sorted: Vec<[f64; 3]> = order.iter().map(|&i| pos[i as usize]).collect();
-        let all = VerletLists::build(grid.clone(), &sorted, &vec![true; sorted.len()], r, skin);
+        let all = VerletLists::build(
+            grid.clone(),
+            &sorted,
+            &vec![true; sorted.len()],
+            r,
+            skin,
+            &Team::new(2),
+        );
         let mut wants: Vec<bool> = (0..sorted.len()).map(|i| i % 3 != 0).collect();
-        let mut lists = VerletLists::build(grid, &sorted, &wants, r, skin);
+        let mut lists = VerletLists::build(grid, &sorted, &wants, r, skin, &Team::new(2));
         let k = 150;
         assert!(!wants[k] && lists.of(k).is_empty());
-        assert!(!lists.valid_for(&sorted, |i| i == k || wants[i]));
+        assert!(!lists.valid_for(&sorted, |i| i == k || wants[i], &Team::new(2)));
         lists.add_list(k);
         wants[k] = true;
         assert!(!lists.of(k).is_empty());
@@ -634,7 +673,7 @@ mod tests {
         for i in (0..sorted.len()).filter(|&i| wants[i]) {
             assert_eq!(lists.of(i), all.of(i), "particle {i}");
         }
-        assert!(lists.valid_for(&sorted, |i| wants[i]));
+        assert!(lists.valid_for(&sorted, |i| wants[i], &Team::new(2)));
         let n = lists.len();
         lists.add_list(k);
         assert_eq!(lists.len(), n, "a second call adds nothing");
@@ -650,7 +689,7 @@ mod tests {
         let (grid, order) = CellGrid::build(&pos, r + skin);
         let sorted: Vec<[f64; 3]> = order.iter().map(|&i| pos[i as usize]).collect();
         let wants: Vec<bool> = (0..sorted.len()).map(|i| i % 4 != 1).collect();
-        let mut lists = VerletLists::build(grid, &sorted, &wants, r, skin);
+        let mut lists = VerletLists::build(grid, &sorted, &wants, r, skin, &Team::new(2));
         let keep: Vec<bool> = (0..sorted.len()).map(|i| i % 7 != 3).collect();
         lists.retain(&keep);
         let rest: Vec<[f64; 3]> = (0..sorted.len())
@@ -661,11 +700,12 @@ mod tests {
             .filter(|&i| keep[i])
             .map(|i| wants[i])
             .collect();
-        let fresh = VerletLists::build_any_order(&rest, &vec![true; rest.len()], r, skin);
+        let fresh =
+            VerletLists::build_any_order(&rest, &vec![true; rest.len()], r, skin, &Team::new(2));
         for i in (0..rest.len()).filter(|&i| rest_wants[i]) {
             assert_eq!(lists.of(i), fresh.of(i), "particle {i}");
         }
-        assert!(lists.valid_for(&rest, |i| rest_wants[i]));
+        assert!(lists.valid_for(&rest, |i| rest_wants[i], &Team::new(2)));
         let k = (0..rest.len())
             .find(|&i| !rest_wants[i])
             .expect("one without a list");

@@ -30,6 +30,7 @@ use crate::particles::ground::GroundModel;
 use crate::particles::neighbours::{CellGrid, VerletLists};
 use crate::particles::params::{ModelParams, SolidParams};
 use crate::particles::state::{Particles, Phase, retain_flagged};
+use crate::particles::team::Team;
 
 /// How dt is chosen.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -44,9 +45,11 @@ pub enum TimeStep {
 /// hot particles off and dt = 0.5 and 0.25 agreeing.
 pub const STABLE_DT: f64 = 0.5;
 const DT_FLOOR: f64 = 0.01;
-/// Particles per parallel task at least: below a few thousand particles, splitting the
-/// per-step loops over threads costs more than it saves.
-pub(crate) const MIN_CHUNK: usize = 128;
+/// Particles per task of the gather and of the pass after it (the same tasks: the pass's
+/// task k reads the gather's task k). Small, because the fluid particles, which cost
+/// nearly all of both, cluster in the cell order, and the last task of a loop leaves the
+/// other threads idle.
+pub(crate) const TASK: usize = 128;
 /// The same for loops that do a few dozen operations per particle (the dt maxima, the list
 /// check), and the chunk of the integration and the ground constraint, which run a plain
 /// loop per chunk: below this, waking a second thread costs more than the loop (measured on
@@ -117,6 +120,9 @@ pub struct Simulation {
     pub dormant_batch: usize,
     /// What the last step's pass found for this one; None once the particles changed since.
     carry: Option<Carry>,
+    /// The threads of the step's parallel loops (`--threads`, from the rayon pool that
+    /// runs the first step).
+    team: Team,
 }
 
 /// What a step's pass ([`advance::advance`]) finds for the next step, so that the next step
@@ -153,6 +159,7 @@ impl Simulation {
             dormant: Dormant::default(),
             dormant_batch: DORMANT_BATCH,
             carry: None,
+            team: Team::for_current_pool(),
         }
     }
 
@@ -206,7 +213,13 @@ impl Simulation {
                 at.iter().zip(&wanted).filter(|(_, w)| **w).map(|(x, _)| x),
                 reach,
             );
-            self.lists = VerletLists::build_any_order(&at, &wanted, self.params.r_cut, self.skin());
+            self.lists = VerletLists::build_any_order(
+                &at,
+                &wanted,
+                self.params.r_cut,
+                self.skin(),
+                &self.team,
+            );
             self.lists_dirty = false;
         }
     }
@@ -228,9 +241,10 @@ impl Simulation {
         if !self.lists_dirty {
             let valid = match &carry {
                 Some(c) => self.lists.valid_given(parts.len(), c.top),
-                None => self
-                    .lists
-                    .valid_for(&parts.pos, |i| parts.phase[i] == Phase::Fluid),
+                None => {
+                    self.lists
+                        .valid_for(&parts.pos, |i| parts.phase[i] == Phase::Fluid, &self.team)
+                }
             };
             if valid {
                 return carry.map(|c| c.tv).unwrap_or_default();
@@ -247,7 +261,7 @@ impl Simulation {
                 .filter(|(_, ph)| **ph == Phase::Fluid)
                 .map(|(x, _)| *x)
                 .collect();
-            let near = self.dormant.near(&fluid);
+            let near = self.dormant.near(&fluid, &self.team);
             if !near.is_empty() {
                 let back = self.dormant.take(&near, self.time, k_ha, k_hg);
                 self.particles.append(back);
@@ -302,6 +316,7 @@ impl Simulation {
             &wants,
             self.params.r_cut,
             self.skin(),
+            &self.team,
         );
     }
 
@@ -359,6 +374,9 @@ impl Simulation {
         let dt = self.next_dt();
         let n = self.particles.len();
         let carry = self.carry.take();
+        if self.team.threads() != rayon::current_num_threads() {
+            self.team = Team::for_current_pool();
+        }
         if n > 0 {
             let tv = self.refresh_lists(carry);
             let sums = self.gather(tv);
@@ -374,7 +392,7 @@ impl Simulation {
 
     /// The gather; `tv`: the fast kernel's f32 copy of T and v where the last step left
     /// one that still holds (else empty).
-    fn gather(&self, tv: Vec<[f32; 4]>) -> Vec<Gather> {
+    fn gather(&self, tv: Vec<[f32; 4]>) -> Vec<Vec<Gather>> {
         gather::gather(
             &self.params,
             &self.particles,
@@ -382,13 +400,14 @@ impl Simulation {
             &self.ground,
             self.kernel,
             tv,
+            &self.team,
         )
     }
 
     /// The second half of the step ([`advance::advance`]: integration, the ground
     /// constraint and solidification in one parallel pass), then the wakes, the removals and
     /// the next dt.
-    fn advance(&mut self, sums: &[Gather], dt: f64) {
+    fn advance(&mut self, sums: &[Vec<Gather>], dt: f64) {
         let skin2 = self.skin() * self.skin();
         let inputs = StepInputs {
             params: &self.params,
@@ -401,6 +420,7 @@ impl Simulation {
                 skin2,
             }),
             want_tv: self.kernel == PairKernel::Fast,
+            team: &self.team,
         };
         let mut adv = advance::advance(&inputs, &mut self.particles, sums);
         self.wake(&mut adv, dt);
@@ -457,6 +477,7 @@ impl Simulation {
                 dt,
                 built: None,
                 want_tv: false,
+                team: &self.team,
             };
             let at = parts.pos[j];
             adv.keep[j] = advance::constrain(
@@ -549,7 +570,9 @@ mod tests {
             .collect();
         assert!(c.tv == fresh, "f32 copy of T and v");
         let given = s.lists.valid_given(p.len(), c.top);
-        let fresh = s.lists.valid_for(&p.pos, |i| p.phase[i] == Phase::Fluid);
+        let fresh = s
+            .lists
+            .valid_for(&p.pos, |i| p.phase[i] == Phase::Fluid, &s.team);
         assert_eq!(given, fresh, "list validity at step {}", s.counters.steps);
         given
     }
