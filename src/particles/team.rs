@@ -27,6 +27,9 @@ pub const AWAKE: Duration = Duration::from_millis(2);
 pub struct Team {
     shared: Arc<Shared>,
     helpers: Vec<JoinHandle<()>>,
+    /// Held by the [`Team::run`] in progress: one job at a time (a second caller, from
+    /// another thread, runs its loop serially instead of waiting).
+    busy: Mutex<()>,
 }
 
 /// One loop: items `0..n`, claimed through `next`.
@@ -80,7 +83,11 @@ impl Team {
                 Err(_) => break,
             }
         }
-        Team { shared, helpers }
+        Team {
+            shared,
+            helpers,
+            busy: Mutex::new(()),
+        }
     }
 
     /// The team for the current rayon pool's thread count (`--threads`).
@@ -99,7 +106,12 @@ impl Team {
         if n == 0 {
             return;
         }
-        if self.helpers.is_empty() || n == 1 || IN_TASK.get() {
+        let busy = match self.busy.try_lock() {
+            Ok(guard) => Some(guard),
+            Err(std::sync::TryLockError::Poisoned(e)) => Some(e.into_inner()),
+            Err(std::sync::TryLockError::WouldBlock) => None,
+        };
+        if self.helpers.is_empty() || n == 1 || IN_TASK.get() || busy.is_none() {
             (0..n).for_each(body);
             return;
         }
@@ -301,6 +313,18 @@ mod tests {
         }));
         assert!(r.is_err());
         assert_eq!(team.map(4, |i| i + 1), vec![1, 2, 3, 4]);
+    }
+
+    #[test]
+    fn two_callers_at_once_both_get_every_item() {
+        let team = Team::new(2);
+        let (a, b) = std::thread::scope(|s| {
+            let a = s.spawn(|| team.map(2000, |i| i * 2));
+            let b = s.spawn(|| team.map(2000, |i| i * 3));
+            (a.join(), b.join())
+        });
+        assert_eq!(a.ok(), Some((0..2000).map(|i| i * 2).collect::<Vec<_>>()));
+        assert_eq!(b.ok(), Some((0..2000).map(|i| i * 3).collect::<Vec<_>>()));
     }
 
     #[test]

@@ -181,12 +181,18 @@ pub fn calibrate(
             .map(|((v, l0), o)| if v == l0 { *o } else { v.exp() })
             .collect::<Vec<_>>()
     };
-    // The first simplex in parallel.
+    // The first simplex in parallel, each trial on one thread: a simulation's step runs its
+    // loops on a team as large as the pool it runs in (`particles::team`), and teams of
+    // simulations that already run side by side would only contend for the cores.
     let mut trials: Vec<Trial> = simplex
         .par_iter()
         .enumerate()
         .map(|(i, x)| {
-            let t = evaluate(scene, real, plan, dir, i, &exp(x))?;
+            let one = rayon::ThreadPoolBuilder::new().num_threads(1).build();
+            let t = match one {
+                Ok(pool) => pool.install(|| evaluate(scene, real, plan, dir, i, &exp(x))),
+                Err(_) => evaluate(scene, real, plan, dir, i, &exp(x)),
+            }?;
             progress(&t);
             Ok(t)
         })
