@@ -8,7 +8,7 @@
 //! were built at. Writes: positions, velocities, temperatures, phases, exposure and contact
 //! (model units), and returns the rest ([`Advanced`]): the solid particles pushed hard
 //! enough to wake, which particles to remove, the counters, and for the next step the fast
-//! kernel's f32 copy of T and v, the lists' two largest displacements and the dt
+//! kernel's f32 copy of T and v, the particles past half the lists' skin and the dt
 //! controller's maxima. Every item is per particle and every reduction an integer sum, a
 //! maximum or an in-order concatenation: the same for any thread count.
 //!
@@ -18,7 +18,6 @@
 use crate::particles::gather::Gather;
 use crate::particles::ground::GroundModel;
 use crate::particles::heat;
-use crate::particles::neighbours::top_two;
 use crate::particles::params::{ModelParams, SolidParams};
 use crate::particles::state::{Particles, Phase};
 use crate::particles::stepper::TASK;
@@ -43,7 +42,7 @@ pub(crate) struct StepInputs<'a> {
     pub team: &'a Team,
 }
 
-/// What the displacement bound of the Verlet lists needs.
+/// What finding the particles past half the Verlet lists' skin needs.
 #[derive(Clone, Copy)]
 pub(crate) struct ListsBuilt<'a> {
     /// Positions the lists were built at.
@@ -86,10 +85,10 @@ pub(crate) struct Advanced {
     pub pushed: Vec<u32>,
     /// False for the particles to remove (left the DEM, flew off, or not finite).
     pub keep: Vec<bool>,
-    /// The two largest squared displacements since the lists were built, over the particles
-    /// kept; None when one exceeds the skin, a fluid particle has no list, or there are no
-    /// lists ([`crate::particles::neighbours::VerletLists::valid_given`] reads it).
-    pub top: Option<[f64; 2]>,
+    /// The particles that have moved more than half the skin since the lists were built
+    /// (ascending); None when a fluid particle has no list or there are no lists
+    /// ([`crate::particles::neighbours::VerletLists::valid_given`] reads it).
+    pub escaped: Option<Vec<u32>>,
     /// Largest stiffness sum (eqs. 3, 11: sum |f_d'|) over every particle's gather.
     pub k_max: f64,
     /// Largest speed of a fluid particle kept.
@@ -158,7 +157,7 @@ pub(crate) fn advance(s: &StepInputs, parts: &mut Particles, sums: &[Vec<Gather>
         tally: Tally::default(),
         pushed: Vec::new(),
         keep: Vec::new(),
-        top: built.map(|_| [0.0, 0.0]),
+        escaped: built.map(|_| Vec::new()),
         k_max: 0.0,
         v_max: 0.0,
         tv: Vec::new(),
@@ -166,8 +165,11 @@ pub(crate) fn advance(s: &StepInputs, parts: &mut Particles, sums: &[Vec<Gather>
     for o in outs {
         adv.tally = adv.tally.merge(o.tally);
         adv.pushed.extend(o.pushed);
-        adv.top = match (adv.top, o.top) {
-            (Some(a), Some(b)) => Some(top_two(a, b)),
+        adv.escaped = match (adv.escaped, o.escaped) {
+            (Some(mut a), Some(b)) => {
+                a.extend(b);
+                Some(a)
+            }
             _ => None,
         };
         adv.k_max = adv.k_max.max(o.k_max);
@@ -181,7 +183,7 @@ pub(crate) fn advance(s: &StepInputs, parts: &mut Particles, sums: &[Vec<Gather>
 struct ChunkOut {
     tally: Tally,
     pushed: Vec<u32>,
-    top: Option<[f64; 2]>,
+    escaped: Option<Vec<u32>>,
     k_max: f64,
     v_max: f64,
 }
@@ -196,7 +198,7 @@ fn advance_chunk(
     let mut out = ChunkOut {
         tally: Tally::default(),
         pushed: Vec::new(),
-        top: None,
+        escaped: None,
         k_max: 0.0,
         v_max: 0.0,
     };
@@ -241,22 +243,23 @@ fn advance_chunk(
             *tv = f32_tv(ch.temp[k], &ch.vel[k]);
         }
     }
-    out.top = built.and_then(|b| {
-        let (at, wanted, skin2) = (
+    out.escaped = built.and_then(|b| {
+        let (at, wanted) = (
             &b.at[ch.base..][..ch.pos.len()],
             &b.wanted[ch.base..][..ch.pos.len()],
-            b.skin2,
         );
-        let mut top = [0.0, 0.0];
+        let half2 = 0.25 * b.skin2;
+        let mut escaped = Vec::new();
         let mut holds = true;
         for k in 0..ch.pos.len() {
             if ch.keep[k] {
-                let d2 = dist2(&ch.pos[k], &at[k]);
-                holds &= d2 <= skin2 && (wanted[k] || ch.phase[k] != Phase::Fluid);
-                top = top_two(top, [d2, 0.0]);
+                holds &= wanted[k] || ch.phase[k] != Phase::Fluid;
+                if dist2(&ch.pos[k], &at[k]) > half2 {
+                    escaped.push((ch.base + k) as u32);
+                }
             }
         }
-        holds.then_some(top)
+        holds.then_some(escaped)
     });
     out
 }

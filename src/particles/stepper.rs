@@ -90,7 +90,8 @@ pub struct SimState {
 }
 
 /// Verlet skin as a fraction of the spacing c: lists hold neighbours within R + skin and
-/// are rebuilt once a particle has moved skin / 2 (benchmarked in docs/performance.md).
+/// are rebuilt once more than `neighbours::MAX_ESCAPED` particles have moved skin / 2
+/// (benchmarked in docs/performance.md).
 pub const SKIN_FRACTION: f64 = 0.3;
 
 /// Default [`Simulation::dormant_batch`].
@@ -125,11 +126,31 @@ pub struct Simulation {
     team: Team,
 }
 
+/// The indices `ids` (ascending) have after the particles with `keep[i] == false` are
+/// removed; removed ones are dropped.
+fn renumbered(ids: &[u32], keep: &[bool]) -> Vec<u32> {
+    let mut out = Vec::with_capacity(ids.len());
+    let (mut kept, mut next) = (0u32, 0);
+    for (i, &k) in keep.iter().enumerate() {
+        if next == ids.len() {
+            break;
+        }
+        if ids[next] as usize == i {
+            if k {
+                out.push(kept);
+            }
+            next += 1;
+        }
+        kept += k as u32;
+    }
+    out
+}
+
 /// What a step's pass ([`advance::advance`]) finds for the next step, so that the next step
 /// needs no parallel pass of its own before the gather.
 struct Carry {
-    /// The lists' two largest squared displacements ([`Advanced::top`]).
-    top: Option<[f64; 2]>,
+    /// The particles past half the skin ([`Advanced::escaped`]).
+    escaped: Option<Vec<u32>>,
     /// T and v as f32 for the fast kernel, in the particles' order (empty for the exact one).
     tv: Vec<[f32; 4]>,
 }
@@ -233,23 +254,33 @@ impl Simulation {
         self.params.r_cut + self.skin()
     }
 
-    /// Rebuilds the cell order and the neighbour lists when particles changed or moved more
-    /// than half the skin since the last build.
+    /// Rebuilds the cell order and the neighbour lists when particles changed, or when more
+    /// than [`MAX_ESCAPED`](crate::particles::neighbours::MAX_ESCAPED) particles have moved
+    /// more than half the skin since the last
+    /// build; otherwise patches the lists for those that have
+    /// ([`VerletLists::patch_escaped`]).
     /// Returns the last step's f32 copy of T and v where it still holds (no rebuild).
     fn refresh_lists(&mut self, carry: Option<Carry>) -> Vec<[f32; 4]> {
-        let parts = &self.particles;
         if !self.lists_dirty {
-            let valid = match &carry {
-                Some(c) => self.lists.valid_given(parts.len(), c.top),
+            let (escaped, tv) = match carry {
+                Some(c) => (c.escaped, c.tv),
                 None => {
-                    self.lists
-                        .valid_for(&parts.pos, |i| parts.phase[i] == Phase::Fluid, &self.team)
+                    let parts = &self.particles;
+                    let fluid = |i: usize| parts.phase[i] == Phase::Fluid;
+                    (
+                        self.lists.escaped_for(&parts.pos, fluid, &self.team),
+                        Vec::new(),
+                    )
                 }
             };
-            if valid {
-                return carry.map(|c| c.tv).unwrap_or_default();
+            let n = self.particles.len();
+            if let Some(e) = escaped.filter(|e| self.lists.valid_given(n, Some(e)))
+                && self.patch_for_escaped(&e)
+            {
+                return tv;
             }
         }
+        let parts = &self.particles;
         let reach = self.reach();
         let (k_ha, k_hg) = (self.params.k_ha, self.params.ground.k_hg);
         // Solid lava the flow has come back to returns to the active set.
@@ -289,6 +320,29 @@ impl Simulation {
         self.lists_dirty = false;
         self.counters.list_builds += 1;
         Vec::new()
+    }
+
+    /// Patches the lists for the escaped particles `escaped` (see
+    /// [`VerletLists::patch_escaped`]); false when solid lava that was set aside lies within
+    /// reach of one of them, which needs a rebuild to return to the active set.
+    fn patch_for_escaped(&mut self, escaped: &[u32]) -> bool {
+        self.lists.unpatch();
+        if escaped.is_empty() {
+            return true;
+        }
+        let parts = &self.particles;
+        let fluid: Vec<[f64; 3]> = escaped
+            .iter()
+            .map(|&e| e as usize)
+            .filter(|&e| parts.phase[e] == Phase::Fluid)
+            .map(|e| parts.pos[e])
+            .collect();
+        if !self.dormant.is_empty() && !self.dormant.near(&fluid, &self.team).is_empty() {
+            return false;
+        }
+        self.ground.ensure_tiles(fluid.iter(), self.reach());
+        self.lists.patch_escaped(&self.particles.pos, escaped);
+        true
     }
 
     fn build_lists(&mut self, reach: f64) {
@@ -437,12 +491,15 @@ impl Simulation {
                 self.lists.retain(&adv.keep);
             }
             retain_flagged(&mut adv.tv, &adv.keep);
+            if let Some(e) = &mut adv.escaped {
+                *e = renumbered(e, &adv.keep);
+            }
         }
         if self.dt_mode == TimeStep::Auto {
             self.control_dt(adv.k_max, adv.v_max);
         }
         self.carry = Some(Carry {
-            top: adv.top,
+            escaped: adv.escaped,
             tv: adv.tv,
         });
     }
@@ -490,9 +547,9 @@ impl Simulation {
                 &mut adv.tally,
             );
             // Frozen on or above the terrain, a woken particle does not move here; were it
-            // moved, the pass's displacement bound would not hold for it.
+            // moved, the pass's list of escaped particles would not hold for it.
             if parts.pos[j] != at {
-                adv.top = None;
+                adv.escaped = None;
             }
             if parts.phase[j] == Phase::Fluid {
                 adv.v_max = adv.v_max.max(advance::norm(&parts.vel[j]));
@@ -569,16 +626,19 @@ mod tests {
             .map(|i| advance::f32_tv(p.temp[i], &p.vel[i]))
             .collect();
         assert!(c.tv == fresh, "f32 copy of T and v");
-        let given = s.lists.valid_given(p.len(), c.top);
         let fresh = s
             .lists
-            .valid_for(&p.pos, |i| p.phase[i] == Phase::Fluid, &s.team);
-        assert_eq!(given, fresh, "list validity at step {}", s.counters.steps);
-        given
+            .escaped_for(&p.pos, |i| p.phase[i] == Phase::Fluid, &s.team);
+        assert_eq!(
+            c.escaped, fresh,
+            "escaped particles at step {}",
+            s.counters.steps
+        );
+        s.lists.valid_given(p.len(), c.escaped.as_deref())
     }
 
     /// A solid crust that hot lava breaks (wakes), on a DEM it flows off (losses), with the
-    /// fast kernel: after every step, the f32 copy and the lists' displacement bound that
+    /// fast kernel: after every step, the f32 copy and the particles past half the skin that
     /// the step's pass carried over are those a separate pass over the new state finds.
     #[test]
     fn what_a_step_carries_over_matches_a_fresh_pass() {
@@ -609,7 +669,7 @@ mod tests {
             1000.0,
             0,
         );
-        let (mut held, mut broke) = (0, 0);
+        let (mut held, mut patched, mut broke) = (0, 0, 0);
         while s.time < 1500.0 {
             let dt = s.next_dt();
             e.emit(&mut s, dt);
@@ -617,15 +677,21 @@ mod tests {
             s.step();
             if check_carry(&s) {
                 held += 1;
+                let escaped = s.carry.as_ref().and_then(|c| c.escaped.as_ref());
+                patched += escaped.is_some_and(|e| !e.is_empty()) as usize;
             } else if !dirty {
                 broke += 1;
             }
         }
         eprintln!(
-            "{held} steps kept the lists, {broke} did not; {} woken, {} lost",
+            "{held} steps kept the lists ({patched} with escaped particles), {broke} did not; \
+             {} woken, {} lost",
             s.counters.woken, s.counters.lost
         );
-        assert!(held > 100 && broke > 10, "both outcomes compared");
+        assert!(
+            held > 100 && patched > 100 && broke > 0,
+            "every outcome compared"
+        );
         assert!(s.counters.woken > 0, "a crust particle was woken");
         assert!(s.counters.lost > 0, "lava left the DEM");
     }

@@ -3,10 +3,16 @@
 //! reads memory nearly in sequence and the result does not depend on thread count.
 //!
 //! [`VerletLists`] keep, for every fluid particle, the particles within `R + skin` (in
-//! ascending index order); they stay valid while the two largest displacements since the
-//! build add up to at most `skin` (the standard Verlet-list bound), so the grid, the reordering and the
-//! 27-cell scan happen only every few steps, and the per-step gather visits about 1.7
-//! candidates per real neighbour instead of 6.5.
+//! ascending index order); a pair whose particles have each moved at most half the skin
+//! since the build is in them, and the few particles that have moved farther ("escaped",
+//! `escaped.rs`) get patched lists each step, so the grid, the reordering and the 27-cell
+//! scan happen only when more than [`MAX_ESCAPED`] have (every 10 steps on the paper's
+//! run instead of every 4), and the per-step gather visits about 1.7 candidates per real
+//! neighbour instead of 6.5.
+
+mod escaped;
+
+pub use escaped::MAX_ESCAPED;
 
 use crate::particles::state::retain_flagged;
 use crate::particles::team::Team;
@@ -209,38 +215,41 @@ pub struct VerletLists {
     wanted: Vec<bool>,
     reach: f64,
     skin: f64,
+    /// This step's lists of the particles near escaped ones ([`escaped`]): a span with
+    /// [`OVERLAY`] set indexes `overlay` instead of `idx`.
+    overlay: Vec<u32>,
+    /// The particles whose span points into `overlay`, with their own spans.
+    patched: Vec<(u32, [u32; 2])>,
+    /// Where `grid` is None: a grid over `built_at` and the order it sorts them in, made
+    /// when escaped particles first need one.
+    any_order_grid: Option<(CellGrid, Vec<u32>)>,
 }
 
-/// The two largest of two pairs of values, largest first (each pair largest first).
-pub(crate) fn top_two(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
-    if a[0] >= b[0] {
-        [a[0], a[1].max(b[0])]
-    } else {
-        [b[0], b[1].max(a[0])]
-    }
-}
+/// The flag of a span into [`VerletLists::overlay`].
+const OVERLAY: u32 = 1 << 31;
 
 /// Appends to `idx` the particles within `reach` of particle i at `pos` (ascending, i
 /// excluded), scanning `grid`. Inlined into the build's loop (called through a reference,
 /// the scan ran 1.3x slower).
 #[inline(always)]
 fn scan_candidates(grid: &CellGrid, pos: &[[f64; 3]], i: usize, reach: f64, idx: &mut Vec<u32>) {
-    grid.for_each_row_within(&pos[i], reach, |row| keep_within(pos, i, row, reach, idx));
+    let p = pos[i];
+    grid.for_each_row_within(&p, reach, |row| keep_within(pos, p, i, row, reach, idx));
 }
 
 /// Appends to `idx` the particles of `js` (an index range, ascending) within `reach` of
-/// particle i, i excluded. Branch-free: every candidate is written, and the end advances
+/// `p`, particle `skip` excluded. Branch-free: every candidate is written, and the end advances
 /// only past those within reach (about 1 in 6 is: a branch per candidate mispredicts often).
 #[inline(always)]
 fn keep_within(
     pos: &[[f64; 3]],
-    i: usize,
+    p: [f64; 3],
+    skip: usize,
     js: std::ops::Range<usize>,
     reach: f64,
     idx: &mut Vec<u32>,
 ) {
     let reach2 = reach * reach;
-    let p = pos[i];
     let at = idx.len();
     idx.resize(at + js.len(), 0);
     let out = &mut idx[at..];
@@ -249,7 +258,7 @@ fn keep_within(
         let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
         let near = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach2;
         out[kept] = j as u32;
-        kept += (near && j != i) as usize;
+        kept += (near && j != skip) as usize;
     }
     idx.truncate(at + kept);
 }
@@ -303,6 +312,9 @@ impl VerletLists {
             wanted: wants.to_vec(),
             reach,
             skin,
+            overlay: Vec::new(),
+            patched: Vec::new(),
+            any_order_grid: None,
         }
     }
 
@@ -321,7 +333,8 @@ impl VerletLists {
             // particle (a wake, until the next rebuild brings the grid back).
             None => {
                 let all = 0..self.built_at.len();
-                keep_within(&self.built_at, i, all, self.reach, &mut self.idx);
+                let p = self.built_at[i];
+                keep_within(&self.built_at, p, i, all, self.reach, &mut self.idx);
             }
         }
         self.span[i] = [at, self.idx.len() as u32];
@@ -367,6 +380,9 @@ impl VerletLists {
             wanted: wants.to_vec(),
             reach: in_order.reach,
             skin,
+            overlay: Vec::new(),
+            patched: Vec::new(),
+            any_order_grid: None,
         }
     }
 
@@ -375,6 +391,7 @@ impl VerletLists {
     /// so losing a particle off the grid does not force a rebuild (the paper's run loses
     /// 84,000 of them).
     pub fn retain(&mut self, keep: &[bool]) {
+        self.unpatch();
         let mut new_index = vec![u32::MAX; keep.len()];
         let mut n = 0u32;
         for (slot, &k) in new_index.iter_mut().zip(keep) {
@@ -399,57 +416,55 @@ impl VerletLists {
         self.idx = idx;
         retain_flagged(&mut self.built_at, keep);
         retain_flagged(&mut self.wanted, keep);
-        self.grid = None;
+        self.any_order_grid = None;
+        // The kept particles stay in the grid's order: each cell's range only shifts.
+        if let Some(grid) = &mut self.grid {
+            let mut kept_before = Vec::with_capacity(keep.len() + 1);
+            let mut k = 0u32;
+            kept_before.push(0);
+            for &kept in keep {
+                k += kept as u32;
+                kept_before.push(k);
+            }
+            for s in &mut grid.start {
+                *s = kept_before[*s as usize];
+            }
+        }
     }
 
     /// The candidates of particle i.
     #[inline]
     pub fn of(&self, i: usize) -> &[u32] {
         let [a, b] = self.span[i];
-        &self.idx[a as usize..b as usize]
+        if a & OVERLAY != 0 {
+            &self.overlay[(a & !OVERLAY) as usize..b as usize]
+        } else {
+            &self.idx[a as usize..b as usize]
+        }
     }
 
-    /// Whether the lists still hold every pair within the radius they were built for: same
-    /// particles, every particle in `wants` has a list, and the two largest displacements
-    /// since the build add up to at most `skin`. A pair left out was at least `R + skin`
-    /// apart, and has closed by at most the sum of its two displacements, which is at most
-    /// that of the two largest (the usual `skin / 2` per particle is the special case of
-    /// equal displacements: one fast particle no longer forces a rebuild at half the skin).
+    /// Whether the lists still hold every pair within the radius they were built for, once
+    /// patched for the particles that have moved more than half the skin
+    /// ([`VerletLists::escaped_for`], [`VerletLists::valid_given`]).
     pub fn valid_for(
         &self,
         pos: &[[f64; 3]],
         wants: impl Fn(usize) -> bool + Sync,
         team: &Team,
     ) -> bool {
-        if pos.len() != self.built_at.len() || self.span.len() != pos.len() {
-            return false;
-        }
-        let skin2 = self.skin * self.skin;
-        // The two largest squared displacements (exact maxima: the same for any split),
-        // or None once a list is missing or one particle alone has moved the whole skin.
-        let c = crate::particles::stepper::LIGHT_CHUNK;
-        let tops = team.map(pos.len().div_ceil(c), |k| {
-            (k * c..((k + 1) * c).min(pos.len())).try_fold([0.0, 0.0], |top, i| {
-                let (p, q) = (pos[i], self.built_at[i]);
-                let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-                let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                (d2 <= skin2 && (self.wanted[i] || !wants(i))).then(|| top_two(top, [d2, 0.0]))
-            })
-        });
-        let top = tops
-            .into_iter()
-            .try_fold([0.0, 0.0], |a, b| b.map(|b| top_two(a, b)));
-        self.valid_given(pos.len(), top)
+        self.valid_given(pos.len(), self.escaped_for(pos, wants, team).as_deref())
     }
 
-    /// [`VerletLists::valid_for`] for `n` particles whose two largest squared displacements
-    /// since the build, `top`, were found elsewhere (None: one exceeds the skin, or a
-    /// particle that wants a list has none); the step's own pass finds them
-    /// (`particles::advance`).
-    pub fn valid_given(&self, n: usize, top: Option<[f64; 2]>) -> bool {
+    /// Whether lists for `n` particles stay valid with `escaped` (ascending) the particles
+    /// that have moved more than half the skin since the build (None: a particle that wants
+    /// a list has none): the same particles and at most [`MAX_ESCAPED`] escaped, whose
+    /// lists [`VerletLists::patch_escaped`] then patches.
+    /// A pair of particles that have both moved at most half the skin was within
+    /// `R + skin` at the build if it is within R now, so it is in the lists.
+    pub fn valid_given(&self, n: usize, escaped: Option<&[u32]>) -> bool {
         n == self.built_at.len()
             && self.span.len() == n
-            && top.is_some_and(|[a, b]| a.sqrt() + b.sqrt() <= self.skin)
+            && escaped.is_some_and(|e| e.len() <= MAX_ESCAPED)
     }
 
     /// Positions the lists were built at (saved in checkpoints so that a resumed run rebuilds
@@ -567,82 +582,109 @@ mod tests {
             assert!(brute.is_empty(), "particle {i} misses {brute:?}");
         }
         sorted[7][2] += 0.2;
-        assert!(
-            !lists.valid_for(&sorted, |_| true, &Team::new(2)),
-            "a move past skin / 2 invalidates"
+        assert_eq!(
+            lists.escaped_for(&sorted, |_| true, &Team::new(2)),
+            Some(vec![7]),
+            "a move past skin / 2 escapes"
         );
     }
 
-    /// One particle may move most of the skin while the others stay: the lists stay valid
-    /// (and hold every pair) while the two largest displacements add up to at most the skin.
+    /// Every pair within R that the (patched) lists of `wants` miss, and any list that holds
+    /// a candidate twice.
+    fn missed(
+        lists: &VerletLists,
+        pos: &[[f64; 3]],
+        wants: &[bool],
+        r: f64,
+    ) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        for i in (0..pos.len()).filter(|&i| wants[i]) {
+            let list = lists.of(i);
+            let mut sorted = list.to_vec();
+            sorted.sort_unstable();
+            sorted.dedup();
+            assert_eq!(
+                sorted.len(),
+                list.len(),
+                "particle {i} holds a candidate twice"
+            );
+            for j in 0..pos.len() {
+                let d2: f64 = (0..3).map(|k| (pos[i][k] - pos[j][k]).powi(2)).sum();
+                if j != i && d2 < r * r && !list.contains(&(j as u32)) {
+                    out.push((i, j));
+                }
+            }
+        }
+        out
+    }
+
+    /// Particles that move far past the skin while the rest creep: patched, the lists hold
+    /// every pair within R, also after particles are removed; unpatched they are the
+    /// build's again; one escaped particle too many invalidates.
     #[test]
-    fn one_fast_particle_may_move_most_of_the_skin() {
-        let (pos, _) = scatter(99, 400, [8.0, 8.0, 3.0]);
+    fn patched_lists_hold_every_pair_with_escaped_particles() {
+        let (pos, mut next) = scatter(4242, 500, [9.0, 9.0, 3.0]);
         let (r, skin) = (1.5, 0.3);
         let (grid, order) = CellGrid::build(&pos, r + skin);
-        let mut sorted: Vec<[f64; 3]> = order.iter().map(|&i| pos[i as usize]).collect();
-        let lists = VerletLists::build(
-            grid,
-            &sorted,
-            &vec![true; sorted.len()],
-            r,
-            skin,
-            &Team::new(2),
-        );
-        let missed = |sorted: &[[f64; 3]]| -> usize {
-            (0..sorted.len())
-                .map(|i| {
-                    (0..sorted.len())
-                        .filter(|&j| {
-                            let d2: f64 =
-                                (0..3).map(|k| (sorted[i][k] - sorted[j][k]).powi(2)).sum();
-                            j != i && d2 < r * r && !lists.of(i).contains(&(j as u32))
-                        })
-                        .count()
-                })
-                .sum()
-        };
-        // Particle 200 moves 0.25 towards its nearest particle outside its list.
-        let k = 200;
-        let target = (0..sorted.len())
-            .filter(|&j| j != k && !lists.of(k).contains(&(j as u32)))
-            .min_by(|&a, &b| {
-                let d = |j: usize| {
-                    (0..3)
-                        .map(|c| (sorted[k][c] - sorted[j][c]).powi(2))
-                        .sum::<f64>()
-                };
-                d(a).total_cmp(&d(b))
-            })
-            .unwrap();
-        let built_k = sorted[k];
-        let dir: Vec<f64> = (0..3).map(|c| sorted[target][c] - sorted[k][c]).collect();
-        let len = dir.iter().map(|c| c * c).sum::<f64>().sqrt();
-        for c in 0..3 {
-            sorted[k][c] += 0.25 * dir[c] / len;
+        let mut now: Vec<[f64; 3]> = order.iter().map(|&i| pos[i as usize]).collect();
+        // Every fifth particle has no list (solid), as in a flow over its crust.
+        let wants: Vec<bool> = (0..now.len()).map(|i| i % 5 != 0).collect();
+        let team = Team::new(2);
+        let mut lists = VerletLists::build(grid, &now, &wants, r, skin, &team);
+        let built: Vec<Vec<u32>> = (0..now.len()).map(|i| lists.of(i).to_vec()).collect();
+        let mut fast = Vec::new();
+        for (i, p) in now.iter_mut().enumerate() {
+            let a = next() * std::f64::consts::TAU;
+            let b = next() * std::f64::consts::PI - std::f64::consts::FRAC_PI_2;
+            // 24 particles move 0.2 to 2.4 (up to 8 skins), the rest at most half the skin.
+            let len = if i % 21 == 3 {
+                fast.push(i as u32);
+                0.2 + 2.2 * next()
+            } else {
+                0.149 * next()
+            };
+            p[0] += len * a.cos() * b.cos();
+            p[1] += len * a.sin() * b.cos();
+            p[2] += len * b.sin();
         }
+        let escaped = lists.escaped_for(&now, |i| wants[i], &team);
+        assert_eq!(escaped.as_deref(), Some(&fast[..]));
+        assert!(lists.valid_given(now.len(), Some(&fast)));
         assert!(
-            lists.valid_for(&sorted, |_| true, &Team::new(2)),
-            "0.25 + 0 <= skin"
+            !missed(&lists, &now, &wants, r).is_empty(),
+            "unpatched lists miss pairs"
         );
-        assert_eq!(missed(&sorted), 0);
-        // A second particle moving 0.04 keeps the sum within the skin, 0.06 does not.
-        sorted[target][0] += 0.04;
-        assert!(
-            lists.valid_for(&sorted, |_| true, &Team::new(2)),
-            "0.25 + 0.04 <= skin"
+        lists.patch_escaped(&now, &fast);
+        assert_eq!(missed(&lists, &now, &wants, r), vec![]);
+        lists.unpatch();
+        assert!((0..now.len()).all(|i| lists.of(i) == &built[i][..]));
+        // Removing particles keeps the grid: the patch still finds every pair.
+        let keep: Vec<bool> = (0..now.len()).map(|i| i % 7 != 1).collect();
+        lists.retain(&keep);
+        let now: Vec<[f64; 3]> = now
+            .iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(p, _)| *p)
+            .collect();
+        let wants: Vec<bool> = wants
+            .iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(w, _)| *w)
+            .collect();
+        let escaped = lists
+            .escaped_for(&now, |i| wants[i], &team)
+            .expect("lists hold");
+        assert_eq!(
+            escaped.len(),
+            fast.iter().filter(|&&i| keep[i as usize]).count()
         );
-        assert_eq!(missed(&sorted), 0);
-        sorted[target][0] += 0.02;
-        assert!(
-            !lists.valid_for(&sorted, |_| true, &Team::new(2)),
-            "0.25 + 0.06 > skin"
-        );
-        // One particle past the whole skin alone invalidates.
-        sorted[target][0] -= 0.06;
-        sorted[k] = built_k;
-        sorted[k][2] += 0.31;
-        assert!(!lists.valid_for(&sorted, |_| true, &Team::new(2)));
+        assert!(lists.valid_given(now.len(), Some(&escaped)));
+        lists.patch_escaped(&now, &escaped);
+        assert_eq!(missed(&lists, &now, &wants, r), vec![]);
+        let too_many: Vec<u32> = (0..=MAX_ESCAPED as u32).collect();
+        assert!(!lists.valid_given(now.len(), Some(&too_many)));
     }
 
     /// A list added after the build (a woken solid particle) is the one the build would
