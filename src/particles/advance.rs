@@ -49,8 +49,9 @@ pub(crate) struct ListsBuilt<'a> {
     pub at: &'a [[f64; 3]],
     /// Which particles have a list.
     pub wanted: &'a [bool],
-    /// The skin, squared.
-    pub skin2: f64,
+    /// The squared displacement past which a particle has escaped
+    /// ([`crate::particles::neighbours::VerletLists::escape_distance2`]).
+    pub escape2: f64,
 }
 
 /// Counts of one step's pass.
@@ -248,7 +249,7 @@ fn advance_chunk(
             &b.at[ch.base..][..ch.pos.len()],
             &b.wanted[ch.base..][..ch.pos.len()],
         );
-        let half2 = 0.25 * b.skin2;
+        let half2 = b.escape2;
         let mut escaped = Vec::new();
         let mut holds = true;
         for k in 0..ch.pos.len() {

@@ -326,21 +326,20 @@ impl Simulation {
     /// [`VerletLists::patch_escaped`]); false when solid lava that was set aside lies within
     /// reach of one of them, which needs a rebuild to return to the active set.
     fn patch_for_escaped(&mut self, escaped: &[u32]) -> bool {
-        self.lists.unpatch();
-        if escaped.is_empty() {
-            return true;
+        if !escaped.is_empty() {
+            let parts = &self.particles;
+            let fluid: Vec<[f64; 3]> = escaped
+                .iter()
+                .map(|&e| e as usize)
+                .filter(|&e| parts.phase[e] == Phase::Fluid)
+                .map(|e| parts.pos[e])
+                .collect();
+            if !self.dormant.is_empty() && !self.dormant.near(&fluid, &self.team).is_empty() {
+                return false;
+            }
+            self.ground.ensure_tiles(fluid.iter(), self.reach());
         }
-        let parts = &self.particles;
-        let fluid: Vec<[f64; 3]> = escaped
-            .iter()
-            .map(|&e| e as usize)
-            .filter(|&e| parts.phase[e] == Phase::Fluid)
-            .map(|e| parts.pos[e])
-            .collect();
-        if !self.dormant.is_empty() && !self.dormant.near(&fluid, &self.team).is_empty() {
-            return false;
-        }
-        self.ground.ensure_tiles(fluid.iter(), self.reach());
+        // Also with none escaped: it drops the last step's patches.
         self.lists.patch_escaped(&self.particles.pos, escaped);
         true
     }
@@ -462,7 +461,6 @@ impl Simulation {
     /// constraint and solidification in one parallel pass), then the wakes, the removals and
     /// the next dt.
     fn advance(&mut self, sums: &[Vec<Gather>], dt: f64) {
-        let skin2 = self.skin() * self.skin();
         let inputs = StepInputs {
             params: &self.params,
             solid: &self.solid,
@@ -471,7 +469,7 @@ impl Simulation {
             built: (!self.lists_dirty).then(|| ListsBuilt {
                 at: self.lists.built_at(),
                 wanted: self.lists.wanted(),
-                skin2,
+                escape2: self.lists.escape_distance2(),
             }),
             want_tv: self.kernel == PairKernel::Fast,
             team: &self.team,

@@ -37,7 +37,7 @@ impl VerletLists {
         if pos.len() != self.built_at.len() || self.span.len() != pos.len() {
             return None;
         }
-        let half2 = 0.25 * self.skin * self.skin;
+        let half2 = self.escape_distance2();
         let c = crate::particles::stepper::LIGHT_CHUNK;
         let tasks = team.map(pos.len().div_ceil(c), |k| {
             let mut out = Vec::new();

@@ -312,9 +312,7 @@ impl VerletLists {
             wanted: wants.to_vec(),
             reach,
             skin,
-            overlay: Vec::new(),
-            patched: Vec::new(),
-            any_order_grid: None,
+            ..VerletLists::default()
         }
     }
 
@@ -380,9 +378,7 @@ impl VerletLists {
             wanted: wants.to_vec(),
             reach: in_order.reach,
             skin,
-            overlay: Vec::new(),
-            patched: Vec::new(),
-            any_order_grid: None,
+            ..VerletLists::default()
         }
     }
 
@@ -465,6 +461,12 @@ impl VerletLists {
         n == self.built_at.len()
             && self.span.len() == n
             && escaped.is_some_and(|e| e.len() <= MAX_ESCAPED)
+    }
+
+    /// The squared displacement since the build past which a particle has escaped: half the
+    /// skin, squared.
+    pub fn escape_distance2(&self) -> f64 {
+        0.25 * self.skin * self.skin
     }
 
     /// Positions the lists were built at (saved in checkpoints so that a resumed run rebuilds
