@@ -69,6 +69,8 @@ pub(crate) struct Scratch {
     /// 1 for a packed pair, 0 for the padding up to a whole group of LANES.
     live: [f32; CHUNK],
     fd: [f32; CHUNK],
+    /// 1 where the packed neighbour is solid.
+    solid: [u32; CHUNK],
 }
 
 impl Default for Scratch {
@@ -81,6 +83,7 @@ impl Default for Scratch {
             j: [0; CHUNK],
             live: [0.0; CHUNK],
             fd: [0.0; CHUNK],
+            solid: [0; CHUNK],
         }
     }
 }
@@ -146,7 +149,6 @@ impl FastPairs {
         for chunk in list.chunks(CHUNK) {
             // Pass 1: pack the pairs within R (branch-free: write, then advance or not).
             let mut n = 0;
-            let mut any_solid = false;
             for &j in chunk {
                 let xj = parts.pos[j as usize];
                 let mut d = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
@@ -171,7 +173,7 @@ impl FastPairs {
             }
             for l in 0..n {
                 let j = s.j[l] as usize;
-                any_solid |= parts.phase[j] == Phase::Solid;
+                s.solid[l] = (parts.phase[j] == Phase::Solid) as u32;
                 let [t, vx, vy, vz] = self.tv[j];
                 s.tj[l] = t;
                 s.v[0][l] = vx;
@@ -192,17 +194,9 @@ impl FastPairs {
             }
             // Pass 2: the pair laws and their partial sums, in lanes.
             self.pair_laws(ti, n, s, &mut sums, &mut occupied);
-            // Crust breaking needs the strongest push from a solid neighbour, in list order.
-            if any_solid {
-                for l in 0..n {
-                    let j = s.j[l] as usize;
-                    let fd = s.fd[l] as f64;
-                    if parts.phase[j] == Phase::Solid && fd > g.solid_push {
-                        g.solid_push = fd;
-                        g.solid_j = j as u32;
-                    }
-                }
-            }
+            // Crust breaking needs the strongest push from a solid neighbour, the first in
+            // list order where several push as hard.
+            strongest_solid_push(s, n, g);
         }
         g.occupied |= occupied.iter().fold(0, |a, &b| a | b) as u8;
         // Pass 3: the lanes' partial sums, in lane order, into the f64 sums.
@@ -232,6 +226,31 @@ impl FastPairs {
             return;
         }
         pair_laws_lanes(&self.k, self.same_exp, ti, n, s, sums, occ);
+    }
+}
+
+/// The strongest repulsive push (f_d > 0, eq. 3) of a solid neighbour among the packed
+/// pairs `0..n`, into `g` where it beats the chunks before: what a loop over the pairs in
+/// list order with `if solid && fd > g.solid_push` gives, without its branches. Positive
+/// f32 values order as their bits do, so the maximum is an integer one and vectorises; the
+/// pair that attains it is looked up only when it beats the chunks before.
+#[inline(always)]
+fn strongest_solid_push(s: &Scratch, n: usize, g: &mut Gather) {
+    let key = |l: usize| {
+        let fd = s.fd[l];
+        if s.solid[l] != 0 && fd > 0.0 {
+            fd.to_bits()
+        } else {
+            0
+        }
+    };
+    let best = (0..n).map(key).fold(0, u32::max);
+    let push = f32::from_bits(best) as f64;
+    if best > 0 && push > g.solid_push {
+        if let Some(l) = (0..n).find(|&l| key(l) == best) {
+            g.solid_push = push;
+            g.solid_j = s.j[l];
+        }
     }
 }
 
