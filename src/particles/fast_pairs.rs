@@ -199,15 +199,13 @@ impl FastPairs {
             strongest_solid_push(s, n, g);
         }
         g.occupied |= occupied.iter().fold(0, |a, &b| a | b) as u8;
-        // Pass 3: the lanes' partial sums, in lane order, into the f64 sums.
-        // Lane by lane, every quantity at once: the same order per quantity (0.0 + lane 0 +
-        // lane 1 ...) as a fold, without its nine dependent chains (`[_; 9].map` with a fold
-        // was not inlined: 6 % of a small scene's run).
+        // Pass 3: the lanes' partial sums into the f64 sums, per quantity as a fixed tree
+        // (lanes l and l + 4 first, then (0 + 2) + (1 + 3)), which vectorises: the same for
+        // any thread count, with half the dependent adds of lane-by-lane sums.
         let mut total = [0.0f64; SUMS];
-        for l in 0..LANES {
-            for q in 0..SUMS {
-                total[q] += sums[q][l] as f64;
-            }
+        for (t, lane) in total.iter_mut().zip(&sums) {
+            let a: [f64; 4] = std::array::from_fn(|l| lane[l] as f64 + lane[l + 4] as f64);
+            *t = (a[0] + a[2]) + (a[1] + a[3]);
         }
         for k in 0..3 {
             g.force[k] += total[k];
