@@ -56,6 +56,8 @@ pub(crate) struct FastPairs {
     r2max: f64,
     tv: Vec<[f32; 4]>,
     avx2: bool,
+    /// Pass 1 with AVX-512 ([`pack_avx512`]).
+    avx512: bool,
 }
 
 /// One thread's batch: the packed pairs of pass 1 (offsets in f32, relative to particle i,
@@ -130,6 +132,7 @@ impl FastPairs {
             r2max: p.r_cut * p.r_cut,
             tv,
             avx2: avx2_available(),
+            avx512: avx512_available(),
         }
     }
 
@@ -142,32 +145,12 @@ impl FastPairs {
         s: &mut Scratch,
         g: &mut Gather,
     ) {
-        let xi = parts.pos[i];
         let [ti, ..] = self.tv[i];
         let mut sums = [[0.0f32; LANES]; SUMS];
         let mut occupied = [0u32; LANES];
         for chunk in list.chunks(CHUNK) {
-            // Pass 1: pack the pairs within R (branch-free: write, then advance or not).
-            let mut n = 0;
-            for &j in chunk {
-                let xj = parts.pos[j as usize];
-                let mut d = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
-                let mut r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                let inside = r2 < self.r2max;
-                if r2 <= 1e-24 {
-                    // Coincident: a direction from the ids at r = 1e-12, so f_d / r * d is
-                    // f_d along it (as the exact kernel).
-                    let e = coincident_direction(parts.id[i], parts.id[j as usize]);
-                    d = e.map(|c| c * 1e-12);
-                    r2 = 1e-24;
-                }
-                for k in 0..3 {
-                    s.d[k][n] = d[k] as f32;
-                }
-                s.r2[n] = r2 as f32;
-                s.j[n] = j;
-                n += inside as usize;
-            }
+            // Pass 1: pack the pairs within R.
+            let n = self.pack(parts, i, chunk, s);
             if n == 0 {
                 continue;
             }
@@ -216,6 +199,23 @@ impl FastPairs {
         g.stiffness += total[8];
     }
 
+    /// Pass 1 for one chunk: the candidates within R packed to the front of `s` (offsets,
+    /// r^2 and index); returns how many. With AVX-512 eight candidates at a time (the same
+    /// values: the same f64 operations in the same order, no FMA), else [`pack_scalar`].
+    #[inline(always)]
+    fn pack(&self, parts: &Particles, i: usize, chunk: &[u32], s: &mut Scratch) -> usize {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx512 {
+            // SAFETY: `avx512` is set only where the CPU reports AVX-512 F and VL, and every
+            // index of the lists is below `parts.len()` (`pack_avx512`'s contract).
+            if let Some(n) = unsafe { pack_avx512(&parts.pos, parts.pos[i], self.r2max, chunk, s) }
+            {
+                return n;
+            }
+        }
+        pack_scalar(parts, i, self.r2max, chunk, s)
+    }
+
     fn pair_laws(&self, ti: f32, n: usize, s: &mut Scratch, sums: &mut Sums, occ: &mut Occupied) {
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
@@ -244,11 +244,128 @@ fn strongest_solid_push(s: &Scratch, n: usize, g: &mut Gather) {
     };
     let best = (0..n).map(key).fold(0, u32::max);
     let push = f32::from_bits(best) as f64;
-    if best > 0 && push > g.solid_push {
-        if let Some(l) = (0..n).find(|&l| key(l) == best) {
-            g.solid_push = push;
-            g.solid_j = s.j[l];
+    if best > 0
+        && push > g.solid_push
+        && let Some(l) = (0..n).find(|&l| key(l) == best)
+    {
+        g.solid_push = push;
+        g.solid_j = s.j[l];
+    }
+}
+
+/// Pass 1, scalar: offsets and r^2 in f64 of every candidate, packed to the front where
+/// r < R (branch-free: write, then advance or not). A candidate at the particle's own
+/// position gets a direction from the ids at r = 1e-12, so f_d / r * d is f_d along it (as
+/// the exact kernel).
+#[inline(always)]
+fn pack_scalar(parts: &Particles, i: usize, r2max: f64, chunk: &[u32], s: &mut Scratch) -> usize {
+    let xi = parts.pos[i];
+    let mut n = 0;
+    for &j in chunk {
+        let xj = parts.pos[j as usize];
+        let mut d = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
+        let mut r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let inside = r2 < r2max;
+        if r2 <= 1e-24 {
+            let e = coincident_direction(parts.id[i], parts.id[j as usize]);
+            d = e.map(|c| c * 1e-12);
+            r2 = 1e-24;
         }
+        for k in 0..3 {
+            s.d[k][n] = d[k] as f32;
+        }
+        s.r2[n] = r2 as f32;
+        s.j[n] = j;
+        n += inside as usize;
+    }
+    n
+}
+
+/// Pass 1 with AVX-512 VL, four candidates at a time in 256-bit registers: the positions
+/// gathered, the offsets and r^2 in f64 (the operations of [`pack_scalar`] in its order),
+/// those within R compressed to the front. 512-bit registers are left alone on purpose: on
+/// the build machine, switching between them and pass 2's AVX2 for every particle made
+/// pass 2 six times slower. None where a candidate sits at the particle's position (the
+/// scalar pass gives it its direction).
+///
+/// # Safety
+/// The CPU must have AVX2 and AVX-512 F and VL, and every index in `chunk` must be below
+/// `pos.len()` and below 2^31 / 3.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx512f,avx512vl")]
+unsafe fn pack_avx512(
+    pos: &[[f64; 3]],
+    xi: [f64; 3],
+    r2max: f64,
+    chunk: &[u32],
+    s: &mut Scratch,
+) -> Option<usize> {
+    use std::arch::x86_64::*;
+    debug_assert!(chunk.len() <= CHUNK);
+    debug_assert!(chunk.iter().all(|&j| (j as usize) < pos.len()));
+    let base = pos.as_ptr() as *const f64;
+    let (x, y, z) = (
+        _mm256_set1_pd(xi[0]),
+        _mm256_set1_pd(xi[1]),
+        _mm256_set1_pd(xi[2]),
+    );
+    let (limit, tiny) = (_mm256_set1_pd(r2max), _mm256_set1_pd(1e-24));
+    let zero = _mm256_setzero_pd();
+    let mut n = 0usize;
+    for start in (0..chunk.len()).step_by(4) {
+        let len = (chunk.len() - start).min(4);
+        let valid: __mmask8 = (1u8 << len) - 1;
+        // SAFETY (all below): `start + len <= chunk.len()`, masked lanes are neither loaded
+        // nor gathered, the gathered offsets 3 j + k index `pos` (j < pos.len()), and the
+        // stores write 4 values from `n <= start`, with `start + 4 <= CHUNK`.
+        let j = unsafe { _mm_maskz_loadu_epi32(valid, chunk.as_ptr().add(start) as *const i32) };
+        let j3 = _mm_add_epi32(j, _mm_add_epi32(j, j));
+        let (px, py, pz) = unsafe {
+            (
+                _mm256_mmask_i32gather_pd::<8>(zero, valid, j3, base),
+                _mm256_mmask_i32gather_pd::<8>(zero, valid, j3, base.add(1)),
+                _mm256_mmask_i32gather_pd::<8>(zero, valid, j3, base.add(2)),
+            )
+        };
+        let (dx, dy, dz) = (
+            _mm256_sub_pd(x, px),
+            _mm256_sub_pd(y, py),
+            _mm256_sub_pd(z, pz),
+        );
+        let r2 = _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)),
+            _mm256_mul_pd(dz, dz),
+        );
+        if _mm256_mask_cmp_pd_mask::<_CMP_LE_OQ>(valid, r2, tiny) != 0 {
+            return None;
+        }
+        let inside = _mm256_mask_cmp_pd_mask::<_CMP_LT_OQ>(valid, r2, limit);
+        unsafe {
+            let put = |dst: *mut f32, v: __m256d| {
+                _mm_storeu_ps(dst, _mm_maskz_compress_ps(inside, _mm256_cvtpd_ps(v)))
+            };
+            put(s.d[0].as_mut_ptr().add(n), dx);
+            put(s.d[1].as_mut_ptr().add(n), dy);
+            put(s.d[2].as_mut_ptr().add(n), dz);
+            put(s.r2.as_mut_ptr().add(n), r2);
+            _mm_storeu_si128(
+                s.j.as_mut_ptr().add(n) as *mut __m128i,
+                _mm_maskz_compress_epi32(inside, j),
+            );
+        }
+        n += inside.count_ones() as usize;
+    }
+    Some(n)
+}
+
+fn avx512_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
 }
 
@@ -313,6 +430,9 @@ fn lanes<const SAME_EXP: bool>(
     occ: &mut Occupied,
 ) {
     let ti2 = ti * ti;
+    // Stated, so that the compiler sees every group inside the buffers and vectorises the
+    // lanes without a bounds check per lane (it did not always find it by itself).
+    let n = n.min(CHUNK);
     for group in 0..n.div_ceil(LANES) {
         let base = group * LANES;
         let mut terms = [[0.0f32; LANES]; SUMS];
@@ -531,5 +651,77 @@ mod tests {
         );
         assert_eq!(base_s.fd.map(f32::to_bits), wide_s.fd.map(f32::to_bits));
         assert!(base.iter().flatten().any(|&x| x != 0.0));
+    }
+
+    /// Pass 1 with AVX-512 packs what the scalar pass packs, bit for bit: chunks of 1 to 64
+    /// candidates in shuffled order around a particle far from the origin, about half within
+    /// R, some at r^2 within a few ulps of R^2; and it hands a chunk with a coincident
+    /// candidate to the scalar pass.
+    #[test]
+    fn simd_packing_matches_the_scalar_one() {
+        if !avx512_available() {
+            eprintln!("no AVX-512 on this CPU: only the scalar pass runs");
+            return;
+        }
+        let r2max = 1.5f64 * 1.5;
+        let mut parts = Particles::default();
+        let xi = [1234.5, -987.25, 321.125];
+        parts.push(xi, 1000.0, 0);
+        let mut z = 0x2545_f491_4f6c_dd1du64;
+        let mut unit = || {
+            z ^= z << 13;
+            z ^= z >> 7;
+            z ^= z << 17;
+            (z >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for id in 1..400u64 {
+            let q = if id % 37 == 0 {
+                // On the sphere of radius R, to the rounding of the coordinates.
+                let (a, b) = (unit() * 6.3, unit() * 3.1);
+                let r = 1.5;
+                [
+                    xi[0] + r * b.sin() * a.cos(),
+                    xi[1] + r * b.sin() * a.sin(),
+                    xi[2] + r * b.cos(),
+                ]
+            } else {
+                [0, 1, 2].map(|k| xi[k] + (unit() - 0.5) * 4.0)
+            };
+            parts.push(q, 900.0, id);
+        }
+        let n_all = parts.len() as u32;
+        let mut order: Vec<u32> = (1..n_all).collect();
+        for k in (1..order.len()).rev() {
+            let m = (unit() * (k + 1) as f64) as usize;
+            order.swap(k, m.min(k));
+        }
+        let mut packed_any = 0;
+        for len in 1..=CHUNK {
+            let start = (len * 5) % (order.len() - CHUNK);
+            let chunk = &order[start..start + len];
+            let (mut a, mut b) = (Box::<Scratch>::default(), Box::<Scratch>::default());
+            let n = pack_scalar(&parts, 0, r2max, chunk, &mut a);
+            // SAFETY: AVX-512 F and VL are present (checked above), every index < len.
+            let m = unsafe { pack_avx512(&parts.pos, xi, r2max, chunk, &mut b) };
+            assert_eq!(m, Some(n), "chunk of {len}");
+            for l in 0..n {
+                assert_eq!(a.j[l], b.j[l]);
+                assert_eq!(a.r2[l].to_bits(), b.r2[l].to_bits());
+                for k in 0..3 {
+                    assert_eq!(a.d[k][l].to_bits(), b.d[k][l].to_bits());
+                }
+            }
+            packed_any += n;
+        }
+        assert!(packed_any > 300, "pairs within R packed: {packed_any}");
+        // A candidate at the particle's own position: the scalar pass's direction.
+        parts.push(xi, 900.0, 999);
+        let chunk = [1, 2, n_all, 3];
+        let mut b = Box::<Scratch>::default();
+        // SAFETY: as above.
+        assert_eq!(
+            unsafe { pack_avx512(&parts.pos, xi, r2max, &chunk, &mut b) },
+            None
+        );
     }
 }
