@@ -113,7 +113,8 @@ struct Chunk<'a> {
 }
 
 /// The pass over every particle (see the module docs).
-/// `sums`: the gather's tasks ([`crate::particles::gather::gather`]).
+/// `sums`: the gather's tasks ([`crate::particles::gather::gather`]), each holding its fluid
+/// particles' results in order.
 pub(crate) fn advance(s: &StepInputs, parts: &mut Particles, sums: &[Vec<Gather>]) -> Advanced {
     let n = parts.len();
     let mut keep = vec![true; n];
@@ -205,13 +206,14 @@ fn advance_chunk(
     };
     // Integration, then the constraint: two tight loops over the chunk (one loop doing both
     // per particle ran slower at 1 thread).
+    // The gather's results, one per fluid particle of the chunk, in order.
+    let mut fluid_sums = sums.iter();
     for k in 0..ch.pos.len() {
-        let g = &sums[k];
-        out.k_max = out.k_max.max(g.stiffness);
         let (x, v, t) = (&mut ch.pos[k], &mut ch.vel[k], &mut ch.temp[k]);
         if ch.phase[k] == Phase::Solid {
             cool_solid(s, ch.exposed[k] as u32, ch.contact[k], t);
-        } else {
+        } else if let Some(g) = fluid_sums.next() {
+            out.k_max = out.k_max.max(g.stiffness);
             out.tally.clamps += integrate(s, g, x, v, t) as u64;
             ch.exposed[k] = heat::exposed_octants(g.occupied) as u8;
             ch.contact[k] = g.contact;

@@ -87,8 +87,8 @@ pub(crate) fn coincident_direction(id_i: u64, id_j: u64) -> [f64; 3] {
     [sign * u.cos(), sign * u.sin(), 0.0]
 }
 
-/// The gather of every particle (solid ones get zeros), in tasks of
-/// [`TASK`] particles: element k holds particles `k * TASK..`. `tv`: every particle's T and
+/// The gather of every fluid particle, in tasks of [`TASK`] particles: element k holds the
+/// fluid particles among `k * TASK..`, in order (solid ones gather nothing). `tv`: every particle's T and
 /// v as f32 where the caller has them (the last step's pass), else empty.
 pub(crate) fn gather(
     p: &ModelParams,
@@ -109,15 +109,15 @@ pub(crate) fn gather(
         let range = k * TASK..((k + 1) * TASK).min(n);
         let mut out = Vec::with_capacity(range.len());
         for i in range {
-            let mut g = Gather::default();
             if parts.phase[i] == Phase::Fluid {
+                let mut g = Gather::default();
                 match (&fast, &mut scratch) {
                     (Some(f), Some(s)) => f.lava_pairs(parts, lists.of(i), i, s, &mut g),
                     _ => exact_lava_pairs(p, parts, lists.of(i), i, &mut g),
                 }
                 ground_pairs(p, ground, parts.pos[i], parts.temp[i], &mut g);
+                out.push(g);
             }
-            out.push(g);
         }
         out
     })
