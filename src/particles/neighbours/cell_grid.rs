@@ -9,7 +9,7 @@ pub struct CellGrid {
     cell: f64,
     dims: [usize; 3],
     /// `start[c]..start[c + 1]` are the (sorted) particles of cell c.
-    start: Vec<u32>,
+    pub(super) start: Vec<u32>,
 }
 
 impl CellGrid {
