@@ -358,7 +358,8 @@ unsafe fn pack_avx512(
     Some(n)
 }
 
-fn avx512_available() -> bool {
+/// Whether the CPU has AVX-512 F and VL (also used by the neighbour lists' scan).
+pub(crate) fn avx512_available() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl")

@@ -13,9 +13,11 @@
 
 mod cell_grid;
 mod escaped;
+mod scan;
 
 pub use cell_grid::CellGrid;
 pub use escaped::MAX_ESCAPED;
+use scan::{keep_within, scan_candidates};
 
 use crate::particles::state::retain_flagged;
 use crate::particles::team::Team;
@@ -48,41 +50,6 @@ pub struct VerletLists {
 
 /// The flag of a span into [`VerletLists::overlay`].
 const OVERLAY: u32 = 1 << 31;
-
-/// Appends to `idx` the particles within `reach` of particle i at `pos` (ascending, i
-/// excluded), scanning `grid`. Inlined into the build's loop (called through a reference,
-/// the scan ran 1.3x slower).
-#[inline(always)]
-fn scan_candidates(grid: &CellGrid, pos: &[[f64; 3]], i: usize, reach: f64, idx: &mut Vec<u32>) {
-    let p = pos[i];
-    grid.for_each_row_within(&p, reach, |row| keep_within(pos, p, i, row, reach, idx));
-}
-
-/// Appends to `idx` the particles of `js` (an index range, ascending) within `reach` of
-/// `p`, particle `skip` excluded. Branch-free: every candidate is written, and the end advances
-/// only past those within reach (about 1 in 6 is: a branch per candidate mispredicts often).
-#[inline(always)]
-fn keep_within(
-    pos: &[[f64; 3]],
-    p: [f64; 3],
-    skip: usize,
-    js: std::ops::Range<usize>,
-    reach: f64,
-    idx: &mut Vec<u32>,
-) {
-    let reach2 = reach * reach;
-    let at = idx.len();
-    idx.resize(at + js.len(), 0);
-    let out = &mut idx[at..];
-    let mut kept = 0;
-    for (j, q) in js.clone().zip(&pos[js]) {
-        let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-        let near = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach2;
-        out[kept] = j as u32;
-        kept += (near && j != skip) as usize;
-    }
-    idx.truncate(at + kept);
-}
 
 impl VerletLists {
     /// Builds the lists for particles `pos` (already in cell order for `grid`, whose cells

@@ -1,0 +1,224 @@
+//! The lists' scan: the candidates within reach of a particle among the rows of cells
+//! around it, kept in ascending order, four at a time with AVX-512 VL where the CPU has it
+//! (the same lists: the same f64 test).
+
+use super::CellGrid;
+
+/// Appends to `idx` the particles within `reach` of particle i at `pos` (ascending, i
+/// excluded), scanning `grid`. Inlined into the build's loop (called through a reference,
+/// the scan ran 1.3x slower).
+#[inline(always)]
+pub(super) fn scan_candidates(
+    grid: &CellGrid,
+    pos: &[[f64; 3]],
+    i: usize,
+    reach: f64,
+    idx: &mut Vec<u32>,
+) {
+    let p = pos[i];
+    grid.for_each_row_within(&p, reach, |row| keep_within(pos, p, i, row, reach, idx));
+}
+
+/// Appends to `idx` the particles of `js` (an index range, ascending) within `reach` of
+/// `p`, particle `skip` excluded. Branch-free: every candidate is written, and the end advances
+/// only past those within reach (about 1 in 6 is: a branch per candidate mispredicts often).
+#[inline(always)]
+pub(super) fn keep_within(
+    pos: &[[f64; 3]],
+    p: [f64; 3],
+    skip: usize,
+    js: std::ops::Range<usize>,
+    reach: f64,
+    idx: &mut Vec<u32>,
+) {
+    let reach2 = reach * reach;
+    let at = idx.len();
+    idx.resize(at + js.len(), 0);
+    let out = &mut idx[at..];
+    let mut kept = 0;
+    let mut rest = js.clone();
+    #[cfg(target_arch = "x86_64")]
+    if js.len() >= 4 && crate::particles::fast_pairs::avx512_available() {
+        // SAFETY: AVX-512 F and VL are present, and `js` indexes `pos` (the slice below
+        // panics otherwise).
+        let (k, done) =
+            unsafe { keep_within_avx512(&pos[js.clone()], js.start, p, skip, reach2, out) };
+        kept = k;
+        rest = js.start + done..js.end;
+    }
+    for (j, q) in rest.clone().zip(&pos[rest]) {
+        let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+        let near = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach2;
+        out[kept] = j as u32;
+        kept += (near && j != skip) as usize;
+    }
+    idx.truncate(at + kept);
+}
+
+/// [`keep_within`] for whole groups of four candidates of `row` (the positions of particles
+/// `first..`) with AVX-512 VL in 256-bit registers: the same r^2 (the same f64 operations in
+/// the same order) and test, those kept compressed to the front of `out` in ascending order.
+/// Returns how many were kept and how many candidates were done (a multiple of four).
+///
+/// # Safety
+/// The CPU must have AVX-512 F and VL; `out` must hold `row.len()` entries.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx512f,avx512vl")]
+unsafe fn keep_within_avx512(
+    row: &[[f64; 3]],
+    first: usize,
+    p: [f64; 3],
+    skip: usize,
+    reach2: f64,
+    out: &mut [u32],
+) -> (usize, usize) {
+    use std::arch::x86_64::*;
+    debug_assert!(out.len() >= row.len());
+    let (px, py, pz) = (
+        _mm256_set1_pd(p[0]),
+        _mm256_set1_pd(p[1]),
+        _mm256_set1_pd(p[2]),
+    );
+    let limit = _mm256_set1_pd(reach2);
+    // Four particles are 12 f64 (x0 y0 z0 x1 | y1 z1 x2 y2 | z2 x3 y3 z3): each coordinate's
+    // four values are picked from the first two loads, then the third (indices 4-7 select
+    // from the second operand).
+    let (xa, xb) = (
+        _mm256_setr_epi64x(0, 3, 6, 0),
+        _mm256_setr_epi64x(0, 1, 2, 5),
+    );
+    let (ya, yb) = (
+        _mm256_setr_epi64x(1, 4, 7, 0),
+        _mm256_setr_epi64x(0, 1, 2, 6),
+    );
+    let (za, zb) = (
+        _mm256_setr_epi64x(2, 5, 0, 0),
+        _mm256_setr_epi64x(0, 1, 4, 7),
+    );
+    let groups = row.len() / 4;
+    let base = row.as_ptr() as *const f64;
+    let mut kept = 0usize;
+    for g in 0..groups {
+        // SAFETY: group g's 12 values lie inside `row`; the store writes 4 entries at `kept`,
+        // and `kept <= 4 g`, so it ends within `out` (4 g + 4 <= row.len() <= out.len()).
+        let (a, b, c) = unsafe {
+            let q = base.add(12 * g);
+            (
+                _mm256_loadu_pd(q),
+                _mm256_loadu_pd(q.add(4)),
+                _mm256_loadu_pd(q.add(8)),
+            )
+        };
+        let x = _mm256_permutex2var_pd(_mm256_permutex2var_pd(a, xa, b), xb, c);
+        let y = _mm256_permutex2var_pd(_mm256_permutex2var_pd(a, ya, b), yb, c);
+        let z = _mm256_permutex2var_pd(_mm256_permutex2var_pd(a, za, b), zb, c);
+        let (dx, dy, dz) = (
+            _mm256_sub_pd(px, x),
+            _mm256_sub_pd(py, y),
+            _mm256_sub_pd(pz, z),
+        );
+        let r2 = _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)),
+            _mm256_mul_pd(dz, dz),
+        );
+        let j0 = first + 4 * g;
+        let mut near = _mm256_cmp_pd_mask::<_CMP_LT_OQ>(r2, limit);
+        if (j0..j0 + 4).contains(&skip) {
+            near &= !(1u8 << (skip - j0));
+        }
+        let j = _mm_add_epi32(_mm_set1_epi32(j0 as i32), _mm_setr_epi32(0, 1, 2, 3));
+        unsafe {
+            _mm_storeu_si128(
+                out.as_mut_ptr().add(kept) as *mut __m128i,
+                _mm_maskz_compress_epi32(near, j),
+            )
+        };
+        kept += near.count_ones() as usize;
+    }
+    (kept, 4 * groups)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scatter(seed: u64, n: usize, size: [f64; 3]) -> (Vec<[f64; 3]>, impl FnMut() -> f64) {
+        let mut z = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        let mut unit = move || {
+            z ^= z << 13;
+            z ^= z >> 7;
+            z ^= z << 17;
+            (z >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let pos = (0..n)
+            .map(|_| [unit() * size[0], unit() * size[1], unit() * size[2]])
+            .collect();
+        (pos, unit)
+    }
+
+    /// The AVX-512 scan keeps what the scalar test keeps, in the same order: rows of 0 to 40
+    /// particles, the particle itself inside the row or not, and points within a few ulps of
+    /// the reach.
+    #[test]
+    fn simd_scan_keeps_what_the_scalar_one_keeps() {
+        if !crate::particles::fast_pairs::avx512_available() {
+            eprintln!("no AVX-512 on this CPU: only the scalar scan runs");
+            return;
+        }
+        let (mut pos, mut unit) = scatter(7, 600, [6.0, 6.0, 6.0]);
+        let reach = 1.8;
+        // Points at the reach from particle 0, to the rounding of the coordinates.
+        for k in 0..40 {
+            let a = k as f64 * 0.37;
+            pos[100 + 7 * k] = [
+                pos[0][0] + reach * a.cos() * 0.6,
+                pos[0][1] + reach * a.sin() * 0.6,
+                pos[0][2] + reach * 0.8,
+            ];
+        }
+        let mut kept_any = 0;
+        for trial in 0..400 {
+            let len = trial % 41;
+            let start = (unit() * (pos.len() - len) as f64) as usize;
+            let i = if trial % 3 == 0 { start + len / 2 } else { 0 };
+            let p = pos[i];
+            let want: Vec<u32> = (start..start + len)
+                .filter(|&j| {
+                    let q = pos[j];
+                    let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                    d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach * reach && j != i
+                })
+                .map(|j| j as u32)
+                .collect();
+            let mut out = vec![0u32; len];
+            // SAFETY: AVX-512 F and VL are present (checked above); `out` holds `len`.
+            let (kept, done) = unsafe {
+                keep_within_avx512(
+                    &pos[start..start + len],
+                    start,
+                    p,
+                    i,
+                    reach * reach,
+                    &mut out,
+                )
+            };
+            assert_eq!(done, len / 4 * 4);
+            let simd_part: Vec<u32> = want
+                .iter()
+                .copied()
+                .filter(|&j| (j as usize) < start + done)
+                .collect();
+            assert_eq!(
+                &out[..kept],
+                &simd_part[..],
+                "row {start}..+{len}, particle {i}"
+            );
+            let mut idx = vec![99];
+            keep_within(&pos, p, i, start..start + len, reach, &mut idx);
+            assert_eq!(idx[0], 99);
+            assert_eq!(&idx[1..], &want[..]);
+            kept_any += kept;
+        }
+        assert!(kept_any > 100, "candidates kept: {kept_any}");
+    }
+}
