@@ -206,7 +206,12 @@ fn advance_chunk(
     };
     // Integration, then the constraint: two tight loops over the chunk (one loop doing both
     // per particle ran slower at 1 thread).
-    // The gather's results, one per fluid particle of the chunk, in order.
+    // The gather's results, one per fluid particle of the chunk, in order (the phases have
+    // not changed since the gather).
+    debug_assert_eq!(
+        sums.len(),
+        ch.phase.iter().filter(|&&ph| ph == Phase::Fluid).count()
+    );
     let mut fluid_sums = sums.iter();
     for k in 0..ch.pos.len() {
         let (x, v, t) = (&mut ch.pos[k], &mut ch.vel[k], &mut ch.temp[k]);

@@ -17,6 +17,7 @@
 
 use crate::particles::gather::{Gather, coincident_direction};
 use crate::particles::params::ModelParams;
+use crate::particles::simd::{avx2_available, avx512_available};
 use crate::particles::state::{Particles, Phase};
 use crate::particles::team::Team;
 
@@ -200,7 +201,7 @@ impl FastPairs {
     }
 
     /// Pass 1 for one chunk: the candidates within R packed to the front of `s` (offsets,
-    /// r^2 and index); returns how many. With AVX-512 eight candidates at a time (the same
+    /// r^2 and index); returns how many. With AVX-512 four candidates at a time (the same
     /// values: the same f64 operations in the same order, no FMA), else [`pack_scalar`].
     #[inline(always)]
     fn pack(&self, parts: &Particles, i: usize, chunk: &[u32], s: &mut Scratch) -> usize {
@@ -300,6 +301,7 @@ unsafe fn pack_avx512(
     chunk: &[u32],
     s: &mut Scratch,
 ) -> Option<usize> {
+    use crate::particles::simd::offsets_and_r2;
     use std::arch::x86_64::*;
     debug_assert!(chunk.len() <= CHUNK);
     debug_assert!(chunk.iter().all(|&j| (j as usize) < pos.len()));
@@ -327,15 +329,7 @@ unsafe fn pack_avx512(
                 _mm256_mmask_i32gather_pd::<8>(zero, valid, j3, base.add(2)),
             )
         };
-        let (dx, dy, dz) = (
-            _mm256_sub_pd(x, px),
-            _mm256_sub_pd(y, py),
-            _mm256_sub_pd(z, pz),
-        );
-        let r2 = _mm256_add_pd(
-            _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)),
-            _mm256_mul_pd(dz, dz),
-        );
+        let ([dx, dy, dz], r2) = offsets_and_r2([x, y, z], [px, py, pz]);
         if _mm256_mask_cmp_pd_mask::<_CMP_LE_OQ>(valid, r2, tiny) != 0 {
             return None;
         }
@@ -356,29 +350,6 @@ unsafe fn pack_avx512(
         n += inside.count_ones() as usize;
     }
     Some(n)
-}
-
-/// Whether the CPU has AVX-512 F and VL (also used by the neighbour lists' scan).
-pub(crate) fn avx512_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
-fn avx2_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
 }
 
 type Sums = [[f32; LANES]; SUMS];

@@ -88,8 +88,8 @@ pub(crate) fn coincident_direction(id_i: u64, id_j: u64) -> [f64; 3] {
 }
 
 /// The gather of every fluid particle, in tasks of [`TASK`] particles: element k holds the
-/// fluid particles among `k * TASK..`, in order (solid ones gather nothing). `tv`: every particle's T and
-/// v as f32 where the caller has them (the last step's pass), else empty.
+/// fluid particles among `k * TASK..`, in order (solid ones gather nothing). `tv`: every
+/// particle's T and v as f32 where the caller has them (the last step's pass), else empty.
 pub(crate) fn gather(
     p: &ModelParams,
     parts: &Particles,

@@ -8,8 +8,8 @@
 //! `dormant` (solid lava out of the lava's reach), `ground` (virtual ground particles,
 //! lazily), `stepper` (a step's stages), `advance` (the integration, the ground constraint
 //! and solidification, one parallel pass), `team` (the threads of the step's parallel
-//! loops), `vents` (emission), `block` (the benchmark
-//! scene).
+//! loops), `simd` (CPU feature checks and what the SIMD paths share), `vents` (emission),
+//! `block` (the benchmark scene).
 
 // Three-component vector arithmetic reads best as index loops.
 #![allow(clippy::needless_range_loop)]
@@ -24,6 +24,7 @@ pub mod ground;
 pub mod heat;
 pub mod neighbours;
 pub mod params;
+pub(crate) mod simd;
 pub mod state;
 pub mod stepper;
 pub mod team;

@@ -275,7 +275,11 @@ mod tests {
 
     /// A deterministic scatter of `n` points in the box `0..size`, and the generator for
     /// more pseudo-random numbers in [0, 1).
-    fn scatter(seed: u64, n: usize, size: [f64; 3]) -> (Vec<[f64; 3]>, impl FnMut() -> f64) {
+    pub(super) fn scatter(
+        seed: u64,
+        n: usize,
+        size: [f64; 3],
+    ) -> (Vec<[f64; 3]>, impl FnMut() -> f64) {
         let mut s = seed;
         let mut next = move || {
             s = s

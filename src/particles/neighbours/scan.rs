@@ -3,6 +3,7 @@
 //! (the same lists: the same f64 test).
 
 use super::CellGrid;
+use crate::particles::simd::avx512_available;
 
 /// Appends to `idx` the particles within `reach` of particle i at `pos` (ascending, i
 /// excluded), scanning `grid`. Inlined into the build's loop (called through a reference,
@@ -38,7 +39,7 @@ pub(super) fn keep_within(
     let mut kept = 0;
     let mut rest = js.clone();
     #[cfg(target_arch = "x86_64")]
-    if js.len() >= 4 && crate::particles::fast_pairs::avx512_available() {
+    if js.len() >= 4 && avx512_available() {
         // SAFETY: AVX-512 F and VL are present, and `js` indexes `pos` (the slice below
         // panics otherwise).
         let (k, done) =
@@ -72,6 +73,7 @@ unsafe fn keep_within_avx512(
     reach2: f64,
     out: &mut [u32],
 ) -> (usize, usize) {
+    use crate::particles::simd::offsets_and_r2;
     use std::arch::x86_64::*;
     debug_assert!(out.len() >= row.len());
     let (px, py, pz) = (
@@ -112,15 +114,7 @@ unsafe fn keep_within_avx512(
         let x = _mm256_permutex2var_pd(_mm256_permutex2var_pd(a, xa, b), xb, c);
         let y = _mm256_permutex2var_pd(_mm256_permutex2var_pd(a, ya, b), yb, c);
         let z = _mm256_permutex2var_pd(_mm256_permutex2var_pd(a, za, b), zb, c);
-        let (dx, dy, dz) = (
-            _mm256_sub_pd(px, x),
-            _mm256_sub_pd(py, y),
-            _mm256_sub_pd(pz, z),
-        );
-        let r2 = _mm256_add_pd(
-            _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)),
-            _mm256_mul_pd(dz, dz),
-        );
+        let (_, r2) = offsets_and_r2([px, py, pz], [x, y, z]);
         let j0 = first + 4 * g;
         let mut near = _mm256_cmp_pd_mask::<_CMP_LT_OQ>(r2, limit);
         if (j0..j0 + 4).contains(&skip) {
@@ -140,28 +134,15 @@ unsafe fn keep_within_avx512(
 
 #[cfg(test)]
 mod tests {
+    use super::super::tests::scatter;
     use super::*;
-
-    fn scatter(seed: u64, n: usize, size: [f64; 3]) -> (Vec<[f64; 3]>, impl FnMut() -> f64) {
-        let mut z = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
-        let mut unit = move || {
-            z ^= z << 13;
-            z ^= z >> 7;
-            z ^= z << 17;
-            (z >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let pos = (0..n)
-            .map(|_| [unit() * size[0], unit() * size[1], unit() * size[2]])
-            .collect();
-        (pos, unit)
-    }
 
     /// The AVX-512 scan keeps what the scalar test keeps, in the same order: rows of 0 to 40
     /// particles, the particle itself inside the row or not, and points within a few ulps of
     /// the reach.
     #[test]
     fn simd_scan_keeps_what_the_scalar_one_keeps() {
-        if !crate::particles::fast_pairs::avx512_available() {
+        if !avx512_available() {
             eprintln!("no AVX-512 on this CPU: only the scalar scan runs");
             return;
         }

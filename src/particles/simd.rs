@@ -1,0 +1,51 @@
+//! What the SIMD paths of the particle stage share: which instruction sets the CPU has
+//! (checked at run time, so one build runs everywhere), and the offsets and r^2 of four
+//! points at a time in f64 with the scalar code's operations in its order (no FMA), so that
+//! a SIMD path keeps or drops exactly the pairs the scalar one does.
+
+/// Whether the CPU has AVX2.
+pub(crate) fn avx2_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Whether the CPU has AVX-512 F and VL.
+pub(crate) fn avx512_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The offsets d = p - q of four points q (x, y, z lanes) from p (broadcast), and
+/// r^2 = (dx dx + dy dy) + dz dz: `[p[0] - q[0], ...]` and `d[0] * d[0] + d[1] * d[1] +
+/// d[2] * d[2]` of the scalar code, lane by lane, with the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+pub(crate) fn offsets_and_r2(
+    p: [std::arch::x86_64::__m256d; 3],
+    q: [std::arch::x86_64::__m256d; 3],
+) -> ([std::arch::x86_64::__m256d; 3], std::arch::x86_64::__m256d) {
+    use std::arch::x86_64::*;
+    let d = [
+        _mm256_sub_pd(p[0], q[0]),
+        _mm256_sub_pd(p[1], q[1]),
+        _mm256_sub_pd(p[2], q[2]),
+    ];
+    let r2 = _mm256_add_pd(
+        _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
+        _mm256_mul_pd(d[2], d[2]),
+    );
+    (d, r2)
+}
