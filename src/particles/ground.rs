@@ -9,6 +9,8 @@
 
 use rayon::prelude::*;
 
+use crate::particles::team::Team;
+
 use crate::terrain::Heightfield;
 
 const TILE: usize = 32;
@@ -132,20 +134,59 @@ impl GroundModel {
     pub fn ensure_tiles<'a>(&mut self, points: impl Iterator<Item = &'a [f64; 3]>, radius: f64) {
         let mut missing = Vec::new();
         for p in points {
-            let (Some((i0, i1)), Some((j0, j1))) = (
-                self.lattice_range(p[0] - radius, p[0] + radius, self.nx),
-                self.lattice_range(p[1] - radius, p[1] + radius, self.ny),
-            ) else {
-                continue;
-            };
-            for tj in j0 / TILE..=j1 / TILE {
-                for ti in i0 / TILE..=i1 / TILE {
-                    let t = tj * self.tiles_x + ti;
-                    if self.tiles[t].is_none() && !missing.contains(&t) {
-                        missing.push(t);
-                    }
+            self.add_missing(p, radius, &mut missing);
+        }
+        self.build_tiles(&missing);
+    }
+
+    /// [`GroundModel::ensure_tiles`] for the points `pos[i]` with `which(i)`, looked up on
+    /// `team` (a rebuild passes every fluid particle).
+    pub fn ensure_tiles_on(
+        &mut self,
+        pos: &[[f64; 3]],
+        which: impl Fn(usize) -> bool + Sync,
+        radius: f64,
+        team: &Team,
+    ) {
+        let c = crate::particles::stepper::LIGHT_CHUNK;
+        let found = team.map(pos.len().div_ceil(c), |k| {
+            let mut missing = Vec::new();
+            for i in k * c..((k + 1) * c).min(pos.len()) {
+                if which(i) {
+                    self.add_missing(&pos[i], radius, &mut missing);
                 }
             }
+            missing
+        });
+        let mut missing: Vec<usize> = found.concat();
+        missing.sort_unstable();
+        missing.dedup();
+        self.build_tiles(&missing);
+    }
+
+    /// Adds to `missing` the tiles not built yet that lattice points within `radius` of `p`
+    /// lie in.
+    #[inline]
+    fn add_missing(&self, p: &[f64; 3], radius: f64, missing: &mut Vec<usize>) {
+        let (Some((i0, i1)), Some((j0, j1))) = (
+            self.lattice_range(p[0] - radius, p[0] + radius, self.nx),
+            self.lattice_range(p[1] - radius, p[1] + radius, self.ny),
+        ) else {
+            return;
+        };
+        for tj in j0 / TILE..=j1 / TILE {
+            for ti in i0 / TILE..=i1 / TILE {
+                let t = tj * self.tiles_x + ti;
+                if self.tiles[t].is_none() && !missing.contains(&t) {
+                    missing.push(t);
+                }
+            }
+        }
+    }
+
+    fn build_tiles(&mut self, missing: &[usize]) {
+        if missing.is_empty() {
+            return;
         }
         let built: Vec<(usize, Tile)> = missing
             .par_iter()

@@ -1,5 +1,6 @@
 //! Lava particles as parallel arrays (salva's layout): one `Vec` per property, same index.
 
+use crate::particles::team::Team;
 use serde::{Deserialize, Serialize};
 
 /// Whether a particle integrates (fluid) or is frozen into the deposit (solid).
@@ -104,18 +105,30 @@ impl Particles {
 
     /// Reorders every array by `order` (new index k holds old index order[k]).
     pub fn permute(&mut self, order: &[u32]) {
+        self.permute_on(order, &Team::new(1));
+    }
+
+    /// [`Particles::permute`], one array per task of `team` (the largest first).
+    pub fn permute_on(&mut self, order: &[u32], team: &Team) {
         fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
             let old = std::mem::take(v);
             v.extend(order.iter().map(|&i| old[i as usize]));
         }
-        apply(&mut self.pos, order);
-        apply(&mut self.vel, order);
-        apply(&mut self.temp, order);
-        apply(&mut self.phase, order);
-        apply(&mut self.slow_steps, order);
-        apply(&mut self.exposed, order);
-        apply(&mut self.contact, order);
-        apply(&mut self.id, order);
+        let tasks: Vec<Box<dyn FnOnce() + Send + '_>> = vec![
+            Box::new(|| apply(&mut self.pos, order)),
+            Box::new(|| apply(&mut self.vel, order)),
+            Box::new(|| {
+                apply(&mut self.temp, order);
+                apply(&mut self.phase, order);
+            }),
+            Box::new(|| {
+                apply(&mut self.id, order);
+                apply(&mut self.slow_steps, order);
+                apply(&mut self.exposed, order);
+                apply(&mut self.contact, order);
+            }),
+        ];
+        team.map_items(tasks, |_, task| task());
     }
 
     /// Number of solid particles.
@@ -135,6 +148,33 @@ impl Particles {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The permutation on a team is the serial one, array by array.
+    #[test]
+    fn permuting_on_a_team_is_the_serial_permutation() {
+        let mut p = Particles::default();
+        for i in 0..1000u64 {
+            p.push([i as f64, -(i as f64), 0.5], 3.0 * i as f64, 10 * i);
+            p.vel[i as usize] = [0.25 * i as f64, 1.0, 2.0];
+            p.slow_steps[i as usize] = i as u32 % 7;
+            p.phase[i as usize] = if i % 3 == 0 {
+                Phase::Solid
+            } else {
+                Phase::Fluid
+            };
+        }
+        let order: Vec<u32> = (0..1000u32).map(|k| (k * 617) % 1000).collect();
+        let (mut a, mut b) = (p.clone(), p);
+        a.permute(&order);
+        b.permute_on(&order, &Team::new(2));
+        assert_eq!(a.pos, b.pos);
+        assert_eq!(a.vel, b.vel);
+        assert_eq!(a.temp, b.temp);
+        assert_eq!(a.phase, b.phase);
+        assert_eq!(a.slow_steps, b.slow_steps);
+        assert_eq!(a.id, b.id);
+        assert_eq!(a.id[1], 6170);
+    }
 
     #[test]
     fn retain_and_permute_keep_arrays_parallel() {

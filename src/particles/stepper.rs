@@ -301,16 +301,7 @@ impl Simulation {
         self.build_lists(reach);
         // Solid lava out of every fluid particle's reach is set aside, in batches: each
         // batch re-sorts the dormant store, so a batch is at least an eighth of it.
-        let n = self.particles.len();
-        let mut active = vec![false; n];
-        for i in 0..n {
-            if self.particles.phase[i] == Phase::Fluid {
-                active[i] = true;
-                for &j in self.lists.of(i) {
-                    active[j as usize] = true;
-                }
-            }
-        }
+        let active = self.active_particles();
         let idle = active.iter().filter(|a| !**a).count();
         if idle > 0 && idle >= self.dormant_batch.max(self.dormant.len() / 8) {
             let out = self.particles.split_off_where(&active);
@@ -320,6 +311,26 @@ impl Simulation {
         self.lists_dirty = false;
         self.counters.list_builds += 1;
         Vec::new()
+    }
+
+    /// Flags the fluid particles and every particle in a fluid particle's list, on the team
+    /// (each flag is only ever set, so the result does not depend on who set it first).
+    fn active_particles(&self) -> Vec<bool> {
+        use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
+        let (parts, n) = (&self.particles, self.particles.len());
+        let active: Vec<AtomicBool> = (0..n).map(|_| AtomicBool::new(false)).collect();
+        let c = LIGHT_CHUNK;
+        self.team.run(n.div_ceil(c), &|k| {
+            for i in k * c..((k + 1) * c).min(n) {
+                if parts.phase[i] == Phase::Fluid {
+                    active[i].store(true, Relaxed);
+                    for &j in self.lists.of(i) {
+                        active[j as usize].store(true, Relaxed);
+                    }
+                }
+            }
+        });
+        active.into_iter().map(AtomicBool::into_inner).collect()
     }
 
     /// Patches the lists for the escaped particles `escaped` (see
@@ -346,17 +357,11 @@ impl Simulation {
 
     fn build_lists(&mut self, reach: f64) {
         let parts = &self.particles;
-        self.ground.ensure_tiles(
-            parts
-                .pos
-                .iter()
-                .zip(&parts.phase)
-                .filter(|(_, ph)| **ph == Phase::Fluid)
-                .map(|(x, _)| x),
-            reach,
-        );
-        let (grid, order) = CellGrid::build(&self.particles.pos, reach);
-        self.particles.permute(&order);
+        let fluid = |i: usize| parts.phase[i] == Phase::Fluid;
+        self.ground
+            .ensure_tiles_on(&parts.pos, fluid, reach, &self.team);
+        let (grid, order) = CellGrid::build_on(&self.particles.pos, reach, &self.team);
+        self.particles.permute_on(&order, &self.team);
         let wants: Vec<bool> = self
             .particles
             .phase

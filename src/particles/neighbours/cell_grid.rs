@@ -2,6 +2,11 @@
 //! box, built by a counting sort (the order it returns puts the particles into cell order),
 //! and the scans of the 27 cells around a point.
 
+use crate::particles::team::Team;
+
+/// Particles per task of the parallel parts of [`CellGrid::build_on`].
+const KEY_CHUNK: usize = 8192;
+
 /// A uniform grid of cells at least `R` wide over the particles.
 #[derive(Clone, Debug, Default)]
 pub struct CellGrid {
@@ -16,16 +21,34 @@ impl CellGrid {
     /// Builds the grid for `pos` with cells of at least `radius`, and returns the order that
     /// sorts the particles by cell (stable: equal cells keep their order).
     pub fn build(pos: &[[f64; 3]], radius: f64) -> (CellGrid, Vec<u32>) {
+        CellGrid::build_on(pos, radius, &Team::new(1))
+    }
+
+    /// [`CellGrid::build`] with the bounding box and the cell keys computed on `team` (the
+    /// same grid and order for any thread count: minima, maxima and keys are exact).
+    pub fn build_on(pos: &[[f64; 3]], radius: f64, team: &Team) -> (CellGrid, Vec<u32>) {
         let n = pos.len();
         if n == 0 {
             return (CellGrid::default(), Vec::new());
         }
+        let chunks: Vec<&[[f64; 3]]> = pos.chunks(KEY_CHUNK).collect();
+        let boxes = team.map(chunks.len(), |c| {
+            let mut lo = [f64::INFINITY; 3];
+            let mut hi = [f64::NEG_INFINITY; 3];
+            for p in chunks[c] {
+                for k in 0..3 {
+                    lo[k] = lo[k].min(p[k]);
+                    hi[k] = hi[k].max(p[k]);
+                }
+            }
+            (lo, hi)
+        });
         let mut lo = [f64::INFINITY; 3];
         let mut hi = [f64::NEG_INFINITY; 3];
-        for p in pos {
+        for (l, h) in boxes {
             for k in 0..3 {
-                lo[k] = lo[k].min(p[k]);
-                hi[k] = hi[k].max(p[k]);
+                lo[k] = lo[k].min(l[k]);
+                hi[k] = hi[k].max(h[k]);
             }
         }
         // Grow the cells when the box would need far more cells than particles.
@@ -43,21 +66,33 @@ impl CellGrid {
             origin: lo,
             cell,
             dims,
-            start: vec![0; dims[0] * dims[1] * dims[2] + 1],
+            start: Vec::new(),
         };
-        let keys: Vec<u32> = pos.iter().map(|p| grid.key(p) as u32).collect();
+        let mut keys = vec![0u32; n];
+        let tasks: Vec<&mut [u32]> = keys.chunks_mut(KEY_CHUNK).collect();
+        team.map_items(tasks, |c, out| {
+            for (o, p) in out.iter_mut().zip(chunks[c]) {
+                *o = grid.key(p) as u32;
+            }
+        });
+        // A counting sort: counts per cell, their running sums (the end of each cell), then
+        // the particles placed from the last one down, each cell's end moving to its start.
+        let cells = dims[0] * dims[1] * dims[2];
+        let mut start = vec![0u32; cells + 1];
         for &k in &keys {
-            grid.start[k as usize + 1] += 1;
+            start[k as usize] += 1;
         }
-        for c in 1..grid.start.len() {
-            grid.start[c] += grid.start[c - 1];
+        for c in 1..cells {
+            start[c] += start[c - 1];
         }
-        let mut fill = grid.start.clone();
+        start[cells] = n as u32;
         let mut order = vec![0u32; n];
-        for (i, &k) in keys.iter().enumerate() {
-            order[fill[k as usize] as usize] = i as u32;
-            fill[k as usize] += 1;
+        for (i, &k) in keys.iter().enumerate().rev() {
+            let s = &mut start[k as usize];
+            *s -= 1;
+            order[*s as usize] = i as u32;
         }
+        grid.start = start;
         (grid, order)
     }
 
@@ -195,6 +230,51 @@ impl CellGrid {
                     f(s..e);
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The counting sort on a team gives the serial grid and order, and that order is a
+    /// stable sort by cell: over several tasks' worth of points, many per cell, some at the
+    /// same place.
+    #[test]
+    fn the_sort_is_stable_by_cell_and_the_same_on_any_team() {
+        let mut z = 0x9e37_79b9_7f4a_7c15u64;
+        let mut unit = || {
+            z ^= z << 13;
+            z ^= z >> 7;
+            z ^= z << 17;
+            (z >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut pos: Vec<[f64; 3]> = (0..3 * KEY_CHUNK + 77)
+            .map(|_| [unit() * 40.0 - 7.0, unit() * 25.0 + 1000.0, unit() * 6.0])
+            .collect();
+        for k in 0..50 {
+            pos[7 * k + 3] = pos[11 * k];
+        }
+        let (a, order) = CellGrid::build(&pos, 1.5);
+        let (b, order_b) = CellGrid::build_on(&pos, 1.5, &Team::new(2));
+        assert_eq!(order, order_b);
+        assert_eq!((a.origin, a.cell, a.dims), (b.origin, b.cell, b.dims));
+        assert_eq!(a.start, b.start);
+        let mut seen = order.clone();
+        seen.sort_unstable();
+        assert!(seen.iter().enumerate().all(|(k, &i)| i as usize == k));
+        let cells = a.dims.iter().product::<usize>();
+        assert_eq!(a.start.len(), cells + 1);
+        assert_eq!(a.start[cells] as usize, pos.len());
+        for c in 0..cells {
+            for &i in &order[a.start[c] as usize..a.start[c + 1] as usize] {
+                assert_eq!(a.key(&pos[i as usize]), c);
+            }
+        }
+        for w in order.windows(2) {
+            let (ka, kb) = (a.key(&pos[w[0] as usize]), a.key(&pos[w[1] as usize]));
+            assert!(ka < kb || (ka == kb && w[0] < w[1]), "not stable at {w:?}");
         }
     }
 }
