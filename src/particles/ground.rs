@@ -358,6 +358,58 @@ mod tests {
         }
         assert!(brute > 0, "some ground within reach");
         assert_eq!(within, brute, "the skip loses no point within the radius");
+        // Random points over the incline, at and above the surface: the points visited that
+        // lie within the radius (the caller's test) are exactly those a scan of the whole
+        // lattice finds.
+        let mut z = 0x2545_f491_4f6c_dd1du64;
+        let mut unit = || {
+            z ^= z << 13;
+            z ^= z >> 7;
+            z ^= z << 17;
+            (z >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let r2 = 1.5 * 1.5;
+        let d2 = |a: &[f64; 3], b: &[f64; 3]| {
+            let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+            d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+        };
+        let mut found = 0;
+        for k in 0..300 {
+            let (x, y) = (5.0 + 40.0 * unit(), 5.0 + 40.0 * unit());
+            // Every tenth on a lattice point, where points sit at exactly the radius.
+            let (x, y) = if k % 10 == 0 {
+                ((x * 2.0).round() / 2.0, (y * 2.0).round() / 2.0)
+            } else {
+                (x, y)
+            };
+            let q = [x, y, g.surface(x, y).expect("inside") + 1.6 * unit()];
+            g.ensure_tiles(std::iter::once(&q), 1.5);
+            let mut near = Vec::new();
+            g.for_each_near(&q, 1.5, |l| {
+                if d2(&l, &q) < r2 {
+                    near.push(l);
+                }
+            });
+            let mut brute = Vec::new();
+            for j in 0..g.ny {
+                for i in 0..g.nx {
+                    let (lx, ly) = (i as f64 * 0.5, j as f64 * 0.5);
+                    let Some(lz) = g.surface(lx, ly) else {
+                        continue;
+                    };
+                    let l = [lx, ly, lz as f32 as f64];
+                    if d2(&l, &q) < r2 {
+                        brute.push(l);
+                    }
+                }
+            }
+            let key = |l: &[f64; 3]| (l[1].to_bits(), l[0].to_bits());
+            near.sort_by_key(key);
+            brute.sort_by_key(key);
+            assert_eq!(near, brute, "at {q:?}");
+            found += near.len();
+        }
+        assert!(found > 300 * 5, "lattice points within reach: {found}");
         // Model <-> map.
         let (mx, my) = g.to_map(1.0, 2.0);
         assert_eq!(g.from_map(mx, my), (1.0, 2.0));
