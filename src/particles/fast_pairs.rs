@@ -639,13 +639,7 @@ mod tests {
         let mut parts = Particles::default();
         let xi = [1234.5, -987.25, 321.125];
         parts.push(xi, 1000.0, 0);
-        let mut z = 0x2545_f491_4f6c_dd1du64;
-        let mut unit = || {
-            z ^= z << 13;
-            z ^= z >> 7;
-            z ^= z << 17;
-            (z >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut unit = crate::particles::unit_stream(0x2545_f491_4f6c_dd1du64);
         for id in 1..400u64 {
             let q = if id % 37 == 0 {
                 // On the sphere of radius R, to the rounding of the coordinates.

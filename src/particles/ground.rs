@@ -10,7 +10,6 @@
 use rayon::prelude::*;
 
 use crate::particles::team::Team;
-
 use crate::terrain::Heightfield;
 
 const TILE: usize = 32;
@@ -129,6 +128,15 @@ impl GroundModel {
         (a <= b).then_some((a, b))
     }
 
+    /// The lattice index ranges (i, then j) of the box `p +- radius` in x and y, clamped to
+    /// the lattice; None where it holds no lattice point.
+    fn lattice_box(&self, p: &[f64; 3], radius: f64) -> Option<((usize, usize), (usize, usize))> {
+        Some((
+            self.lattice_range(p[0] - radius, p[0] + radius, self.nx)?,
+            self.lattice_range(p[1] - radius, p[1] + radius, self.ny)?,
+        ))
+    }
+
     /// Makes sure the tiles that lattice points within `radius` of `points` need exist.
     /// Serial bookkeeping, parallel filling; tiles are pure functions of the DEM.
     pub fn ensure_tiles<'a>(&mut self, points: impl Iterator<Item = &'a [f64; 3]>, radius: f64) {
@@ -168,10 +176,7 @@ impl GroundModel {
     /// lie in.
     #[inline]
     fn add_missing(&self, p: &[f64; 3], radius: f64, missing: &mut Vec<usize>) {
-        let (Some((i0, i1)), Some((j0, j1))) = (
-            self.lattice_range(p[0] - radius, p[0] + radius, self.nx),
-            self.lattice_range(p[1] - radius, p[1] + radius, self.ny),
-        ) else {
+        let Some(((i0, i1), (j0, j1))) = self.lattice_box(p, radius) else {
             return;
         };
         for tj in j0 / TILE..=j1 / TILE {
@@ -232,10 +237,7 @@ impl GroundModel {
     #[inline]
     pub fn for_each_near(&self, p: &[f64; 3], radius: f64, mut f: impl FnMut([f64; 3])) {
         let floor = p[2] - radius - 1e-9 * (1.0 + p[2].abs() + radius);
-        let (Some((i0, i1)), Some((j0, j1))) = (
-            self.lattice_range(p[0] - radius, p[0] + radius, self.nx),
-            self.lattice_range(p[1] - radius, p[1] + radius, self.ny),
-        ) else {
+        let Some(((i0, i1), (j0, j1))) = self.lattice_box(p, radius) else {
             return;
         };
         for tj in j0 / TILE..=j1 / TILE {
@@ -361,13 +363,7 @@ mod tests {
         // Random points over the incline, at and above the surface: the points visited that
         // lie within the radius (the caller's test) are exactly those a scan of the whole
         // lattice finds.
-        let mut z = 0x2545_f491_4f6c_dd1du64;
-        let mut unit = || {
-            z ^= z << 13;
-            z ^= z >> 7;
-            z ^= z << 17;
-            (z >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut unit = crate::particles::unit_stream(0x2545_f491_4f6c_dd1du64);
         let r2 = 1.5 * 1.5;
         let d2 = |a: &[f64; 3], b: &[f64; 3]| {
             let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];

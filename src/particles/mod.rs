@@ -35,3 +35,15 @@ pub use params::{GroundParams, ModelParams, SolidParams};
 pub use state::{Particles, Phase};
 pub use stepper::{Counters, SimState, Simulation, TimeStep};
 pub use vents::{Emitter, Schedule, VentShape};
+
+/// A xorshift stream of pseudo-random numbers in [0, 1) from `seed` (non-zero), for tests.
+#[cfg(test)]
+pub(crate) fn unit_stream(seed: u64) -> impl FnMut() -> f64 {
+    let mut z = seed;
+    move || {
+        z ^= z << 13;
+        z ^= z >> 7;
+        z ^= z << 17;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+}

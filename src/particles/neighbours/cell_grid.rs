@@ -243,13 +243,7 @@ mod tests {
     /// same place.
     #[test]
     fn the_sort_is_stable_by_cell_and_the_same_on_any_team() {
-        let mut z = 0x9e37_79b9_7f4a_7c15u64;
-        let mut unit = || {
-            z ^= z << 13;
-            z ^= z >> 7;
-            z ^= z << 17;
-            (z >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut unit = crate::particles::unit_stream(0x9e37_79b9_7f4a_7c15u64);
         let mut pos: Vec<[f64; 3]> = (0..3 * KEY_CHUNK + 77)
             .map(|_| [unit() * 40.0 - 7.0, unit() * 25.0 + 1000.0, unit() * 6.0])
             .collect();
