@@ -170,17 +170,18 @@ fn exact_lava_pairs(p: &ModelParams, parts: &Particles, list: &[u32], i: usize, 
 /// every neighbour's octant and so comes last.
 fn ground_pairs(p: &ModelParams, ground: &GroundModel, xi: [f64; 3], ti: f64, g: &mut Gather) {
     let gp = &p.ground;
-    let r2max = p.r_cut * p.r_cut;
     // One exp per lava particle, and only for those with ground within R0.
     let mut k20 = None;
-    ground.for_each_near(&xi, p.r_cut, |q| {
-        let d = [xi[0] - q[0], xi[1] - q[1], xi[2] - q[2]];
-        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-        if r2 >= r2max {
+    // Beyond both R_g and R0 a point only marks its octant: no square root there (the bound
+    // is widened far above rounding, so the tests on r below decide as before).
+    let reach = gp.r_g.max(gp.r0) * (1.0 + 1e-9);
+    let reach2 = reach * reach;
+    ground.for_each_within(&xi, p.r_cut, |d, r2| {
+        g.occupied |= 1 << heat::octant(-d[0], -d[1], -d[2]);
+        if r2 >= reach2 {
             return;
         }
         let r = r2.sqrt();
-        g.occupied |= 1 << heat::octant(-d[0], -d[1], -d[2]);
         if r < gp.r_g {
             g.contact = true;
         }

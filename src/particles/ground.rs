@@ -13,7 +13,7 @@ use crate::particles::team::Team;
 use crate::terrain::Heightfield;
 
 const TILE: usize = 32;
-/// Lattice points per side of a block, the unit of the height skip in `for_each_near`.
+/// Lattice points per side of a block, the unit of the height skip in `for_each_within`.
 const BLOCK: usize = 4;
 const BLOCKS: usize = TILE / BLOCK;
 
@@ -110,22 +110,22 @@ impl GroundModel {
     }
 
     /// The lattice indices in `lo..=hi` (one axis, model units), clamped to `0..n`; `None`
-    /// when empty or not finite. Ceil and floor by truncation (for non-negative values):
-    /// `f64::floor` is a libm call on baseline x86-64, and this runs per particle per step.
+    /// when empty or not finite. Ceil and floor by truncation of values clamped to
+    /// `0..=n - 1` (`f64::floor` is a libm call on baseline x86-64, and this runs per
+    /// particle per step), through `i64`: a conversion between `f64` and `usize` takes a
+    /// dozen instructions there, one with `i64` one.
     #[inline]
     fn lattice_range(&self, lo: f64, hi: f64, n: usize) -> Option<(usize, usize)> {
         let (lo, hi) = (lo / self.spacing, hi / self.spacing);
-        if !(hi >= 0.0 && lo <= hi && n > 0 && lo <= (n - 1) as f64) {
+        let last = n.checked_sub(1)? as i64 as f64;
+        if !(hi >= 0.0 && lo <= hi && lo <= last) {
             return None;
         }
-        let a = if lo > 0.0 {
-            let t = lo as usize;
-            t + ((t as f64) < lo) as usize
-        } else {
-            0
-        };
-        let b = (hi as usize).min(n - 1);
-        (a <= b).then_some((a, b))
+        let lo = lo.max(0.0);
+        let t = lo as i64;
+        let a = t + ((t as f64) < lo) as i64;
+        let b = hi.min(last) as i64;
+        (a <= b).then_some((a as usize, b as usize))
     }
 
     /// The lattice index ranges (i, then j) of the box `p +- radius` in x and y, clamped to
@@ -229,17 +229,32 @@ impl GroundModel {
         *self = GroundModel::new(dem, self.length_m, self.spacing);
     }
 
-    /// Calls `f(ground particle position)` for every ground particle within `radius` of
-    /// `p` (3-D distance test left to the caller; this visits the lattice box, in rows, and
-    /// may visit points farther than `radius`). Tiles must have been ensured. The part of the
-    /// box in a tile is skipped when every lattice block it overlaps lies more than `radius`
-    /// below `p` (with a margin far above rounding), so that skipping changes no result.
+    /// Calls `f(d, r2)` for every ground particle q within `radius` of `p` (r2 = |d|^2 <
+    /// radius^2, d = p - q, summed as (dx^2 + dy^2) + dz^2), tile by tile, row by row.
+    /// Tiles must have been ensured. The part of the box in a tile is skipped when every
+    /// lattice block it overlaps lies more than `radius` below `p` (with a margin far above
+    /// rounding), so that skipping changes no result. The x offsets and their squares are
+    /// computed once per column of the box, the y ones once per row.
     #[inline]
-    pub fn for_each_near(&self, p: &[f64; 3], radius: f64, mut f: impl FnMut([f64; 3])) {
+    pub fn for_each_within(&self, p: &[f64; 3], radius: f64, mut f: impl FnMut([f64; 3], f64)) {
         let floor = p[2] - radius - 1e-9 * (1.0 + p[2].abs() + radius);
         let Some(((i0, i1), (j0, j1))) = self.lattice_box(p, radius) else {
             return;
         };
+        let r2max = radius * radius;
+        // Column offsets of the box: on the stack for any box of up to 64 columns (7 at the
+        // paper's R = 1.5 and spacing 0.5).
+        // (Filled when the first tile is not skipped: most particles of a thick flow skip.)
+        let width = i1 - i0 + 1;
+        let mut stack = [[0.0f64; 2]; 64];
+        let mut heap = Vec::new();
+        let cols: &mut [[f64; 2]] = if width <= stack.len() {
+            &mut stack[..width]
+        } else {
+            heap.resize(width, [0.0; 2]);
+            &mut heap
+        };
+        let mut filled = false;
         for tj in j0 / TILE..=j1 / TILE {
             for ti in i0 / TILE..=i1 / TILE {
                 let Some(tile) = &self.tiles[tj * self.tiles_x + ti] else {
@@ -260,11 +275,25 @@ impl GroundModel {
                 if all_below {
                     continue;
                 }
+                if !filled {
+                    for (k, c) in cols.iter_mut().enumerate() {
+                        let dx = p[0] - (i0 + k) as i64 as f64 * self.spacing;
+                        *c = [dx, dx * dx];
+                    }
+                    filled = true;
+                }
+                let row_cols = &cols[a0 - i0..=a1 - i0];
                 for j in b0..=b1 {
-                    for i in a0..=a1 {
-                        let z = tile.h[(j - tj * TILE) * TILE + (i - ti * TILE)];
-                        if !z.is_nan() {
-                            f([i as f64 * self.spacing, j as f64 * self.spacing, z as f64]);
+                    let dy = p[1] - j as i64 as f64 * self.spacing;
+                    let dy2 = dy * dy;
+                    let start = (j - tj * TILE) * TILE + (a0 - ti * TILE);
+                    let heights = &tile.h[start..start + row_cols.len()];
+                    for (&[dx, dx2], &z) in row_cols.iter().zip(heights) {
+                        // A nodata point (NaN height) fails the test.
+                        let dz = p[2] - z as f64;
+                        let r2 = dx2 + dy2 + dz * dz;
+                        if r2 < r2max {
+                            f([dx, dy, dz], r2);
                         }
                     }
                 }
@@ -318,57 +347,66 @@ mod tests {
             "only tiles near the particle: {}",
             g.tiles_built()
         );
-        let mut n = 0;
-        g.for_each_near(&p, 1.5, |q| {
-            let s = g.surface(q[0], q[1]).expect("inside");
-            assert!((q[2] - s).abs() < 1e-5, "ground particle on the surface");
-            assert!((q[0] - p[0]).abs() <= 1.5 && (q[1] - p[1]).abs() <= 1.5);
-            n += 1;
-        });
-        assert_eq!(n, 7 * 7, "a 3 x 3 box at spacing 0.5 holds 7 x 7 points");
-        // Far above the ground (a particle on top of a thick flow) the box is skipped; just
-        // within reach, every lattice point within the radius is still visited.
-        let mut far = 0;
-        g.for_each_near(&[p[0], p[1], p[2] + 5.0], 1.5, |_| far += 1);
-        assert_eq!(far, 0);
+        // The lattice indices and r^2 of what a query visits, and of a scan of the whole
+        // lattice (r^2 summed in the same order, from the same f32 heights).
+        let visit = |g: &GroundModel, q: &[f64; 3]| {
+            let mut v = Vec::new();
+            g.for_each_within(q, 1.5, |d, r2| {
+                assert_eq!(r2, d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+                let l = [q[0] - d[0], q[1] - d[1], q[2] - d[2]];
+                let s = g.surface(l[0], l[1]).expect("inside");
+                assert!((l[2] - s).abs() < 1e-5, "ground particle on the surface");
+                let (i, j) = ((l[0] / 0.5).round() as usize, (l[1] / 0.5).round() as usize);
+                assert!((l[0] - i as f64 * 0.5).abs() < 1e-9, "on the lattice");
+                v.push((j, i, r2.to_bits()));
+            });
+            v
+        };
+        let brute = |g: &GroundModel, q: &[f64; 3]| {
+            let mut v = Vec::new();
+            for j in 0..g.ny {
+                for i in 0..g.nx {
+                    let (lx, ly) = (i as f64 * 0.5, j as f64 * 0.5);
+                    let Some(lz) = g.surface(lx, ly) else {
+                        continue;
+                    };
+                    let d = [q[0] - lx, q[1] - ly, q[2] - lz as f32 as f64];
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    if r2 < 1.5 * 1.5 {
+                        v.push((j, i, r2.to_bits()));
+                    }
+                }
+            }
+            v
+        };
+        let near = visit(&g, &p);
+        assert!(
+            near.len() > 20,
+            "0.5 above the incline: {} points",
+            near.len()
+        );
+        assert_eq!(near, brute(&g, &p));
+        // Far above the ground (a particle on top of a thick flow) the box is skipped.
+        assert!(visit(&g, &[p[0], p[1], p[2] + 5.0]).is_empty());
         // Just within reach of a flat ground (1.49 above it, radius 1.5) the one lattice
-        // point below is visited, and on the 30-degree incline every point within reach.
+        // point below is visited.
         let mut flat = GroundModel::new(synthetic::plane(100, 2.0, 10.0).expect("dem"), 2.0, 0.5);
         let low = [20.0, 30.0, 5.0 + 1.49];
         flat.ensure_tiles(std::iter::once(&low), 1.5);
-        let mut hits = Vec::new();
-        flat.for_each_near(&low, 1.5, |q| {
-            if (0..3).map(|k| (q[k] - low[k]).powi(2)).sum::<f64>() < 1.5 * 1.5 {
-                hits.push(q);
-            }
-        });
-        assert_eq!(hits, vec![[20.0, 30.0, 5.0]]);
+        let hits = visit(&flat, &low);
+        assert_eq!(hits.len(), 1);
+        assert_eq!((hits[0].0, hits[0].1), (60, 40));
         let high = [p[0], p[1], p[2] - 0.5 + 1.4];
-        let mut within = 0;
-        g.for_each_near(&high, 1.5, |q| {
-            within += ((0..3).map(|k| (q[k] - high[k]).powi(2)).sum::<f64>() < 1.5 * 1.5) as usize;
-        });
-        let mut brute = 0;
-        for j in 0..g.ny {
-            for i in 0..g.nx {
-                let (x, y) = (i as f64 * 0.5, j as f64 * 0.5);
-                let Some(z) = g.surface(x, y) else { continue };
-                let z = z as f32 as f64;
-                let d2 = (x - high[0]).powi(2) + (y - high[1]).powi(2) + (z - high[2]).powi(2);
-                brute += (d2 < 1.5 * 1.5) as usize;
-            }
-        }
-        assert!(brute > 0, "some ground within reach");
-        assert_eq!(within, brute, "the skip loses no point within the radius");
-        // Random points over the incline, at and above the surface: the points visited that
-        // lie within the radius (the caller's test) are exactly those a scan of the whole
-        // lattice finds.
+        let within = visit(&g, &high);
+        assert!(!within.is_empty(), "some ground within reach");
+        assert_eq!(
+            within,
+            brute(&g, &high),
+            "the skip loses no point within the radius"
+        );
+        // Random points over the incline, at and above the surface: the points visited are
+        // exactly those a scan of the whole lattice finds, with the same r^2.
         let mut unit = crate::particles::unit_stream(0x2545_f491_4f6c_dd1du64);
-        let r2 = 1.5 * 1.5;
-        let d2 = |a: &[f64; 3], b: &[f64; 3]| {
-            let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-            d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-        };
         let mut found = 0;
         for k in 0..300 {
             let (x, y) = (5.0 + 40.0 * unit(), 5.0 + 40.0 * unit());
@@ -380,29 +418,10 @@ mod tests {
             };
             let q = [x, y, g.surface(x, y).expect("inside") + 1.6 * unit()];
             g.ensure_tiles(std::iter::once(&q), 1.5);
-            let mut near = Vec::new();
-            g.for_each_near(&q, 1.5, |l| {
-                if d2(&l, &q) < r2 {
-                    near.push(l);
-                }
-            });
-            let mut brute = Vec::new();
-            for j in 0..g.ny {
-                for i in 0..g.nx {
-                    let (lx, ly) = (i as f64 * 0.5, j as f64 * 0.5);
-                    let Some(lz) = g.surface(lx, ly) else {
-                        continue;
-                    };
-                    let l = [lx, ly, lz as f32 as f64];
-                    if d2(&l, &q) < r2 {
-                        brute.push(l);
-                    }
-                }
-            }
-            let key = |l: &[f64; 3]| (l[1].to_bits(), l[0].to_bits());
-            near.sort_by_key(key);
-            brute.sort_by_key(key);
-            assert_eq!(near, brute, "at {q:?}");
+            // (Visited tile by tile, then row by row.)
+            let mut near = visit(&g, &q);
+            near.sort_unstable();
+            assert_eq!(near, brute(&g, &q), "at {q:?}");
             found += near.len();
         }
         assert!(found > 300 * 5, "lattice points within reach: {found}");
