@@ -205,14 +205,16 @@ impl Heightfield {
     /// node hull or next to nodata.
     fn bilinear_cell(&self, x: f64, y: f64) -> Option<(usize, usize, f64, f64, [f64; 4])> {
         let (gc, gr) = self.map_to_grid(x, y);
-        let max_c = (self.cols - 1) as f64;
-        let max_r = (self.rows - 1) as f64;
+        // Conversions through i64 (one instruction on baseline x86-64; those between f64 and
+        // usize take a dozen): this runs per particle per step.
+        let max_c = (self.cols - 1) as i64 as f64;
+        let max_r = (self.rows - 1) as i64 as f64;
         if !(gc >= 0.0 && gr >= 0.0 && gc <= max_c && gr <= max_r) {
             return None;
         }
         // gc, gr >= 0 here: truncation is floor (and inlines, where `floor` is a libm call).
-        let c0 = (gc as usize).min(self.cols.saturating_sub(2));
-        let r0 = (gr as usize).min(self.rows.saturating_sub(2));
+        let c0 = (gc as i64 as usize).min(self.cols.saturating_sub(2));
+        let r0 = (gr as i64 as usize).min(self.rows.saturating_sub(2));
         let c1 = (c0 + 1).min(self.cols - 1);
         let r1 = (r0 + 1).min(self.rows - 1);
         let z = [
@@ -221,7 +223,7 @@ impl Heightfield {
             self.get(c0, r1)?,
             self.get(c1, r1)?,
         ];
-        Some((c0, r0, gc - c0 as f64, gr - r0 as f64, z))
+        Some((c0, r0, gc - c0 as i64 as f64, gr - r0 as i64 as f64, z))
     }
 
     /// Bilinear elevation at a map point.

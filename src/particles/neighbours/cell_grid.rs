@@ -99,10 +99,11 @@ impl CellGrid {
     #[inline]
     fn coords(&self, p: &[f64; 3]) -> [usize; 3] {
         // Truncation is floor here: negative values are clamped to 0 first (and the cast
-        // inlines, where `floor` is a libm call on baseline x86-64).
+        // inlines, where `floor` is a libm call on baseline x86-64; through i64, one
+        // instruction there, where the cast to usize takes a dozen).
         let axis = |k: usize| {
             let c = (p[k] - self.origin[k]) / self.cell;
-            (c.max(0.0) as usize).min(self.dims[k] - 1)
+            (c.max(0.0) as i64 as usize).min(self.dims[k] - 1)
         };
         [axis(0), axis(1), axis(2)]
     }
@@ -196,7 +197,7 @@ impl CellGrid {
         // A lower bound of the distance from p to the band of cells `k` along an axis (0
         // for p's own cell, also where p lies outside the grid and was clamped to it).
         let gap = |axis: usize, k: usize| -> f64 {
-            let lo = self.origin[axis] + k as f64 * self.cell;
+            let lo = self.origin[axis] + k as i64 as f64 * self.cell;
             let hi = lo + self.cell;
             if k < c[axis] {
                 (p[axis] - hi).max(0.0)
