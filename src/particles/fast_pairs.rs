@@ -407,7 +407,6 @@ fn lanes<const SAME_EXP: bool>(
     let n = n.min(CHUNK);
     for group in 0..n.div_ceil(LANES) {
         let base = group * LANES;
-        let mut terms = [[0.0f32; LANES]; SUMS];
         for l in 0..LANES {
             let idx = base + l;
             let r2 = s.r2[idx];
@@ -435,27 +434,22 @@ fn lanes<const SAME_EXP: bool>(
             let kw = live * (k.b_v * e_v * w);
             s.fd[idx] = fd;
             for c in 0..3 {
-                terms[c][l] = fdr * s.d[c][idx];
-                terms[3 + c][l] = kw * s.v[c][idx];
+                sums[c][l] += fdr * s.d[c][idx];
+                sums[3 + c][l] += kw * s.v[c][idx];
             }
-            terms[6][l] = kw;
+            sums[6][l] += kw;
             // Eq. 8.
-            terms[7][l] = live * (k.k_h * (tj - ti) * w);
+            sums[7][l] += live * (k.k_h * (tj - ti) * w);
             let st = if inside {
                 2.0 * k.k1 * r
             } else {
                 cohesion_slope
             };
-            terms[8][l] = live * st;
+            sums[8][l] += live * st;
             // The octant of j seen from i (heat::octant of -d), for live pairs only.
             let (dx, dy, dz) = (s.d[0][idx], s.d[1][idx], s.d[2][idx]);
             let octant = (dx <= 0.0) as u32 | ((dy <= 0.0) as u32) << 1 | ((dz <= 0.0) as u32) << 2;
             occ[l] |= if live > 0.0 { 1 << octant } else { 0 };
-        }
-        for q in 0..SUMS {
-            for l in 0..LANES {
-                sums[q][l] += terms[q][l];
-            }
         }
     }
 }

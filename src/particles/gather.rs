@@ -104,23 +104,34 @@ pub(crate) fn gather(
     // Each task allocates its own results: a serial allocation of all of them before the
     // loop cost 10-20 % of the gather at two threads.
     team.map(n.div_ceil(TASK), |k| {
-        // One batch buffer per task, and only for the fast kernel.
-        let mut scratch = fast.as_ref().map(|_| Box::<Scratch>::default());
         let range = k * TASK..((k + 1) * TASK).min(n);
         let mut out = Vec::with_capacity(range.len());
-        for i in range {
-            if parts.phase[i] == Phase::Fluid {
-                let mut g = Gather::default();
-                match (&fast, &mut scratch) {
-                    (Some(f), Some(s)) => f.lava_pairs(parts, lists.of(i), i, s, &mut g),
-                    _ => exact_lava_pairs(p, parts, lists.of(i), i, &mut g),
+        let mut task = |lava_pairs: &mut dyn FnMut(usize, &mut Gather)| {
+            for i in range.clone() {
+                if parts.phase[i] == Phase::Fluid {
+                    let mut g = Gather::default();
+                    lava_pairs(i, &mut g);
+                    ground_pairs(p, ground, parts.pos[i], parts.temp[i], &mut g);
+                    out.push(g);
                 }
-                ground_pairs(p, ground, parts.pos[i], parts.temp[i], &mut g);
-                out.push(g);
             }
+        };
+        match &fast {
+            Some(f) => SCRATCH.with_borrow_mut(|s| {
+                task(&mut |i, g| f.lava_pairs(parts, lists.of(i), i, s, g));
+            }),
+            None => task(&mut |i, g| exact_lava_pairs(p, parts, lists.of(i), i, g)),
         }
         out
     })
+}
+
+thread_local! {
+    /// The fast kernel's batch buffer, one per thread and reused by every task it runs: no
+    /// content carries over from one particle to the next (pass 1 writes every lane that
+    /// pass 2 reads, the padding included), and a zeroed 3 KB buffer per task of 128
+    /// particles cost 1-2 % of a step in `memset`.
+    static SCRATCH: std::cell::RefCell<Box<Scratch>> = std::cell::RefCell::new(Box::default());
 }
 
 /// The lava pairs of fluid particle i, in f64 with libm `exp`.
