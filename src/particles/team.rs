@@ -9,8 +9,10 @@
 //! polling (yielding the core to any other runnable thread) for [`AWAKE`] after each loop,
 //! and only then sleep: the busy-wait policy of OpenMP runtimes.
 //!
-//! Work is handed out in items claimed from an atomic counter, and every result is stored
-//! by item index, so results never depend on the number of threads or on who ran what.
+//! Work is handed out in items, each thread claiming from its own contiguous segment of the
+//! items first (so that consecutive loops give a thread the same particles) and then from
+//! the others', and every result is stored by item index, so results never depend on the
+//! number of threads or on who ran what.
 //! A loop run from inside a team's task runs serially on that thread.
 
 use std::cell::Cell;
@@ -19,6 +21,12 @@ use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+
+/// Segments of a job (threads beyond this many share them), inline: a job is made for
+/// every loop.
+const MAX_SEGMENTS: usize = 16;
+/// Items per thread from which a loop is split into segments.
+const SEGMENT_MIN_ITEMS: usize = 8;
 
 /// How long a helper keeps polling for the next loop before it sleeps.
 pub const AWAKE: Duration = Duration::from_millis(2);
@@ -32,16 +40,31 @@ pub struct Team {
     busy: Mutex<()>,
 }
 
-/// One loop: items `0..n`, claimed through `next`.
+/// One loop: items `0..n` in one contiguous segment per thread, each claimed through its
+/// own counter.
 struct Job {
     /// The loop body, its lifetime erased: [`Team::run`] does not return before every
     /// helper has checked out of the job, so the closure outlives every call.
     body: *const (dyn Fn(usize) + Sync),
-    n: usize,
-    next: AtomicUsize,
+    /// The first `parts` of these.
+    segments: [Segment; MAX_SEGMENTS],
+    parts: usize,
     /// Helpers that have not checked out yet.
     pending: AtomicUsize,
     panicked: AtomicBool,
+}
+
+/// Items `next..end` of a job, not claimed yet. Thread w claims from segment w first, in
+/// ascending order, then from the segments after it: every loop hands the same part of the
+/// particle arrays to the same thread (a step's gather and the pass after it, and one step
+/// and the next, so the data a thread reads stays in its core's cache), and the threads
+/// that finish first take the rest of the others' segments. Two threads claiming from one
+/// counter alternated through the arrays instead (docs/performance.md).
+#[repr(align(128))]
+#[derive(Default)]
+struct Segment {
+    next: AtomicUsize,
+    end: usize,
 }
 
 struct Shared {
@@ -76,7 +99,7 @@ impl Team {
             let spawned = std::thread::Builder::new()
                 .name(format!("lavascape-team-{k}"))
                 .stack_size(8 << 20)
-                .spawn(move || helper(&s));
+                .spawn(move || helper(&s, k));
             // Without a helper the loops still run, on fewer threads.
             match spawned {
                 Ok(h) => helpers.push(h),
@@ -117,10 +140,25 @@ impl Team {
         }
         // SAFETY: the erased lifetime is never used past this call (see `Job::body`).
         let body: *const (dyn Fn(usize) + Sync) = unsafe { std::mem::transmute(body) };
+        // A short loop is one segment: its data fit in the caches anyway, and with a few
+        // items per thread the segments' split balanced worse (the paper scene's `--quick`
+        // run, 4 items per loop, took 4 % longer at two threads).
+        let parts = if n >= SEGMENT_MIN_ITEMS * self.threads() {
+            self.threads().min(MAX_SEGMENTS)
+        } else {
+            1
+        };
+        let mut segments: [Segment; MAX_SEGMENTS] = Default::default();
+        for (w, seg) in segments.iter_mut().take(parts).enumerate() {
+            *seg = Segment {
+                next: AtomicUsize::new(n * w / parts),
+                end: n * (w + 1) / parts,
+            };
+        }
         let job = Job {
             body,
-            n,
-            next: AtomicUsize::new(0),
+            segments,
+            parts,
             pending: AtomicUsize::new(self.helpers.len()),
             panicked: AtomicBool::new(false),
         };
@@ -132,7 +170,7 @@ impl Team {
             let _g = s.lock.lock().unwrap_or_else(|e| e.into_inner());
             s.wake.notify_all();
         }
-        let mine = catch_unwind(AssertUnwindSafe(|| work(&job)));
+        let mine = catch_unwind(AssertUnwindSafe(|| work(&job, 0)));
         // Every helper checks in and out of every job, so none reads `job` after this.
         while job.pending.load(Ordering::Acquire) > 0 {
             std::thread::yield_now();
@@ -196,8 +234,8 @@ impl Drop for Team {
     }
 }
 
-/// Claims and runs items until none is left.
-fn work(job: &Job) {
+/// Claims and runs items until none is left, as worker `w` (the caller is 0).
+fn work(job: &Job, w: usize) {
     /// Restores the thread's flag, also when an item panics.
     struct InTask(bool);
     impl Drop for InTask {
@@ -208,16 +246,20 @@ fn work(job: &Job) {
     let _flag = InTask(IN_TASK.replace(true));
     // SAFETY: `Team::run` keeps the closure alive until every helper has checked out.
     let body = unsafe { &*job.body };
-    loop {
-        let i = job.next.fetch_add(1, Ordering::Relaxed);
-        if i >= job.n {
-            break;
+    let t = job.parts;
+    for k in 0..t {
+        let seg = &job.segments[(w + k) % t];
+        loop {
+            let i = seg.next.fetch_add(1, Ordering::Relaxed);
+            if i >= seg.end {
+                break;
+            }
+            body(i);
         }
-        body(i);
     }
 }
 
-fn helper(s: &Shared) {
+fn helper(s: &Shared, w: usize) {
     let mut seen = 0;
     loop {
         let epoch = wait_for_epoch(s, seen);
@@ -229,7 +271,7 @@ fn helper(s: &Shared) {
         // SAFETY: a new epoch other than the stop one comes with a job that stays alive
         // until this helper decrements `pending`.
         let job = unsafe { &*job };
-        if catch_unwind(AssertUnwindSafe(|| work(job))).is_err() {
+        if catch_unwind(AssertUnwindSafe(|| work(job, w))).is_err() {
             job.panicked.store(true, Ordering::Release);
         }
         job.pending.fetch_sub(1, Ordering::Release);
@@ -325,6 +367,31 @@ mod tests {
         });
         assert_eq!(a.ok(), Some((0..2000).map(|i| i * 2).collect::<Vec<_>>()));
         assert_eq!(b.ok(), Some((0..2000).map(|i| i * 3).collect::<Vec<_>>()));
+    }
+
+    #[test]
+    fn each_thread_starts_on_its_own_segment() {
+        let team = Team::new(2);
+        // Items of 250 us: the caller needs 25 ms for its half, far longer than the helper
+        // takes to join, so the helper's first item is the start of the second half (at the
+        // end it may take the last items of the first).
+        let first_of_helper = AtomicUsize::new(usize::MAX);
+        let who: Vec<bool> = team.map(200, |i| {
+            std::thread::sleep(Duration::from_micros(250));
+            let helper = std::thread::current().name() == Some("lavascape-team-1");
+            if helper {
+                let _ = first_of_helper.compare_exchange(
+                    usize::MAX,
+                    i,
+                    Ordering::Relaxed,
+                    Ordering::Relaxed,
+                );
+            }
+            helper
+        });
+        assert!(!who[0], "the caller starts at item 0");
+        assert_eq!(first_of_helper.load(Ordering::Relaxed), 100);
+        assert!(who[100], "the helper starts at item 100");
     }
 
     #[test]
