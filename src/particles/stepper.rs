@@ -48,7 +48,8 @@ const DT_FLOOR: f64 = 0.01;
 /// Particles per task of the gather and of the pass after it (the same tasks: the pass's
 /// task k reads the gather's task k). Small, because the fluid particles, which cost
 /// nearly all of both, cluster in the cell order, and the last task of a loop leaves the
-/// other threads idle.
+/// other threads idle; each thread takes the tasks of its own part of the arrays first
+/// (`team`), so that it reads what it wrote the step before.
 pub(crate) const TASK: usize = 128;
 /// The same for loops that do a few dozen operations per particle (the dt maxima, the list
 /// check), and the chunk of the integration and the ground constraint, which run a plain
