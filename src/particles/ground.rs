@@ -242,11 +242,11 @@ impl GroundModel {
             return;
         };
         let r2max = radius * radius;
-        // Column offsets of the box: on the stack for any box of up to 64 columns (7 at the
-        // paper's R = 1.5 and spacing 0.5).
-        // (Filled when the first tile is not skipped: most particles of a thick flow skip.)
+        // Column offsets of the box: on the stack for any box of up to 16 columns (7 at the
+        // paper's R = 1.5 and spacing 0.5; 64 were zeroed by a `memset` call per particle),
+        // filled when the first tile is not skipped: most particles of a thick flow skip.
         let width = i1 - i0 + 1;
-        let mut stack = [[0.0f64; 2]; 64];
+        let mut stack = [[0.0f64; 2]; 16];
         let mut heap = Vec::new();
         let cols: &mut [[f64; 2]] = if width <= stack.len() {
             &mut stack[..width]
