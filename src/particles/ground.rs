@@ -356,8 +356,9 @@ mod tests {
                 let l = [q[0] - d[0], q[1] - d[1], q[2] - d[2]];
                 let s = g.surface(l[0], l[1]).expect("inside");
                 assert!((l[2] - s).abs() < 1e-5, "ground particle on the surface");
-                let (i, j) = ((l[0] / 0.5).round() as usize, (l[1] / 0.5).round() as usize);
-                assert!((l[0] - i as f64 * 0.5).abs() < 1e-9, "on the lattice");
+                let h = g.spacing;
+                let (i, j) = ((l[0] / h).round() as usize, (l[1] / h).round() as usize);
+                assert!((l[0] - i as f64 * h).abs() < 1e-9, "on the lattice");
                 v.push((j, i, r2.to_bits()));
             });
             v
@@ -366,7 +367,7 @@ mod tests {
             let mut v = Vec::new();
             for j in 0..g.ny {
                 for i in 0..g.nx {
-                    let (lx, ly) = (i as f64 * 0.5, j as f64 * 0.5);
+                    let (lx, ly) = (i as f64 * g.spacing, j as f64 * g.spacing);
                     let Some(lz) = g.surface(lx, ly) else {
                         continue;
                     };
@@ -425,6 +426,17 @@ mod tests {
             found += near.len();
         }
         assert!(found > 300 * 5, "lattice points within reach: {found}");
+        // A fine lattice (spacing 0.08: 38 columns in the box, past the stack buffer's 16).
+        let mut fine = GroundModel::new(synthetic::incline(30, 2.0, 30.0).expect("dem"), 2.0, 0.08);
+        for _ in 0..20 {
+            let (x, y) = (5.0 + 20.0 * unit(), 5.0 + 20.0 * unit());
+            let q = [x, y, fine.surface(x, y).expect("inside") + 1.6 * unit()];
+            fine.ensure_tiles(std::iter::once(&q), 1.5);
+            let mut near = visit(&fine, &q);
+            near.sort_unstable();
+            assert!(!near.is_empty());
+            assert_eq!(near, brute(&fine, &q), "fine lattice at {q:?}");
+        }
         // Model <-> map.
         let (mx, my) = g.to_map(1.0, 2.0);
         assert_eq!(g.from_map(mx, my), (1.0, 2.0));
