@@ -106,22 +106,19 @@ pub(crate) fn gather(
     team.map(n.div_ceil(TASK), |k| {
         let range = k * TASK..((k + 1) * TASK).min(n);
         let mut out = Vec::with_capacity(range.len());
-        let mut task = |lava_pairs: &mut dyn FnMut(usize, &mut Gather)| {
-            for i in range.clone() {
+        SCRATCH.with_borrow_mut(|s| {
+            for i in range {
                 if parts.phase[i] == Phase::Fluid {
                     let mut g = Gather::default();
-                    lava_pairs(i, &mut g);
+                    match &fast {
+                        Some(f) => f.lava_pairs(parts, lists.of(i), i, s, &mut g),
+                        None => exact_lava_pairs(p, parts, lists.of(i), i, &mut g),
+                    }
                     ground_pairs(p, ground, parts.pos[i], parts.temp[i], &mut g);
                     out.push(g);
                 }
             }
-        };
-        match &fast {
-            Some(f) => SCRATCH.with_borrow_mut(|s| {
-                task(&mut |i, g| f.lava_pairs(parts, lists.of(i), i, s, g));
-            }),
-            None => task(&mut |i, g| exact_lava_pairs(p, parts, lists.of(i), i, g)),
-        }
+        });
         out
     })
 }
