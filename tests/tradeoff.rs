@@ -163,6 +163,61 @@ fn tradeoff_compares_the_fast_kernel_with_the_exact_reference() {
     );
 }
 
+/// `--similarity particle,physical`: a row per similarity; at the finest level the physical
+/// rescaling is the identity, so its row is the particle run's (one run, reused); at the
+/// coarser level the rescaled run is another flow with the same volume.
+#[test]
+fn tradeoff_compares_physically_rescaled_coarse_runs() {
+    let (_dir, out, header, rows) = run_tradeoff(&[
+        "--levels",
+        "2",
+        "--dts",
+        "0.5",
+        "--similarity",
+        "particle,physical",
+    ]);
+    let col = |name: &str| header.iter().position(|h| h == name).expect(name);
+    assert_eq!(rows.len(), 4, "2 levels x 1 dt x 2 similarities");
+    let row = |level: &str, similarity: &str| {
+        rows.iter()
+            .find(|r| r[col("level")] == level && r[col("similarity")] == similarity)
+            .unwrap_or_else(|| panic!("row {level} {similarity}"))
+    };
+    let f = |r: &Vec<String>, name: &str| -> f64 { r[col(name)].parse().expect(name) };
+    let (fine, fine_phys) = (row("1", "particle"), row("1", "physical"));
+    for name in [
+        "footprint_jaccard",
+        "wall_s",
+        "runout_m",
+        "volume_m3",
+        "steps",
+    ] {
+        assert_eq!(f(fine, name), f(fine_phys, name), "{name}");
+    }
+    assert_eq!(f(fine, "footprint_jaccard"), 1.0);
+    let (coarse, coarse_phys) = (row("0", "particle"), row("0", "physical"));
+    assert_eq!(f(coarse, "particles"), f(coarse_phys, "particles"));
+    assert!(f(coarse_phys, "volume_error") < 1e-3);
+    assert!(
+        f(coarse, "thickness_rmse_m") != f(coarse_phys, "thickness_rmse_m")
+            || f(coarse, "runout_m") != f(coarse_phys, "runout_m"),
+        "the rescaled parameters change the coarse flow"
+    );
+    let runs = out.join("runs");
+    assert!(
+        runs.join("level0_dt0.5_physical")
+            .join("thickness.tif")
+            .is_file()
+    );
+    assert!(
+        !runs.join("level1_dt0.5_physical").exists(),
+        "the finest run is reused"
+    );
+    let bad = lavascape(&["tradeoff", "x.toml", "--out", "o", "--similarity", "froude"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("use particle or physical"));
+}
+
 /// `bench --scene S --checkpoint F` times the steps of a saved eruption: its particles, its
 /// kernel, its bursts; a checkpoint of another scene is refused.
 #[test]

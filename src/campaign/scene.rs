@@ -107,6 +107,11 @@ pub struct ModelSpec {
     pub spacing_m: Option<f64>,
     /// Lava pair kernel: "exact" (default) or "fast" ([`crate::particles::PairKernel`]).
     pub kernel: Option<String>,
+    /// The spacing (m) the parameters are meant for: at another `spacing_m` the cohesion,
+    /// viscosity and heat exchange are rescaled to give the lava the same physical yield
+    /// stress, viscosity and heat loss ([`crate::campaign::units::physically_similar`]).
+    /// Default none: the parameters are per particle at any spacing, as in the paper.
+    pub similar_to_spacing_m: Option<f64>,
     /// Overrides by the paper's symbols (and a `[model.ground]` table).
     #[serde(flatten)]
     pub overrides: toml::Table,
@@ -122,6 +127,7 @@ impl Default for ModelSpec {
             preset: default_preset(),
             spacing_m: None,
             kernel: None,
+            similar_to_spacing_m: None,
             overrides: toml::Table::new(),
         }
     }
@@ -478,6 +484,23 @@ impl Scene {
         let mut p: ModelParams = table.try_into().map_err(|e: toml::de::Error| {
             Error::invalid(format!("[model]: {}", with_suggestion(e.message())))
         })?;
+        if let Some(from) = self.model.similar_to_spacing_m {
+            let to = match self.model.spacing_m {
+                Some(to) if to.is_finite() && to > 0.0 => to,
+                _ => {
+                    return Err(Error::invalid(
+                        "[model] similar_to_spacing_m needs [model] spacing_m (the spacing to \
+                         rescale the parameters to)",
+                    ));
+                }
+            };
+            if !(from.is_finite() && from > 0.0) {
+                return Err(Error::invalid(format!(
+                    "[model] similar_to_spacing_m must be a positive number of metres, got {from}"
+                )));
+            }
+            p = crate::campaign::units::physically_similar(&p, from, to);
+        }
         let k = self.compression()?;
         p.k_h *= k;
         p.k_ha *= k;
@@ -540,6 +563,42 @@ mod tests {
         assert_eq!(p.r_cut, 1.6);
         assert_eq!(p.ground.k_hg, 7e-6);
         assert_eq!(p.ground.a_d, 0.0055, "fig6 preset kept");
+    }
+
+    #[test]
+    fn similar_to_spacing_rescales_the_parameters_and_is_checked() {
+        let plain = Scene::from_toml(
+            &format!("{BASE}[model]\nspacing_m = 2.0\nb_d = 0.02\n[model.ground]\nb_v = 0.3\n"),
+            Path::new("."),
+        )
+        .expect("valid");
+        let similar = Scene::from_toml(
+            &format!(
+                "{BASE}[model]\nspacing_m = 2.0\nsimilar_to_spacing_m = 0.5\nb_d = 0.02\n\
+                 [model.ground]\nb_v = 0.3\n"
+            ),
+            Path::new("."),
+        )
+        .expect("valid");
+        let (a, b) = (
+            plain.model_params().unwrap(),
+            similar.model_params().unwrap(),
+        );
+        // The overrides first, then the rescaling from 0.5 m to 2 m (s = 1/4).
+        assert_eq!(b, crate::campaign::units::physically_similar(&a, 0.5, 2.0));
+        assert!((b.b_d - 0.005).abs() < 1e-15);
+        assert!((b.ground.b_v - 0.15).abs() < 1e-15);
+        for (extra, want) in [
+            ("similar_to_spacing_m = 0.5\n", "needs [model] spacing_m"),
+            (
+                "spacing_m = 1.0\nsimilar_to_spacing_m = -1.0\n",
+                "positive number of metres",
+            ),
+        ] {
+            let text = format!("{BASE}[model]\n{extra}");
+            let err = Scene::from_toml(&text, Path::new(".")).expect_err(extra);
+            assert!(err.to_string().contains(want), "{err}");
+        }
     }
 
     #[test]

@@ -39,6 +39,41 @@ pub struct TradeoffPlan {
     pub kernels: Vec<PairKernel>,
     /// Cap every eruption at this much model time at the scene's own spacing (`--quick`).
     pub max_model_time: Option<f64>,
+    /// How the parameters follow the spacing; the first is the reference's.
+    pub similarities: Vec<Similarity>,
+}
+
+/// How a level's model parameters follow its spacing.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Similarity {
+    /// The scene's parameters at every spacing: per-particle strengths, as in the paper.
+    #[default]
+    Particle,
+    /// The coarser levels' cohesion, viscosity and heat exchange rescaled to the finest
+    /// level's physical values ([`crate::campaign::units::physically_similar`]).
+    Physical,
+}
+
+impl Similarity {
+    pub fn name(self) -> &'static str {
+        match self {
+            Similarity::Particle => "particle",
+            Similarity::Physical => "physical",
+        }
+    }
+}
+
+impl std::str::FromStr for Similarity {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+        match s {
+            "particle" => Ok(Similarity::Particle),
+            "physical" => Ok(Similarity::Physical),
+            other => Err(format!(
+                "unknown similarity '{other}': use particle or physical"
+            )),
+        }
+    }
 }
 
 impl Default for TradeoffPlan {
@@ -52,6 +87,7 @@ impl Default for TradeoffPlan {
             ],
             kernels: vec![PairKernel::Exact],
             max_model_time: None,
+            similarities: vec![Similarity::Particle],
         }
     }
 }
@@ -63,6 +99,7 @@ pub struct TradeoffRow {
     pub spacing_m: f64,
     pub dt: String,
     pub kernel: PairKernel,
+    pub similarity: Similarity,
     pub particles: u64,
     pub steps: u64,
     /// Simulation and fit wall time, summed over the eruptions.
@@ -76,21 +113,34 @@ pub struct TradeoffRow {
     pub volume_error: f64,
 }
 
-/// `scene` with spacing `spacing_m`, time step `dt` and pair kernel `kernel`, the same
-/// eruption in physical units.
-pub fn variant(
-    scene: &Scene,
-    base_spacing: f64,
-    spacing_m: f64,
-    dt: &DtSpec,
-    kernel: PairKernel,
-    cap: Option<f64>,
-) -> Scene {
+/// One setting of the plan.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Setting {
+    pub spacing_m: f64,
+    pub dt: DtSpec,
+    pub kernel: PairKernel,
+    /// Where the parameters are rescaled ([`Similarity::Physical`]): the spacing they keep the
+    /// physical values of.
+    pub similar_to_m: Option<f64>,
+}
+
+/// `scene` at `setting`, the same eruption in physical units. A scene that sets its own
+/// `similar_to_spacing_m` keeps it.
+pub fn variant(scene: &Scene, base_spacing: f64, setting: &Setting, cap: Option<f64>) -> Scene {
+    let Setting {
+        spacing_m,
+        ref dt,
+        kernel,
+        similar_to_m,
+    } = *setting;
     let mut s = scene.clone();
     let ratio = base_spacing / spacing_m;
     let time = ratio.sqrt();
     s.model.spacing_m = Some(spacing_m);
     s.model.kernel = Some(kernel.name().to_string());
+    if s.model.similar_to_spacing_m.is_none() {
+        s.model.similar_to_spacing_m = similar_to_m;
+    }
     s.time.dt = dt.clone();
     for e in &mut s.eruption {
         let steps = cap.map_or(e.steps, |c| e.steps.min(c));
@@ -103,9 +153,10 @@ pub fn variant(
     }
     s.output.rasters_only();
     s.source = format!(
-        "{}\n# tradeoff: spacing {spacing_m} dt {dt:?} kernel {}",
+        "{}\n# tradeoff: spacing {spacing_m} dt {dt:?} kernel {} parameters similar to {:?} m",
         scene.source,
-        kernel.name()
+        kernel.name(),
+        s.model.similar_to_spacing_m
     );
     s
 }
@@ -117,11 +168,15 @@ fn dt_name(dt: &DtSpec) -> String {
     }
 }
 
+#[derive(Clone)]
 struct Done {
     level: usize,
     spacing_m: f64,
     dt: DtSpec,
     kernel: PairKernel,
+    similarity: Similarity,
+    /// The rescaling the run had (none where it is the identity: at the finest level).
+    similar_to_m: Option<f64>,
     report: RunReport,
     thickness: Heightfield,
 }
@@ -133,14 +188,20 @@ pub fn run_tradeoff(
     plan: &TradeoffPlan,
     progress: &mut dyn FnMut(usize, usize, &str),
 ) -> Result<Vec<TradeoffRow>> {
-    if plan.levels == 0 || plan.dts.is_empty() || plan.kernels.is_empty() {
+    if plan.levels == 0
+        || plan.dts.is_empty()
+        || plan.kernels.is_empty()
+        || plan.similarities.is_empty()
+    {
         return Err(Error::invalid(
-            "the trade-off needs at least one spacing level, one dt and one kernel",
+            "the trade-off needs at least one spacing level, one dt, one kernel and one similarity",
         ));
     }
     let dem = load_terrain(scene)?;
     let base = units(scene, &dem)?.length_m;
-    let total = plan.levels * plan.dts.len() * plan.kernels.len();
+    let spacing_of = |level: usize| base * 2f64.powf(-(level as f64) / 3.0);
+    let finest = spacing_of(plan.levels - 1);
+    let total = plan.levels * plan.dts.len() * plan.kernels.len() * plan.similarities.len();
     let mut done = Vec::with_capacity(total);
     // The caller has seen the DEM reader's warnings once; the runs keep quiet about them.
     let opts = CampaignOptions {
@@ -152,24 +213,56 @@ pub fn run_tradeoff(
     };
     // Coarse first: the cheap runs report early.
     for level in (0..plan.levels).rev() {
-        let spacing = base * 2f64.powf(-(level as f64) / 3.0);
-        for (dt, &kernel) in plan
-            .dts
-            .iter()
-            .flat_map(|dt| plan.kernels.iter().map(move |k| (dt, k)))
-        {
+        let spacing = spacing_of(level);
+        for (dt, &kernel, &similarity) in plan.dts.iter().flat_map(|dt| {
+            plan.kernels
+                .iter()
+                .flat_map(move |k| plan.similarities.iter().map(move |m| (dt, k, m)))
+        }) {
+            let similar_to_m = match similarity {
+                Similarity::Physical if spacing != finest => Some(finest),
+                _ => None,
+            };
+            // A scene with its own similar_to_spacing_m keeps it (`variant`).
+            let similar_to_m = scene.model.similar_to_spacing_m.or(similar_to_m);
+            // At the finest level the physical rescaling is the identity: a run already made
+            // with the same parameters is reused.
+            if let Some(same) = done.iter().find(|d: &&Done| {
+                d.level == level
+                    && d.dt == *dt
+                    && d.kernel == kernel
+                    && d.similar_to_m == similar_to_m
+            }) {
+                let same = Done {
+                    similarity,
+                    ..same.clone()
+                };
+                done.push(same);
+                continue;
+            }
             let label = format!(
-                "spacing {spacing:.3} m, dt {}, {} kernel",
+                "spacing {spacing:.3} m, dt {}, {} kernel, {} similarity",
                 dt_name(dt),
-                kernel.name()
+                kernel.name(),
+                similarity.name()
             );
             progress(done.len(), total, &label);
-            let v = variant(scene, base, spacing, dt, kernel, plan.max_model_time);
-            // The exact kernel keeps the folder names of the runs before kernels existed.
-            let suffix = match kernel {
+            let setting = Setting {
+                spacing_m: spacing,
+                dt: dt.clone(),
+                kernel,
+                similar_to_m,
+            };
+            let v = variant(scene, base, &setting, plan.max_model_time);
+            // The exact kernel and the particle similarity keep the folder names of the runs
+            // before kernels and similarities existed.
+            let mut suffix = match kernel {
                 PairKernel::Exact => String::new(),
                 other => format!("_{}", other.name()),
             };
+            if similarity != Similarity::Particle {
+                suffix.push_str(&format!("_{}", similarity.name()));
+            }
             let run_dir: PathBuf = dir
                 .join("runs")
                 .join(format!("level{level}_dt{}{suffix}", dt_name(dt)));
@@ -181,6 +274,8 @@ pub fn run_tradeoff(
                 spacing_m: spacing,
                 dt: dt.clone(),
                 kernel,
+                similarity,
+                similar_to_m,
                 report,
                 thickness,
             });
@@ -192,7 +287,11 @@ pub fn run_tradeoff(
     };
     let reference = done
         .iter()
-        .filter(|d| d.level == plan.levels - 1 && d.kernel == plan.kernels[0])
+        .filter(|d| {
+            d.level == plan.levels - 1
+                && d.kernel == plan.kernels[0]
+                && d.similarity == plan.similarities[0]
+        })
         .min_by(|a, b| fixed(&a.dt).total_cmp(&fixed(&b.dt)))
         .ok_or_else(|| Error::invalid("no reference run"))?;
     let threshold = 0.01 * base;
@@ -245,6 +344,7 @@ pub fn run_tradeoff(
                 spacing_m: d.spacing_m,
                 dt: dt_name(&d.dt),
                 kernel: d.kernel,
+                similarity: d.similarity,
                 particles: d.report.eruptions.iter().map(|e| e.particles_emitted).sum(),
                 steps: d.report.eruptions.iter().map(|e| e.steps).sum(),
                 wall_s: wall(d),
@@ -268,15 +368,16 @@ pub fn run_tradeoff(
 /// The CSV of `rows` (a header line, then one line per setting).
 pub fn to_csv(rows: &[TradeoffRow]) -> String {
     let mut s = String::from(
-        "level,spacing_m,dt,kernel,particles,steps,wall_s,speedup,footprint_jaccard,runout_m,runout_error,thickness_rmse_m,volume_m3,volume_error\n",
+        "level,spacing_m,dt,kernel,similarity,particles,steps,wall_s,speedup,footprint_jaccard,runout_m,runout_error,thickness_rmse_m,volume_m3,volume_error\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "{},{:.4},{},{},{},{},{:.3},{:.2},{:.4},{:.3},{:.4},{:.4},{:.3},{:.5}\n",
+            "{},{:.4},{},{},{},{},{},{:.3},{:.2},{:.4},{:.3},{:.4},{:.4},{:.3},{:.5}\n",
             r.level,
             r.spacing_m,
             r.dt,
             r.kernel.name(),
+            r.similarity.name(),
             r.particles,
             r.steps,
             r.wall_s,
@@ -304,9 +405,15 @@ pub fn plot(rows: &[TradeoffRow], title: &str) -> image::RgbImage {
         [255, 127, 0],
         [120, 120, 120],
     ];
-    let name = |r: &TradeoffRow| match r.kernel {
-        PairKernel::Exact => format!("DT {}", r.dt),
-        k => format!("DT {} {}", r.dt, k.name().to_uppercase()),
+    let name = |r: &TradeoffRow| {
+        let mut n = format!("DT {}", r.dt);
+        if r.kernel != PairKernel::Exact {
+            n.push_str(&format!(" {}", r.kernel.name().to_uppercase()));
+        }
+        if r.similarity != Similarity::Particle {
+            n.push_str(&format!(" {}", r.similarity.name().to_uppercase()));
+        }
+        n
     };
     let mut names: Vec<String> = Vec::new();
     for r in rows {
@@ -346,14 +453,13 @@ mod tests {
     fn a_variant_keeps_the_physical_eruption() {
         let text = "[terrain]\nsynthetic = \"plane\"\nsize = 40\n[[eruption]]\nvent_cell = [20, 20]\nparticles_per_burst = 25\nburst_interval_steps = 250\nsteps = 8000\nemission_steps = 4000\n";
         let s = Scene::from_toml(text, Path::new(".")).expect("scene");
-        let half = variant(
-            &s,
-            1.0,
-            0.5,
-            &DtSpec::Fixed(0.25),
-            PairKernel::Fast,
-            Some(5000.0),
-        );
+        let setting = Setting {
+            spacing_m: 0.5,
+            dt: DtSpec::Fixed(0.25),
+            kernel: PairKernel::Fast,
+            similar_to_m: None,
+        };
+        let half = variant(&s, 1.0, &setting, Some(5000.0));
         let e = &half.eruption[0];
         // Half the spacing: 8 x the particles per burst, time unit sqrt(1/2) as long.
         assert_eq!(e.particles_per_burst, Some(200));
@@ -371,5 +477,40 @@ mod tests {
         let r1 = rate(200.0, 250.0 * t, 0.5);
         assert!((r0 - r1).abs() / r0 < 1e-12);
         assert!(half.output.views.is_empty());
+        assert_eq!(
+            half.model_params().expect("params"),
+            s.model_params().expect("p")
+        );
+        // Rescaled to a finer spacing's physical values: the rescaling of units.rs.
+        let coarse = Setting {
+            spacing_m: 2.0,
+            similar_to_m: Some(0.5),
+            ..setting
+        };
+        let v = variant(&s, 1.0, &coarse, None);
+        let want = crate::campaign::units::physically_similar(
+            &Scene {
+                model: crate::campaign::scene::ModelSpec {
+                    spacing_m: Some(2.0),
+                    ..s.model.clone()
+                },
+                ..s.clone()
+            }
+            .model_params()
+            .expect("p"),
+            0.5,
+            2.0,
+        );
+        assert_eq!(v.model_params().expect("params"), want);
+        assert!(v.source.contains("similar to Some(0.5) m"));
+    }
+
+    #[test]
+    fn similarity_names_parse_and_bad_ones_are_refused() {
+        for m in [Similarity::Particle, Similarity::Physical] {
+            assert_eq!(m.name().parse::<Similarity>(), Ok(m));
+        }
+        let err = "froude".parse::<Similarity>().expect_err("unknown");
+        assert!(err.contains("use particle or physical"));
     }
 }

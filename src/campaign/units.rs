@@ -13,6 +13,8 @@
 //! each parcel of lava has lost the same share of its heat when the same share of the volume
 //! is out. What this keeps and what it does not is measured in docs/validation.md.
 
+use crate::particles::params::ModelParams;
+
 /// Volume per particle in units of c^3: the bulk packing the paper's lava settles at,
 /// measured by `tests/packing.rs` (0.77-0.78 on a settled pile: layers about 0.75 c apart, about
 /// one particle per c^2 in each layer).
@@ -67,9 +69,91 @@ impl Units {
     }
 }
 
+/// The parameters at spacing `to_m` that give the lava the physical properties `p` gives it
+/// at spacing `from_m` (`[model] similar_to_spacing_m`). Without it every spacing keeps the
+/// per-particle parameters, and with them per-particle strengths: a coarse flow stops as a
+/// thicker layer, the same number of particles deep, and covers less ground
+/// (docs/tradeoff.md).
+///
+/// Model accelerations are physical ones times 9.81 / g at any spacing L (the time unit is
+/// sqrt(g L / 9.81) s, [`Units::new`]); with s = from_m / to_m:
+/// - cohesion (eq. 4) and the ground's attraction (eq. 11): a layer one particle thick
+///   holds a stress of about rho L a, so the same yield stress needs b_d x s;
+/// - viscosity between particles (eq. 6): a = k_v dv in model units is nu dv / L^2 with
+///   nu ~ b_v L^2 / t ~ b_v L^1.5, so the same nu needs b_v x s^1.5;
+/// - the ground's drag (once per contact): a basal stress rho L a ~ b_v L v / t, so the same
+///   basal stress for the same speed needs b_v x s^0.5;
+/// - conduction (eq. 8): diffusivity k_h L^2 / t, so k_h x s^1.5;
+/// - cooling to air (eq. 9) and ground (eq. 10): the heat a surface particle loses per area
+///   and second, rho c_p L k T / t, so k_ha and k_hg x s^0.5.
+///
+/// The repulsion k1 (eq. 3) stays: it keeps the packing ([`PACKING`]) the volumes rest on.
+///
+/// ```
+/// use lavascape::campaign::units::physically_similar;
+/// use lavascape::particles::params::ModelParams;
+/// let p = ModelParams::paper();
+/// let q = physically_similar(&p, 1.0, 4.0);
+/// assert!((q.b_d - p.b_d / 4.0).abs() < 1e-15 * p.b_d);
+/// assert!((q.b_v - p.b_v / 8.0).abs() < 1e-15 * p.b_v);
+/// assert_eq!(q.k1, p.k1);
+/// ```
+pub fn physically_similar(p: &ModelParams, from_m: f64, to_m: f64) -> ModelParams {
+    let s = from_m / to_m;
+    let (s_half, s_three_halves) = (s.sqrt(), s * s.sqrt());
+    let mut q = p.clone();
+    q.b_d *= s;
+    q.b_v *= s_three_halves;
+    q.k_h *= s_three_halves;
+    q.k_ha *= s_half;
+    q.ground.b_d *= s;
+    q.ground.b_v *= s_half;
+    q.ground.k_hg *= s_half;
+    q
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The physical properties the scaling keeps, from the parameters and the units of a
+    /// spacing: yield stress (per unit density), viscosity, basal stress per speed,
+    /// diffusivity, heat flux per area (per unit density, heat capacity and temperature).
+    fn physical(p: &ModelParams, length_m: f64) -> [f64; 7] {
+        let u = Units::new(length_m, p.g, PACKING);
+        let (l, t) = (u.length_m, u.time_s);
+        // A model acceleration a is a l / t^2 in m/s^2; a speed v is v l / t in m/s.
+        let accel = l / (t * t);
+        [
+            l * p.b_d * accel,
+            p.b_v * l * l / t,
+            l * p.ground.b_v / t,
+            p.k_h * l * l / t,
+            l * p.k_ha / t,
+            l * p.ground.b_d * accel,
+            l * p.ground.k_hg / t,
+        ]
+    }
+
+    #[test]
+    fn similar_parameters_keep_the_physical_properties() {
+        let p = ModelParams::paper();
+        for (from, to) in [(0.315, 1.0), (1.0, 0.5), (3.15, 10.0), (2.0, 2.0)] {
+            let q = physically_similar(&p, from, to);
+            let (a, b) = (physical(&p, from), physical(&q, to));
+            for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+                assert!((x - y).abs() <= 1e-12 * x.abs(), "property {k}: {x} vs {y}");
+            }
+            assert_eq!(
+                (q.k1, q.ground.k1, q.c, q.r_cut),
+                (p.k1, p.ground.k1, p.c, p.r_cut)
+            );
+            assert_eq!((q.a_d, q.a_v, q.a_w, q.b_w), (p.a_d, p.a_v, p.a_w, p.b_w));
+        }
+        // Without it a coarser spacing has a stronger yield stress: the property changes.
+        let (a, b) = (physical(&p, 0.315), physical(&p, 1.0));
+        assert!(b[0] > 3.0 * a[0]);
+    }
 
     #[test]
     fn time_unit_from_gravity() {

@@ -28,6 +28,12 @@ pub struct TradeoffArgs {
     /// Pair kernels, comma-separated: exact, fast (the first is the reference's).
     #[arg(long, value_delimiter = ',', default_value = "exact")]
     kernels: Vec<lavascape::particles::PairKernel>,
+    /// How the parameters follow the spacing, comma-separated: particle (the scene's
+    /// parameters at every spacing) or physical (the coarser levels' cohesion, viscosity and
+    /// heat exchange rescaled to the finest level's physical values); the first is the
+    /// reference's.
+    #[arg(long, value_delimiter = ',', default_value = "particle")]
+    similarity: Vec<lavascape::campaign::tradeoff::Similarity>,
     /// Cap each eruption at 5000 model time units of the scene's own spacing.
     #[arg(long)]
     quick: bool,
@@ -65,8 +71,10 @@ pub fn tradeoff(a: &TradeoffArgs, quiet: bool) -> Result<()> {
         dts,
         kernels: a.kernels.clone(),
         max_model_time: a.quick.then_some(QUICK_MODEL_TIME),
+        similarities: a.similarity.clone(),
     };
-    let bar = ProgressBar::new((plan.levels * plan.dts.len() * plan.kernels.len()) as u64);
+    let runs = plan.levels * plan.dts.len() * plan.kernels.len() * plan.similarities.len();
+    let bar = ProgressBar::new(runs as u64);
     if quiet || !std::io::stderr().is_terminal() {
         bar.set_draw_target(ProgressDrawTarget::hidden());
     }
