@@ -10,8 +10,11 @@
 //!   `burst_interval_steps` x sqrt(L0 / L) units; a rate in m^3/s is already physical;
 //! - `steps` and `emission_steps` x sqrt(L0 / L).
 //!
-//! Level k has spacing L0 2^(-k/3): twice the particles of level k - 1. The reference is
-//! the finest spacing with the smallest fixed dt and the first kernel of the plan. Errors
+//! Level k has spacing L0 2^(-k/3): twice the particles of level k - 1. With
+//! [`Similarity::Physical`] the coarser levels also rescale the cohesion, viscosity and heat
+//! exchange to the finest level's physical values (`[model] similar_to_spacing_m`). The
+//! reference is the finest spacing with the smallest fixed dt and the first kernel and
+//! similarity of the plan. Errors
 //! against it: footprint Jaccard ([`crate::validation::score`] on nodes with total
 //! thickness above 1 % of L0), runout-length error (relative, largest over the eruptions),
 //! thickness RMSE (metres, over the union of the two footprints) and deposited-volume error
@@ -211,7 +214,7 @@ pub fn run_tradeoff(
         },
         ..Default::default()
     };
-    // Coarse first: the cheap runs report early.
+    // Finest first: the CSV lists the reference's level at the top.
     for level in (0..plan.levels).rev() {
         let spacing = spacing_of(level);
         for (dt, &kernel, &similarity) in plan.dts.iter().flat_map(|dt| {
@@ -405,28 +408,41 @@ pub fn plot(rows: &[TradeoffRow], title: &str) -> image::RgbImage {
         [255, 127, 0],
         [120, 120, 120],
     ];
-    let name = |r: &TradeoffRow| {
-        let mut n = format!("DT {}", r.dt);
-        if r.kernel != PairKernel::Exact {
-            n.push_str(&format!(" {}", r.kernel.name().to_uppercase()));
-        }
-        if r.similarity != Similarity::Particle {
-            n.push_str(&format!(" {}", r.similarity.name().to_uppercase()));
-        }
-        n
+    // One colour per dt and kernel; the physical similarity in rings of the same colour.
+    let colour_name = |r: &TradeoffRow| match r.kernel {
+        PairKernel::Exact => format!("DT {}", r.dt),
+        k => format!("DT {} {}", r.dt, k.name().to_uppercase()),
     };
-    let mut names: Vec<String> = Vec::new();
+    let name = |r: &TradeoffRow| match r.similarity {
+        Similarity::Particle => colour_name(r),
+        m => format!("{} {}", colour_name(r), m.name().to_uppercase()),
+    };
+    let (mut names, mut colours): (Vec<String>, Vec<String>) = (Vec::new(), Vec::new());
     for r in rows {
         if !names.contains(&name(r)) {
             names.push(name(r));
         }
+        if !colours.contains(&colour_name(r)) {
+            colours.push(colour_name(r));
+        }
     }
     let series: Vec<Series> = names
         .iter()
-        .enumerate()
-        .map(|(k, n)| Series {
+        .map(|n| {
+            let first = rows.iter().find(|r| name(r) == *n);
+            let k = first
+                .and_then(|r| colours.iter().position(|c| *c == colour_name(r)))
+                .unwrap_or(0);
+            (
+                n,
+                k,
+                first.is_some_and(|r| r.similarity != Similarity::Particle),
+            )
+        })
+        .map(|(n, k, hollow)| Series {
             name: n.clone(),
             colour: COLOURS[k % COLOURS.len()],
+            hollow,
             points: rows
                 .iter()
                 .filter(|r| name(r) == *n)

@@ -10,6 +10,8 @@ use crate::render::legend::{draw_text, text_width};
 pub struct Series {
     pub name: String,
     pub colour: [u8; 3],
+    /// Rings instead of filled squares: a second series of the same colour.
+    pub hollow: bool,
     pub points: Vec<(f64, f64, String)>,
 }
 
@@ -30,6 +32,7 @@ const TOP: u32 = 50;
 const BOTTOM: u32 = 70;
 const INK: [u8; 3] = [30, 30, 30];
 const GRID: [u8; 3] = [225, 225, 225];
+const PAPER: [u8; 3] = [255, 255, 255];
 
 fn rect(img: &mut RgbImage, x0: i64, y0: i64, x1: i64, y1: i64, colour: [u8; 3]) {
     for y in y0.max(0)..=y1.min(img.height() as i64 - 1) {
@@ -41,7 +44,7 @@ fn rect(img: &mut RgbImage, x0: i64, y0: i64, x1: i64, y1: i64, colour: [u8; 3])
 
 /// Draws the plot: x on a log10 axis over the decades the data spans, y linear.
 pub fn scatter_log_x(series: &[Series], axes: &Axes) -> RgbImage {
-    let mut img = RgbImage::from_pixel(W, H, Rgb([255, 255, 255]));
+    let mut img = RgbImage::from_pixel(W, H, Rgb(PAPER));
     let xs = series
         .iter()
         .flat_map(|s| s.points.iter().map(|p| p.0))
@@ -114,7 +117,7 @@ pub fn scatter_log_x(series: &[Series], axes: &Axes) -> RgbImage {
     rect(&mut img, l, b - 1, r, b, INK);
     rect(&mut img, l, t, l + 1, b, INK);
     rect(&mut img, r - 1, t, r, b, INK);
-    // Points: 9 x 9 squares.
+    // Points: 9 x 9 squares (rings with a 5 x 5 white middle where hollow).
     for s in series {
         for (x, y, label) in &s.points {
             let (x, y) = (*x, *y);
@@ -124,6 +127,9 @@ pub fn scatter_log_x(series: &[Series], axes: &Axes) -> RgbImage {
             let (cx, cy) = (px(x) as i64, py(y.clamp(y0, y1)) as i64);
             rect(&mut img, cx - 5, cy - 5, cx + 5, cy + 5, INK);
             rect(&mut img, cx - 4, cy - 4, cx + 4, cy + 4, s.colour);
+            if s.hollow {
+                rect(&mut img, cx - 2, cy - 2, cx + 2, cy + 2, PAPER);
+            }
             if !label.is_empty() {
                 draw_text(
                     &mut img,
@@ -154,6 +160,9 @@ pub fn scatter_log_x(series: &[Series], axes: &Axes) -> RgbImage {
         let x = (W - RIGHT + 20) as i64;
         rect(&mut img, x, y, x + 10, y + 10, INK);
         rect(&mut img, x + 1, y + 1, x + 9, y + 9, s.colour);
+        if s.hollow {
+            rect(&mut img, x + 3, y + 3, x + 7, y + 7, PAPER);
+        }
         draw_text(&mut img, x as u32 + 18, y as u32, &s.name, 2, INK);
     }
     img
@@ -165,11 +174,20 @@ mod tests {
 
     #[test]
     fn points_land_where_their_values_say() {
-        let s = vec![Series {
-            name: "a".into(),
-            colour: [200, 0, 0],
-            points: vec![(10.0, 1.0, String::new()), (100.0, 0.0, "B".into())],
-        }];
+        let s = vec![
+            Series {
+                name: "a".into(),
+                colour: [200, 0, 0],
+                hollow: false,
+                points: vec![(10.0, 1.0, String::new()), (100.0, 0.0, "B".into())],
+            },
+            Series {
+                name: "b".into(),
+                colour: [0, 0, 200],
+                hollow: true,
+                points: vec![(10f64.powf(1.5), 0.5, String::new())],
+            },
+        ];
         let img = scatter_log_x(
             &s,
             &Axes {
@@ -187,5 +205,14 @@ mod tests {
         // The middle of the plot holds no point.
         let mid = img.get_pixel((LEFT + W - RIGHT) / 2, (TOP + H - BOTTOM) / 2);
         assert_ne!(*mid, red);
+        // The hollow point, half a decade and half the range in: a blue ring, white inside.
+        let (cx, cy) = ((LEFT + W - RIGHT) / 2, (TOP + H - BOTTOM) / 2);
+        let blue = Rgb([0, 0, 200]);
+        assert_eq!(*img.get_pixel(cx, cy), Rgb(PAPER));
+        assert!(
+            [cx - 4, cx + 3]
+                .iter()
+                .any(|&x| *img.get_pixel(x, cy) == blue)
+        );
     }
 }
