@@ -254,6 +254,26 @@ fn corpus() -> Vec<(Case, &'static str, Vec<u8>)> {
         ),
         (
             Case {
+                name: "scene: similar_to_spacing_m without spacing_m",
+                args: &["run", "{IN}", "--out", "{OUT_DIR}"],
+                error: "similar_to_spacing_m needs [model] spacing_m",
+            },
+            "toml",
+            scene(&format!("{ERUPTION}[model]\nsimilar_to_spacing_m = 0.5\n")),
+        ),
+        (
+            Case {
+                name: "scene: negative similar_to_spacing_m",
+                args: &["run", "{IN}", "--out", "{OUT_DIR}"],
+                error: "similar_to_spacing_m must be a positive number of metres, got -2",
+            },
+            "toml",
+            scene(&format!(
+                "{ERUPTION}[model]\nspacing_m = 1.0\nsimilar_to_spacing_m = -2\n"
+            )),
+        ),
+        (
+            Case {
                 name: "scene: no eruption",
                 args: &["run", "{IN}", "--out", "{OUT_DIR}"],
                 error: "no [[eruption]]",
