@@ -213,6 +213,25 @@ fn tradeoff_compares_physically_rescaled_coarse_runs() {
         !runs.join("level1_dt0.5_physical").exists(),
         "the finest run is reused"
     );
+    // Each run's report records the parameters it ran with: the coarse rescaled run's
+    // cohesion is the scene's times s = finest / coarse = 2^(-1/3), its viscosity times s^1.5.
+    let model = |dir: &str| -> serde_json::Value {
+        let text = std::fs::read_to_string(runs.join(dir).join("report.json")).expect("report");
+        let v: serde_json::Value = serde_json::from_str(&text).expect("json");
+        v["model"].clone()
+    };
+    let (plain, similar) = (model("level0_dt0.5"), model("level0_dt0.5_physical"));
+    let ratio = |k: &str| similar[k].as_f64().expect(k) / plain[k].as_f64().expect(k);
+    let s = 2f64.powf(-1.0 / 3.0);
+    assert!(
+        (ratio("b_d") - s).abs() < 1e-12,
+        "b_d ratio {}",
+        ratio("b_d")
+    );
+    assert!((ratio("b_v") - s.powf(1.5)).abs() < 1e-12);
+    assert_eq!(ratio("k1"), 1.0);
+    // The finest level ran with the scene's own parameters.
+    assert_eq!(model("level1_dt0.5"), plain);
     let bad = lavascape(&["tradeoff", "x.toml", "--out", "o", "--similarity", "froude"]);
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("use particle or physical"));

@@ -62,6 +62,7 @@ pub fn run_campaign(
     };
     crate::campaign::run::preflight(scene, &dem)?;
     let units = units(scene, &dem)?;
+    let model = Some(scene.model_params()?);
     let mut fitter = FitSolver::new(scene.fit.clone());
     let footprint_threshold = 0.01 * units.length_m;
     for k in first..scene.eruption.len() {
@@ -182,6 +183,7 @@ pub fn run_campaign(
             dir,
             &RunReport {
                 units,
+                model: model.clone(),
                 eruptions: reports.clone(),
             },
         )?;
@@ -199,6 +201,7 @@ pub fn run_campaign(
     dem::write_dem(&total_raster, &dir.join("thickness.tif"))?;
     let report = RunReport {
         units,
+        model,
         eruptions: reports,
     };
     write_report(dir, &report)?;

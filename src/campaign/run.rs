@@ -15,6 +15,7 @@ use crate::campaign::scene::{CellSizeSpec, EruptionSpec, RateSpec, Scene, Split}
 use crate::campaign::units::Units;
 use crate::dem::{self, ReadOptions};
 use crate::error::{Error, Result};
+use crate::particles::ModelParams;
 use crate::particles::ground::GroundModel;
 use crate::particles::{Emitter, Phase, Schedule, Simulation, TimeStep, VentShape};
 use crate::terrain::{Heightfield, synthetic};
@@ -97,6 +98,11 @@ const TIMELINE_SAMPLES: usize = 100;
 #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct RunReport {
     pub units: Units,
+    /// The model parameters the eruptions ran with: the preset, the scene's overrides, the
+    /// rescaling of `similar_to_spacing_m` and the time compression applied (none in
+    /// reports written before it was recorded).
+    #[serde(default)]
+    pub model: Option<ModelParams>,
     pub eruptions: Vec<EruptionReport>,
 }
 
