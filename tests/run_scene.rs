@@ -164,6 +164,46 @@ fn bad_scenes_fail_before_any_work() {
 
 /// Physical schedules: a volume over a duration erupts that volume; a rate schedule emits the
 /// integral of its rates; bad schedules are refused with the key named.
+/// `[model] similar_to_spacing_m`: the run says what it rescaled and its report records the
+/// parameters it ran with.
+#[test]
+fn a_rescaled_scene_says_so_and_records_its_parameters() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = dir.path().join("s.toml");
+    let out = dir.path().join("out");
+    std::fs::write(
+        &scene,
+        "[terrain]\nsynthetic = \"plane\"\nsize = 30\n[model]\nspacing_m = 2.0\n\
+         similar_to_spacing_m = 0.5\n[[eruption]]\nvent_cell = [15, 15]\n\
+         particles_per_burst = 5\nburst_interval_steps = 50\nsteps = 200\n",
+    )
+    .expect("write");
+    let o = lavascape(&[
+        "run",
+        scene.to_str().expect("utf8"),
+        "--out",
+        out.to_str().expect("utf8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("from particles of 0.5 m to 2 m")
+            && stdout
+                .contains("b_d x 0.2500, b_v and k_h x 0.1250, ground b_v, k_ha and k_hg x 0.5000"),
+        "{stdout}"
+    );
+    let text = std::fs::read_to_string(out.join("report.json")).expect("report");
+    let v: Value = serde_json::from_str(&text).expect("json");
+    let paper = lavascape::particles::params::ModelParams::paper();
+    let b_d = v["model"]["b_d"].as_f64().expect("b_d");
+    assert!((b_d - paper.b_d * 0.25).abs() < 1e-15, "b_d {b_d}");
+    let k_hg = v["model"]["ground"]["k_hg"].as_f64().expect("k_hg");
+    assert!(
+        (k_hg - paper.ground.k_hg * 0.5).abs() < 1e-18,
+        "k_hg {k_hg}"
+    );
+}
+
 #[test]
 fn physical_schedules_erupt_their_volume() {
     use lavascape::campaign::run::{load_terrain, units};

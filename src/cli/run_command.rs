@@ -30,6 +30,19 @@ pub fn run(
 ) -> Result<()> {
     let scene = Scene::load(scene_path)?;
     let dir = output_dir(&scene, out.map(PathBuf::as_path))?;
+    if !quiet
+        && let (Some(from), Some(to)) = (scene.model.similar_to_spacing_m, scene.model.spacing_m)
+    {
+        // Scene::load has checked both; the factors of units::physically_similar.
+        let s = from / to;
+        println!(
+            "parameters rescaled from particles of {from} m to {to} m (similar_to_spacing_m): \
+             b_d x {:.4}, b_v and k_h x {:.4}, ground b_v, k_ha and k_hg x {:.4}",
+            s,
+            s * s.sqrt(),
+            s.sqrt()
+        );
+    }
     let opts = CampaignOptions {
         run: RunOptions {
             max_model_time: quick.then_some(QUICK_MODEL_TIME),
