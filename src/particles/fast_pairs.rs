@@ -74,6 +74,8 @@ pub(crate) struct Scratch {
     fd: [f32; CHUNK],
     /// 1 where the packed neighbour is solid.
     solid: [u32; CHUNK],
+    /// Pass 2's ordering key of a solid neighbour's push ([`strongest_solid_push`]).
+    push_key: [u32; CHUNK],
 }
 
 impl Default for Scratch {
@@ -87,6 +89,7 @@ impl Default for Scratch {
             live: [0.0; CHUNK],
             fd: [0.0; CHUNK],
             solid: [0; CHUNK],
+            push_key: [0; CHUNK],
         }
     }
 }
@@ -231,23 +234,17 @@ impl FastPairs {
 /// The strongest repulsive push (f_d > 0, eq. 3) of a solid neighbour among the packed
 /// pairs `0..n`, into `g` where it beats the chunks before: what a loop over the pairs in
 /// list order with `if solid && fd > g.solid_push` gives, without its branches. Positive
-/// f32 values order as their bits do, so the maximum is an integer one and vectorises; the
-/// pair that attains it is looked up only when it beats the chunks before.
+/// f32 values order as their bits do, so pass 2 writes each pair's key (f_d's bits, or 0)
+/// and the maximum is an integer one that vectorises; the pair that attains it is looked up
+/// only when it beats the chunks before.
 #[inline(always)]
 fn strongest_solid_push(s: &Scratch, n: usize, g: &mut Gather) {
-    let key = |l: usize| {
-        let fd = s.fd[l];
-        if s.solid[l] != 0 && fd > 0.0 {
-            fd.to_bits()
-        } else {
-            0
-        }
-    };
-    let best = (0..n).map(key).fold(0, u32::max);
+    let keys = &s.push_key[..n.min(CHUNK)];
+    let best = keys.iter().fold(0, |a, &b| a.max(b));
     let push = f32::from_bits(best) as f64;
     if best > 0
         && push > g.solid_push
-        && let Some(l) = (0..n).find(|&l| key(l) == best)
+        && let Some(l) = keys.iter().position(|&k| k == best)
     {
         g.solid_push = push;
         g.solid_j = s.j[l];
@@ -433,6 +430,10 @@ fn lanes<const SAME_EXP: bool>(
             let fdr = fd / r;
             let kw = live * (k.b_v * e_v * w);
             s.fd[idx] = fd;
+            // The push's key for strongest_solid_push: positive f32 values order as their
+            // bits do; 0 for fluid neighbours, pulls and the padding.
+            let pushes = s.solid[idx] != 0 && fd > 0.0 && live > 0.0;
+            s.push_key[idx] = if pushes { fd.to_bits() } else { 0 };
             for c in 0..3 {
                 sums[c][l] += fdr * s.d[c][idx];
                 sums[3 + c][l] += kw * s.v[c][idx];
@@ -581,6 +582,47 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The strongest push of a solid neighbour: the first of the largest f_d > 0 among the
+    /// solid pairs, not a fluid one's nor a pull, nor a padding lane's; one that does not
+    /// beat the chunks before leaves the gather as it was.
+    #[test]
+    fn the_strongest_solid_push_is_the_first_largest_of_the_solid_pushes() {
+        let p = ModelParams::paper();
+        let fast = FastPairs::new(&p, &Particles::default(), Vec::new(), &Team::new(1));
+        // r < c pushes (the closer, the harder); r in (c, R) pulls.
+        let pairs = [
+            (0.6, 900.0),
+            (0.2, 900.0),
+            (0.3, 900.0),
+            (0.5, 900.0),
+            (0.3, 900.0),
+            (1.2, 900.0),
+        ];
+        let mut s = scratch_of(&pairs);
+        for (l, j) in [7u32, 8, 9, 10, 11, 12].into_iter().enumerate() {
+            s.j[l] = j;
+        }
+        // Lane 1, the hardest push, is fluid; lanes 2 and 4 push as hard; lane 5 pulls.
+        s.solid[..6].copy_from_slice(&[1, 0, 1, 1, 1, 1]);
+        // A stale solid flag in the padding must not count.
+        s.solid[6] = 1;
+        let mut sums = [[0.0f32; LANES]; SUMS];
+        let mut occ = [0u32; LANES];
+        fast.pair_laws(950.0, pairs.len(), &mut s, &mut sums, &mut occ);
+        assert!(s.fd[1] > s.fd[2] && s.fd[2] > s.fd[3] && s.fd[3] > s.fd[0] && s.fd[5] < 0.0);
+        assert_eq!(s.fd[2].to_bits(), s.fd[4].to_bits());
+        let mut g = Gather::default();
+        strongest_solid_push(&s, pairs.len(), &mut g);
+        assert_eq!((g.solid_j, g.solid_push), (9, s.fd[2] as f64));
+        let mut stronger = Gather {
+            solid_push: 1e9,
+            solid_j: 42,
+            ..Gather::default()
+        };
+        strongest_solid_push(&s, pairs.len(), &mut stronger);
+        assert_eq!((stronger.solid_j, stronger.solid_push), (42, 1e9));
     }
 
     /// The AVX2 build and the baseline build of pass 2 give the same bits.
