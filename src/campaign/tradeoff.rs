@@ -127,8 +127,8 @@ pub struct Setting {
     pub similar_to_m: Option<f64>,
 }
 
-/// `scene` at `setting`, the same eruption in physical units. A scene that sets its own
-/// `similar_to_spacing_m` keeps it.
+/// `scene` at `setting`, the same eruption in physical units, its parameters rescaled as
+/// `setting.similar_to_m` says.
 pub fn variant(scene: &Scene, base_spacing: f64, setting: &Setting, cap: Option<f64>) -> Scene {
     let Setting {
         spacing_m,
@@ -141,9 +141,7 @@ pub fn variant(scene: &Scene, base_spacing: f64, setting: &Setting, cap: Option<
     let time = ratio.sqrt();
     s.model.spacing_m = Some(spacing_m);
     s.model.kernel = Some(kernel.name().to_string());
-    if s.model.similar_to_spacing_m.is_none() {
-        s.model.similar_to_spacing_m = similar_to_m;
-    }
+    s.model.similar_to_spacing_m = similar_to_m;
     s.time.dt = dt.clone();
     for e in &mut s.eruption {
         let steps = cap.map_or(e.steps, |c| e.steps.min(c));
@@ -226,7 +224,7 @@ pub fn run_tradeoff(
                 Similarity::Physical if spacing != finest => Some(finest),
                 _ => None,
             };
-            // A scene with its own similar_to_spacing_m keeps it (`variant`).
+            // A scene with its own similar_to_spacing_m keeps it.
             let similar_to_m = scene.model.similar_to_spacing_m.or(similar_to_m);
             // At the finest level the physical rescaling is the identity: a run already made
             // with the same parameters is reused.
@@ -417,39 +415,26 @@ pub fn plot(rows: &[TradeoffRow], title: &str) -> image::RgbImage {
         Similarity::Particle => colour_name(r),
         m => format!("{} {}", colour_name(r), m.name().to_uppercase()),
     };
-    let (mut names, mut colours): (Vec<String>, Vec<String>) = (Vec::new(), Vec::new());
+    let mut colours: Vec<String> = Vec::new();
+    let mut series: Vec<Series> = Vec::new();
     for r in rows {
-        if !names.contains(&name(r)) {
-            names.push(name(r));
+        let point = (r.wall_s, r.footprint_jaccard, format!("{}", r.particles));
+        if let Some(s) = series.iter_mut().find(|s| s.name == name(r)) {
+            s.points.push(point);
+            continue;
         }
-        if !colours.contains(&colour_name(r)) {
-            colours.push(colour_name(r));
-        }
-    }
-    let series: Vec<Series> = names
-        .iter()
-        .map(|n| {
-            let first = rows.iter().find(|r| name(r) == *n);
-            let k = first
-                .and_then(|r| colours.iter().position(|c| *c == colour_name(r)))
-                .unwrap_or(0);
-            (
-                n,
-                k,
-                first.is_some_and(|r| r.similarity != Similarity::Particle),
-            )
-        })
-        .map(|(n, k, hollow)| Series {
-            name: n.clone(),
+        let c = colour_name(r);
+        let k = colours.iter().position(|x| *x == c).unwrap_or_else(|| {
+            colours.push(c);
+            colours.len() - 1
+        });
+        series.push(Series {
+            name: name(r),
             colour: COLOURS[k % COLOURS.len()],
-            hollow,
-            points: rows
-                .iter()
-                .filter(|r| name(r) == *n)
-                .map(|r| (r.wall_s, r.footprint_jaccard, format!("{}", r.particles)))
-                .collect(),
-        })
-        .collect();
+            hollow: r.similarity != Similarity::Particle,
+            points: vec![point],
+        });
+    }
     scatter_log_x(
         &series,
         &Axes {

@@ -99,17 +99,38 @@ impl Units {
 /// assert_eq!(q.k1, p.k1);
 /// ```
 pub fn physically_similar(p: &ModelParams, from_m: f64, to_m: f64) -> ModelParams {
-    let s = from_m / to_m;
-    let (s_half, s_three_halves) = (s.sqrt(), s * s.sqrt());
+    let f = SimilarityFactors::new(from_m, to_m);
     let mut q = p.clone();
-    q.b_d *= s;
-    q.b_v *= s_three_halves;
-    q.k_h *= s_three_halves;
-    q.k_ha *= s_half;
-    q.ground.b_d *= s;
-    q.ground.b_v *= s_half;
-    q.ground.k_hg *= s_half;
+    q.b_d *= f.cohesion;
+    q.b_v *= f.bulk;
+    q.k_h *= f.bulk;
+    q.k_ha *= f.surface;
+    q.ground.b_d *= f.cohesion;
+    q.ground.b_v *= f.surface;
+    q.ground.k_hg *= f.surface;
     q
+}
+
+/// The factors [`physically_similar`] applies, with s = from_m / to_m.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SimilarityFactors {
+    /// s: the cohesion b_d of the lava and of the ground.
+    pub cohesion: f64,
+    /// s^1.5: the viscosity b_v and the conduction k_h between particles.
+    pub bulk: f64,
+    /// s^0.5: the ground's drag b_v and the cooling k_ha and k_hg.
+    pub surface: f64,
+}
+
+impl SimilarityFactors {
+    pub fn new(from_m: f64, to_m: f64) -> Self {
+        let s = from_m / to_m;
+        SimilarityFactors {
+            cohesion: s,
+            bulk: s * s.sqrt(),
+            surface: s.sqrt(),
+        }
+    }
 }
 
 #[cfg(test)]

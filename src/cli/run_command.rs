@@ -33,14 +33,12 @@ pub fn run(
     if !quiet
         && let (Some(from), Some(to)) = (scene.model.similar_to_spacing_m, scene.model.spacing_m)
     {
-        // Scene::load has checked both; the factors of units::physically_similar.
-        let s = from / to;
+        // Scene::load has checked both.
+        let f = lavascape::campaign::units::SimilarityFactors::new(from, to);
         println!(
             "parameters rescaled from particles of {from} m to {to} m (similar_to_spacing_m): \
              b_d x {:.4}, b_v and k_h x {:.4}, ground b_v, k_ha and k_hg x {:.4}",
-            s,
-            s * s.sqrt(),
-            s.sqrt()
+            f.cohesion, f.bulk, f.surface
         );
     }
     let opts = CampaignOptions {
