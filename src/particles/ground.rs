@@ -38,7 +38,10 @@ pub struct GroundModel {
     nx: usize,
     ny: usize,
     tiles_x: usize,
-    tiles: Vec<Option<Tile>>,
+    /// One slot per tile of the whole lattice, boxed: an empty slot is one pointer (8
+    /// bytes), so a large DEM's index stays small beside the DEM itself (a `Tile` inline is
+    /// 288 bytes: 107 MiB of slots for a 10,000 x 10,000 DEM at lattice spacing 0.5).
+    tiles: Vec<Option<Box<Tile>>>,
     /// Highest valid elevation, model units.
     top: f64,
 }
@@ -193,9 +196,9 @@ impl GroundModel {
         if missing.is_empty() {
             return;
         }
-        let built: Vec<(usize, Tile)> = missing
+        let built: Vec<(usize, Box<Tile>)> = missing
             .par_iter()
-            .map(|&t| (t, self.build_tile(t)))
+            .map(|&t| (t, Box::new(self.build_tile(t))))
             .collect();
         for (t, tile) in built {
             self.tiles[t] = Some(tile);
@@ -305,6 +308,12 @@ impl GroundModel {
     pub fn tiles_built(&self) -> usize {
         self.tiles.iter().filter(|t| t.is_some()).count()
     }
+
+    /// Bytes held besides the DEM: the tile index and the tiles built so far.
+    pub fn cache_bytes(&self) -> usize {
+        let tile = std::mem::size_of::<Tile>() + TILE * TILE * std::mem::size_of::<f32>();
+        self.tiles.capacity() * std::mem::size_of::<Option<Box<Tile>>>() + self.tiles_built() * tile
+    }
 }
 
 #[cfg(test)]
@@ -333,6 +342,25 @@ mod tests {
         assert_eq!(g.lattice_range(0.0, f64::NAN, n), None);
         assert_eq!(g.lattice_range(1e300, 1e301, n), None);
         assert_eq!(g.lattice_range(-1e301, 1e301, n), Some((0, n - 1)));
+    }
+
+    /// A DEM with no lava near costs its heightfield and an index of a few bytes per tile:
+    /// here under 2 % of the DEM's own bytes (0.8 %; with the tiles inline in the index it
+    /// was 28 %), and one tile built adds its 4 KiB of heights.
+    #[test]
+    fn a_large_dem_costs_its_heightfield_and_a_small_index() {
+        let size = 2000;
+        let mut g = GroundModel::new(synthetic::plane(size, 1.0, 0.0).expect("dem"), 1.0, 0.5);
+        let dem_bytes = size * size * std::mem::size_of::<f32>();
+        let empty = g.cache_bytes();
+        assert!(
+            empty * 50 < dem_bytes,
+            "index {empty} B for a {dem_bytes} B DEM"
+        );
+        g.ensure_tiles(std::iter::once(&[10.0, 10.0, 0.5]), 0.2);
+        assert_eq!(g.tiles_built(), 1);
+        let one = g.cache_bytes() - empty;
+        assert!((4096..4096 + 512).contains(&one), "one tile: {one} B");
     }
 
     #[test]
