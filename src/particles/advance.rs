@@ -2,7 +2,7 @@
 //! integration, the ground constraint and solidification, and what the next step needs from
 //! the new state, in **one** parallel pass (each parallel loop costs a fork and a join, and
 //! on the 2-core build machine a worker left idle for 20+ us falls asleep and takes 50-140 us
-//! to wake: docs/performance.md).
+//! to wake: docs/performance_history.md).
 //!
 //! Reads: the gather's sums, the particles, the ground, and the positions the Verlet lists
 //! were built at. Writes: positions, velocities, temperatures, phases, exposure and contact
@@ -26,7 +26,7 @@ use crate::particles::team::Team;
 /// Particles per task: the gather's ([`TASK`]), so that task k reads the gather's task k.
 /// Three tasks of 4096 on the paper run's 8,500 active particles left one of two threads
 /// idle (2 threads, 120k-unit state: 1.41 ms per step with 4096, 1.33 with 1024 and 512;
-/// docs/performance.md).
+/// docs/performance_history.md).
 const CHUNK: usize = TASK;
 
 /// What one step needs besides the particles.

@@ -28,7 +28,7 @@ pub enum PairKernel {
     #[default]
     Exact,
     /// f32 pair laws in SIMD lanes with a polynomial `exp` (within 2e-6 of each law's
-    /// scale), f32 partial sums with f64 totals: 1.3-1.4x faster per step on large blocks
+    /// scale), f32 partial sums with f64 totals: 1.5x faster per step on the 10k-1M blocks
     /// (docs/performance.md); its effect on footprints is measured by `lavascape tradeoff
     /// --kernels exact,fast` (docs/tradeoff.md).
     Fast,

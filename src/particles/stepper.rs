@@ -54,7 +54,7 @@ pub(crate) const TASK: usize = 128;
 /// The same for loops that do a few dozen operations per particle (the dt maxima, the list
 /// check), and the chunk of the integration and the ground constraint, which run a plain
 /// loop per chunk: below this, waking a second thread costs more than the loop (measured on
-/// the paper scene, docs/performance.md). The split never changes a result: every loop is
+/// the paper scene, docs/performance_history.md). The split never changes a result: every loop is
 /// per particle, its reductions integer sums and maxima.
 pub(crate) const LIGHT_CHUNK: usize = 4096;
 

@@ -5,7 +5,7 @@
 //! serial parts between them. A rayon worker that finds no work yields for about 20 us and
 //! then sleeps, and waking it costs 30-140 us on the 2-core build machine; a loop's last
 //! task alone leaves one worker idle for longer than that, so at two threads the step paid
-//! 4.3 thread switches per step (docs/performance.md). The team's helpers instead keep
+//! 4.3 thread switches per step (docs/performance_history.md). The team's helpers instead keep
 //! polling (yielding the core to any other runnable thread) for [`AWAKE`] after each loop,
 //! and only then sleep: the busy-wait policy of OpenMP runtimes.
 //!
@@ -59,7 +59,7 @@ struct Job {
 /// particle arrays to the same thread (a step's gather and the pass after it, and one step
 /// and the next, so the data a thread reads stays in its core's cache), and the threads
 /// that finish first take the rest of the others' segments. Two threads claiming from one
-/// counter alternated through the arrays instead (docs/performance.md).
+/// counter alternated through the arrays instead (docs/performance_history.md).
 #[repr(align(128))]
 #[derive(Default)]
 struct Segment {

@@ -3,7 +3,7 @@
 //!
 //! The paper's flow does not move as a whole: a few dozen fast particles use up the skin
 //! while the rest creep (on its 120,000-unit state, 16 fluid particles past half the skin
-//! after 6.7 steps, 64 after 10, 256 after 22; docs/performance.md). A pair whose two
+//! after 6.7 steps, 64 after 10, 256 after 22; docs/performance_history.md). A pair whose two
 //! particles have each moved at most half the skin is in the lists (it was within R + skin
 //! at the build if it is within R now). So the lists stay valid while at most
 //! [`MAX_ESCAPED`] particles have moved farther, and each step
