@@ -162,8 +162,6 @@ fn bad_scenes_fail_before_any_work() {
     }
 }
 
-/// Physical schedules: a volume over a duration erupts that volume; a rate schedule emits the
-/// integral of its rates; bad schedules are refused with the key named.
 /// `[model] similar_to_spacing_m`: the run says what it rescaled and its report records the
 /// parameters it ran with.
 #[test]
@@ -204,6 +202,8 @@ fn a_rescaled_scene_says_so_and_records_its_parameters() {
     );
 }
 
+/// Physical schedules: a volume over a duration erupts that volume; a rate schedule emits the
+/// integral of its rates; bad schedules are refused with the key named.
 #[test]
 fn physical_schedules_erupt_their_volume() {
     use lavascape::campaign::run::{load_terrain, units};
