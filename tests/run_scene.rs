@@ -5,9 +5,16 @@ mod common;
 use common::lavascape;
 use serde_json::Value;
 
+const PAPER_SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/paper_fig4.toml");
+
 fn run(threads: &str, out: &std::path::Path) -> Value {
-    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/paper_fig4.toml");
-    let o = lavascape(&[
+    run_with(PAPER_SCENE, threads, out, &[])
+}
+
+/// `lavascape run SCENE --quick --threads T --out OUT EXTRA...`: its report without the
+/// wall times.
+fn run_with(scene: &str, threads: &str, out: &std::path::Path, extra: &[&str]) -> Value {
+    let mut args = vec![
         "run",
         scene,
         "--quick",
@@ -15,7 +22,9 @@ fn run(threads: &str, out: &std::path::Path) -> Value {
         threads,
         "--out",
         out.to_str().expect("utf8"),
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let o = lavascape(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = std::fs::read_to_string(out.join("report.json")).expect("report.json written");
     let mut v: Value = serde_json::from_str(&text).expect("json");
@@ -49,6 +58,9 @@ fn the_paper_scene_is_bit_identical_with_one_and_two_threads() {
         dem("two").values(),
         "final DEMs differ"
     );
+    // The scene's own numerics, recorded.
+    assert_eq!(one["kernel"], "exact");
+    assert_eq!(one["dt"], "auto");
     let e = &one["eruptions"][0];
     assert_eq!(
         e["particles_emitted"], 500,
@@ -100,6 +112,78 @@ fn the_paper_scene_is_bit_identical_with_one_and_two_threads() {
         timeline
             .windows(2)
             .all(|w| num(&w[0], "list_rebuilds") <= num(&w[1], "list_rebuilds"))
+    );
+}
+
+/// `run --kernel fast --dt 0.5` is the scene with `kernel = "fast"` and `dt = 0.5` written
+/// into it: the same report, bit for bit, with the settings recorded; and it differs from
+/// the scene's own settings (so the flags do reach the run).
+#[test]
+fn kernel_and_dt_flags_run_what_the_scene_would_with_them_written_in() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let flags = run_with(
+        PAPER_SCENE,
+        "2",
+        &dir.path().join("flags"),
+        &["--kernel", "fast", "--dt", "0.5"],
+    );
+    let text = std::fs::read_to_string(PAPER_SCENE).expect("scene");
+    let dem = concat!(env!("CARGO_MANIFEST_DIR"), "/terrains/paper_cone.tif");
+    let edited = text
+        .replace("\"../terrains/paper_cone.tif\"", &format!("{dem:?}"))
+        .replace(
+            "preset = \"paper\"",
+            "preset = \"paper\"\nkernel = \"fast\"",
+        )
+        .replace("dt = \"auto\"", "dt = 0.5");
+    assert_ne!(edited, text);
+    let copy = dir.path().join("fast.toml");
+    std::fs::write(&copy, edited).expect("write scene");
+    let written = run_with(
+        copy.to_str().expect("utf8"),
+        "2",
+        &dir.path().join("written"),
+        &[],
+    );
+    assert_eq!(
+        flags, written,
+        "flags and the edited scene give different runs"
+    );
+    assert_eq!(flags["kernel"], "fast");
+    assert_eq!(flags["dt"], 0.5);
+    let e = &flags["eruptions"][0];
+    assert_eq!(e["steps"], 10_000, "5,000 units at dt = 0.5");
+    assert_eq!(e["dt_min"], 0.5);
+    assert_eq!(e["dt_max"], 0.5);
+    // dt = "auto" (the scene's own) takes other steps.
+    let own = run_with(PAPER_SCENE, "2", &dir.path().join("own"), &[]);
+    assert_ne!(own["eruptions"][0]["steps"], e["steps"]);
+    // Its checkpoint resumes with the same flags only.
+    let out = dir.path().join("flags");
+    let resume = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            PAPER_SCENE,
+            "--quick",
+            "--resume",
+            "--out",
+            out.to_str().expect("utf8"),
+        ];
+        args.extend_from_slice(extra);
+        lavascape(&args)
+    };
+    let refused = resume(&[]);
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("checkpoint.bin") && err.contains("--kernel / --dt"),
+        "{err}"
+    );
+    let again = resume(&["--kernel", "fast", "--dt", "0.5"]);
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
     );
 }
 

@@ -63,6 +63,8 @@ pub fn run_campaign(
     crate::campaign::run::preflight(scene, &dem)?;
     let units = units(scene, &dem)?;
     let model = Some(scene.model_params()?);
+    let kernel = Some(scene.pair_kernel()?.name().to_string());
+    let dt = Some(scene.time.dt.clone());
     let mut fitter = FitSolver::new(scene.fit.clone());
     let footprint_threshold = 0.01 * units.length_m;
     for k in first..scene.eruption.len() {
@@ -184,6 +186,8 @@ pub fn run_campaign(
             &RunReport {
                 units,
                 model: model.clone(),
+                kernel: kernel.clone(),
+                dt: dt.clone(),
                 eruptions: reports.clone(),
             },
         )?;
@@ -202,6 +206,8 @@ pub fn run_campaign(
     let report = RunReport {
         units,
         model,
+        kernel,
+        dt,
         eruptions: reports,
     };
     write_report(dir, &report)?;

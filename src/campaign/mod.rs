@@ -4,12 +4,14 @@
 pub mod checkpoint;
 pub mod driver;
 pub mod outputs;
+pub mod overrides;
 pub mod run;
 pub mod scene;
 pub mod tradeoff;
 pub mod units;
 
 pub use driver::{CampaignOptions, run_campaign};
+pub use overrides::Overrides;
 pub use run::{EruptionReport, RunOptions, RunReport, run_eruption};
 pub use scene::Scene;
 pub use units::Units;

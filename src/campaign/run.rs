@@ -11,7 +11,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::campaign::checkpoint::InProgress;
-use crate::campaign::scene::{CellSizeSpec, EruptionSpec, RateSpec, Scene, Split};
+use crate::campaign::scene::{CellSizeSpec, DtSpec, EruptionSpec, RateSpec, Scene, Split};
 use crate::campaign::units::Units;
 use crate::dem::{self, ReadOptions};
 use crate::error::{Error, Result};
@@ -103,6 +103,14 @@ pub struct RunReport {
     /// reports written before it was recorded).
     #[serde(default)]
     pub model: Option<ModelParams>,
+    /// The lava pair kernel the eruptions ran with, "exact" or "fast" (`[model] kernel` or
+    /// `run --kernel`; none in reports written before it was recorded).
+    #[serde(default)]
+    pub kernel: Option<String>,
+    /// The time step: "auto" or the fixed step in model time units (`[time] dt` or `run
+    /// --dt`; none in reports written before it was recorded).
+    #[serde(default)]
+    pub dt: Option<DtSpec>,
     pub eruptions: Vec<EruptionReport>,
 }
 

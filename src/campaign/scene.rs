@@ -144,7 +144,7 @@ pub struct TimeSpec {
 }
 
 /// `dt = "auto"` or a number.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, serde::Serialize, PartialEq)]
 #[serde(untagged)]
 pub enum DtSpec {
     Fixed(f64),

@@ -23,6 +23,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::campaign::driver::{CampaignOptions, run_campaign};
+use crate::campaign::overrides::dt_text;
 use crate::campaign::run::{RunReport, load_terrain, units};
 use crate::campaign::scene::{DtSpec, Scene};
 use crate::dem;
@@ -162,13 +163,6 @@ pub fn variant(scene: &Scene, base_spacing: f64, setting: &Setting, cap: Option<
     s
 }
 
-fn dt_name(dt: &DtSpec) -> String {
-    match dt {
-        DtSpec::Fixed(v) => format!("{v}"),
-        DtSpec::Word(w) => w.clone(),
-    }
-}
-
 #[derive(Clone)]
 struct Done {
     level: usize,
@@ -243,7 +237,7 @@ pub fn run_tradeoff(
             }
             let label = format!(
                 "spacing {spacing:.3} m, dt {}, {} kernel, {} similarity",
-                dt_name(dt),
+                dt_text(dt),
                 kernel.name(),
                 similarity.name()
             );
@@ -266,7 +260,7 @@ pub fn run_tradeoff(
             }
             let run_dir: PathBuf = dir
                 .join("runs")
-                .join(format!("level{level}_dt{}{suffix}", dt_name(dt)));
+                .join(format!("level{level}_dt{}{suffix}", dt_text(dt)));
             std::fs::create_dir_all(&run_dir).map_err(|e| Error::io(&run_dir, e))?;
             let report = run_campaign(&v, &run_dir, &opts, &mut |_, _| {})?;
             let thickness = dem::read_dem(&run_dir.join("thickness.tif"), &Default::default())?.dem;
@@ -343,7 +337,7 @@ pub fn run_tradeoff(
             Ok(TradeoffRow {
                 level: d.level,
                 spacing_m: d.spacing_m,
-                dt: dt_name(&d.dt),
+                dt: dt_text(&d.dt),
                 kernel: d.kernel,
                 similarity: d.similarity,
                 particles: d.report.eruptions.iter().map(|e| e.particles_emitted).sum(),

@@ -57,6 +57,14 @@ enum Command {
         /// Continue from DIR/checkpoint.bin.
         #[arg(long)]
         resume: bool,
+        /// Lava pair kernel instead of the scene's `[model] kernel`: exact or fast (f32
+        /// SIMD, 1.3-1.7x per step; docs/tradeoff.md).
+        #[arg(long, value_name = "exact|fast")]
+        kernel: Option<lavascape::particles::PairKernel>,
+        /// Time step instead of the scene's `[time] dt`: auto or a number of model time
+        /// units (0.5 is the largest stable one at the paper's parameters).
+        #[arg(long, value_name = "auto|DT", value_parser = lavascape::campaign::Overrides::parse_dt)]
+        dt: Option<lavascape::campaign::scene::DtSpec>,
     },
     /// Render a saved state (a run folder or a checkpoint) as a PNG.
     Render(render_command::RenderArgs),
@@ -163,7 +171,16 @@ fn dispatch(command: Command, quiet: bool) -> anyhow::Result<()> {
             out,
             quick,
             resume,
-        } => run_command::run(&scene, out.as_ref(), quick, resume, quiet),
+            kernel,
+            dt,
+        } => run_command::run(
+            &scene,
+            out.as_ref(),
+            quick,
+            resume,
+            &lavascape::campaign::Overrides { kernel, dt },
+            quiet,
+        ),
         Command::Render(args) => render_command::render(&args, quiet),
         Command::Bench(args) => bench_command::bench(&args),
         Command::Score(args) => score_command::run(&args),

@@ -5,7 +5,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use lavascape::campaign::{CampaignOptions, RunOptions, Scene, run::output_dir, run_campaign};
+use lavascape::campaign::{
+    CampaignOptions, Overrides, RunOptions, Scene, run::output_dir, run_campaign,
+};
 
 /// Model time that `--quick` caps each eruption at.
 pub const QUICK_MODEL_TIME: f64 = 5000.0;
@@ -26,9 +28,23 @@ pub fn run(
     out: Option<&PathBuf>,
     quick: bool,
     resume: bool,
+    overrides: &Overrides,
     quiet: bool,
 ) -> Result<()> {
     let scene = Scene::load(scene_path)?;
+    let scene = overrides
+        .apply(&scene)
+        .map_err(|e| lavascape::Error::format(scene_path, e.to_string()))?;
+    if !quiet && *overrides != Overrides::default() {
+        let from = |flag: bool| if flag { "command line" } else { "scene" };
+        println!(
+            "kernel {} ({}), dt {} ({})",
+            scene.pair_kernel()?.name(),
+            from(overrides.kernel.is_some()),
+            lavascape::campaign::overrides::dt_text(&scene.time.dt),
+            from(overrides.dt.is_some())
+        );
+    }
     let dir = output_dir(&scene, out.map(PathBuf::as_path))?;
     if !quiet
         && let (Some(from), Some(to)) = (scene.model.similar_to_spacing_m, scene.model.spacing_m)
