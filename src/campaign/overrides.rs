@@ -62,7 +62,7 @@ impl Overrides {
         }
         if let Some(dt) = &self.dt {
             s.time.dt = dt.clone();
-            flags.push_str(&format!(" --dt {}", dt_text(dt)));
+            flags.push_str(&format!(" --dt {dt}"));
         }
         s.time_step()
             .map_err(|e| Error::invalid(format!("--dt: {e}")))?;
@@ -71,14 +71,6 @@ impl Overrides {
         }
         s.source.push_str(&format!("# lavascape run{flags}\n"));
         Ok(s)
-    }
-}
-
-/// A dt setting as it is written in a scene or on the command line.
-pub fn dt_text(dt: &DtSpec) -> String {
-    match dt {
-        DtSpec::Fixed(v) => format!("{v}"),
-        DtSpec::Word(w) => w.clone(),
     }
 }
 

@@ -151,6 +151,16 @@ pub enum DtSpec {
     Word(String),
 }
 
+/// As a scene or the command line writes it: `auto` or the number.
+impl std::fmt::Display for DtSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DtSpec::Fixed(v) => write!(f, "{v}"),
+            DtSpec::Word(w) => f.write_str(w),
+        }
+    }
+}
+
 impl Default for DtSpec {
     fn default() -> Self {
         DtSpec::Word("auto".to_string())

@@ -23,7 +23,6 @@
 use std::path::{Path, PathBuf};
 
 use crate::campaign::driver::{CampaignOptions, run_campaign};
-use crate::campaign::overrides::dt_text;
 use crate::campaign::run::{RunReport, load_terrain, units};
 use crate::campaign::scene::{DtSpec, Scene};
 use crate::dem;
@@ -237,7 +236,7 @@ pub fn run_tradeoff(
             }
             let label = format!(
                 "spacing {spacing:.3} m, dt {}, {} kernel, {} similarity",
-                dt_text(dt),
+                dt,
                 kernel.name(),
                 similarity.name()
             );
@@ -260,7 +259,7 @@ pub fn run_tradeoff(
             }
             let run_dir: PathBuf = dir
                 .join("runs")
-                .join(format!("level{level}_dt{}{suffix}", dt_text(dt)));
+                .join(format!("level{level}_dt{dt}{suffix}"));
             std::fs::create_dir_all(&run_dir).map_err(|e| Error::io(&run_dir, e))?;
             let report = run_campaign(&v, &run_dir, &opts, &mut |_, _| {})?;
             let thickness = dem::read_dem(&run_dir.join("thickness.tif"), &Default::default())?.dem;
@@ -337,7 +336,7 @@ pub fn run_tradeoff(
             Ok(TradeoffRow {
                 level: d.level,
                 spacing_m: d.spacing_m,
-                dt: dt_text(&d.dt),
+                dt: d.dt.to_string(),
                 kernel: d.kernel,
                 similarity: d.similarity,
                 particles: d.report.eruptions.iter().map(|e| e.particles_emitted).sum(),

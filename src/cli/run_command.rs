@@ -41,7 +41,7 @@ pub fn run(
             "kernel {} ({}), dt {} ({})",
             scene.pair_kernel()?.name(),
             from(overrides.kernel.is_some()),
-            lavascape::campaign::overrides::dt_text(&scene.time.dt),
+            scene.time.dt,
             from(overrides.dt.is_some())
         );
     }
