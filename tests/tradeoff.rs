@@ -322,6 +322,42 @@ fn bench_times_a_saved_eruption() {
     ]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
     assert_eq!(v["kernel"], "exact");
+    // --dt times the state at another step (the scene's is "auto").
+    let json = |extra: &[&str]| {
+        let mut args = vec!["bench", "--scene", s, "--steps", "4", "--json"];
+        args.extend_from_slice(extra);
+        let o = lavascape(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).expect("json")
+    };
+    assert_eq!(json(&["--checkpoint", c, "--dt", "0.25"])["dt_mean"], 0.25);
+    assert_ne!(json(&["--checkpoint", c])["dt_mean"], 0.25);
+    // A checkpoint of `run --kernel exact --dt 0.5` is found with those flags, and only so.
+    let flagged = lavascape::campaign::Overrides {
+        kernel: Some(lavascape::particles::PairKernel::Exact),
+        dt: Some(lavascape::campaign::scene::DtSpec::Fixed(0.5)),
+    }
+    .apply(&scene)
+    .expect("flags");
+    let mut by_run = Checkpoint::load(&ckpt).expect("load");
+    by_run.scene_digest = digest(&flagged.source);
+    let run_ckpt = dir.path().join("by_run.bin");
+    by_run.save(&run_ckpt).expect("save");
+    let r = run_ckpt.to_str().expect("utf8");
+    let v = json(&["--checkpoint", r, "--kernel", "exact", "--dt", "0.5"]);
+    assert_eq!(v["kernel"], "exact");
+    assert_eq!(v["dt_mean"], 0.5);
+    let o = lavascape(&[
+        "bench",
+        "--scene",
+        s,
+        "--checkpoint",
+        r,
+        "--kernel",
+        "exact",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--kernel / --dt"));
     // Another scene's checkpoint, and a checkpoint without its scene.
     let other = dir.path().join("other.toml");
     std::fs::write(&other, SCENE).expect("write");

@@ -69,10 +69,16 @@ impl Checkpoint {
         atomic::write_bytes_atomic(path, &bytes)
     }
 
+    /// Whether this checkpoint was saved by the scene of this source text (with the
+    /// `run` flags appended to it, [`crate::campaign::Overrides`]).
+    pub fn belongs_to(&self, scene_source: &str) -> bool {
+        self.scene_digest == digest(scene_source)
+    }
+
     /// Refuses a checkpoint saved by another scene (or by this scene's file before it
     /// changed); `what_to_do` ends the message.
     pub fn check_scene(&self, scene_source: &str, path: &Path, what_to_do: &str) -> Result<()> {
-        if self.scene_digest == digest(scene_source) {
+        if self.belongs_to(scene_source) {
             return Ok(());
         }
         Err(Error::format(

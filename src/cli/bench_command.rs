@@ -7,9 +7,10 @@ use std::time::Instant;
 
 use anyhow::Result;
 use clap::Args;
+use lavascape::campaign::Overrides;
 use lavascape::campaign::checkpoint::Checkpoint;
 use lavascape::campaign::run::restore_eruption;
-use lavascape::campaign::scene::Scene;
+use lavascape::campaign::scene::{DtSpec, Scene};
 use lavascape::particles::block::{BlockSpec, hot_block};
 use lavascape::particles::{Emitter, PairKernel, Simulation};
 
@@ -28,9 +29,14 @@ pub struct BenchArgs {
     #[arg(long)]
     dem_size: Option<usize>,
     /// Lava pair kernel: exact (f64, libm exp) or fast (f32 lanes, polynomial exp);
-    /// default exact, or the scene's with --checkpoint.
+    /// default exact, or the scene's with --checkpoint. With --checkpoint, a checkpoint of
+    /// `run --kernel K --dt D` is found with the same flags.
     #[arg(long)]
     kernel: Option<PairKernel>,
+    /// With --checkpoint: the time step to time the state at, default the scene's (a
+    /// checkpoint of `run --kernel K --dt D` is found with the same flags).
+    #[arg(long, requires = "checkpoint", value_name = "auto|DT", value_parser = Overrides::parse_dt)]
+    dt: Option<DtSpec>,
     /// Time the steps of a real eruption instead of the block: a checkpoint saved during
     /// one (`[output] checkpoint_every`, or an interrupted run), with --scene.
     #[arg(long, requires = "scene", conflicts_with_all = ["particles", "solid", "dem_size"])]
@@ -67,10 +73,27 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
     // The block, or the saved eruption with its emitter (bursts fall due as in the run).
     let (mut sim, mut emitter) = match (&a.checkpoint, &a.scene) {
         (Some(ckpt), Some(scene)) => {
-            let scene = Scene::load(scene)?;
-            let (mut sim, mut emitter) = restore_eruption(&scene, Checkpoint::load(ckpt)?, ckpt)?;
+            // The scene with the run's flags, as `run` saved it; else the scene as written
+            // (--kernel and --dt then only pick what to time its state with).
+            let written = Scene::load(scene)?;
+            let checkpoint = Checkpoint::load(ckpt)?;
+            let flagged = Overrides {
+                kernel: a.kernel,
+                dt: a.dt.clone(),
+            }
+            .apply(&written)?;
+            let dt_mode = flagged.time_step()?;
+            let scene = if checkpoint.belongs_to(&flagged.source) {
+                flagged
+            } else {
+                written
+            };
+            let (mut sim, mut emitter) = restore_eruption(&scene, checkpoint, ckpt)?;
             if let Some(k) = a.kernel {
                 sim.kernel = k;
+            }
+            if a.dt.is_some() {
+                sim.dt_mode = dt_mode;
             }
             // Three warm-up steps, as the block takes.
             for _ in 0..3 {
@@ -90,6 +113,7 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
     };
     let pairs = sim.directed_pairs();
     let builds0 = sim.counters.list_builds;
+    let time0 = sim.time;
     let start = Instant::now();
     for _ in 0..a.steps {
         step_with_bursts(&mut sim, emitter.as_mut());
@@ -119,6 +143,7 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
             "pairs_per_step": pairs_per_step,
             "steps": a.steps,
             "ms_per_step": step_s * 1e3,
+            "dt_mean": (sim.time - time0) / a.steps as f64,
             "list_rebuilds": rebuilds,
             "dormant_particles": sim.dormant_count(),
             "dem_cols": dem.cols(),
