@@ -280,15 +280,17 @@ fn pack_scalar(parts: &Particles, i: usize, r2max: f64, chunk: &[u32], s: &mut S
 }
 
 /// Pass 1 with AVX-512 VL, four candidates at a time in 256-bit registers: the positions
-/// gathered, the offsets and r^2 in f64 (the operations of [`pack_scalar`] in its order),
+/// loaded one candidate at a time (not gathered: below), the offsets and r^2 in f64 (the operations of [`pack_scalar`] in its order),
 /// those within R compressed to the front. 512-bit registers are left alone on purpose: on
 /// the build machine, switching between them and pass 2's AVX2 for every particle made
 /// pass 2 six times slower. None where a candidate sits at the particle's position (the
-/// scalar pass gives it its direction).
+/// scalar pass gives it its direction). The build machine's CPU ("Intel Xeon Processor @
+/// 2.60GHz", 2026-12-17) takes about 30 cycles per 4-lane gather, 8 ns per candidate in a
+/// C probe against 1.8-2.1 ns with plain loads (docs/performance.md).
 ///
 /// # Safety
 /// The CPU must have AVX2 and AVX-512 F and VL, and every index in `chunk` must be below
-/// `pos.len()` and below 2^31 / 3.
+/// `pos.len()`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,avx512f,avx512vl")]
 unsafe fn pack_avx512(
@@ -302,30 +304,31 @@ unsafe fn pack_avx512(
     use std::arch::x86_64::*;
     debug_assert!(chunk.len() <= CHUNK);
     debug_assert!(chunk.iter().all(|&j| (j as usize) < pos.len()));
-    let base = pos.as_ptr() as *const f64;
     let (x, y, z) = (
         _mm256_set1_pd(xi[0]),
         _mm256_set1_pd(xi[1]),
         _mm256_set1_pd(xi[2]),
     );
     let (limit, tiny) = (_mm256_set1_pd(r2max), _mm256_set1_pd(1e-24));
-    let zero = _mm256_setzero_pd();
     let mut n = 0usize;
     for start in (0..chunk.len()).step_by(4) {
         let len = (chunk.len() - start).min(4);
         let valid: __mmask8 = (1u8 << len) - 1;
-        // SAFETY (all below): `start + len <= chunk.len()`, masked lanes are neither loaded
-        // nor gathered, the gathered offsets 3 j + k index `pos` (j < pos.len()), and the
-        // stores write 4 values from `n <= start`, with `start + 4 <= CHUNK`.
+        // SAFETY (all below): `start + len <= chunk.len()`, masked lanes are not loaded
+        // from the list (and repeat its last candidate's position, which no mask lets
+        // through), every index is below `pos.len()`, and the stores write 4 values from
+        // `n <= start`, with `start + 4 <= CHUNK`.
         let j = unsafe { _mm_maskz_loadu_epi32(valid, chunk.as_ptr().add(start) as *const i32) };
-        let j3 = _mm_add_epi32(j, _mm_add_epi32(j, j));
-        let (px, py, pz) = unsafe {
-            (
-                _mm256_mmask_i32gather_pd::<8>(zero, valid, j3, base),
-                _mm256_mmask_i32gather_pd::<8>(zero, valid, j3, base.add(1)),
-                _mm256_mmask_i32gather_pd::<8>(zero, valid, j3, base.add(2)),
-            )
-        };
+        // Each candidate's x, y, z with plain loads: the same values as AVX-512 gathers,
+        // which cost 4x as much per candidate on the build machine's CPU.
+        let q: [&[f64; 3]; 4] = std::array::from_fn(|l| unsafe {
+            pos.get_unchecked(*chunk.get_unchecked(start + l.min(len - 1)) as usize)
+        });
+        let (px, py, pz) = (
+            _mm256_set_pd(q[3][0], q[2][0], q[1][0], q[0][0]),
+            _mm256_set_pd(q[3][1], q[2][1], q[1][1], q[0][1]),
+            _mm256_set_pd(q[3][2], q[2][2], q[1][2], q[0][2]),
+        );
         let ([dx, dy, dz], r2) = offsets_and_r2([x, y, z], [px, py, pz]);
         if _mm256_mask_cmp_pd_mask::<_CMP_LE_OQ>(valid, r2, tiny) != 0 {
             return None;
