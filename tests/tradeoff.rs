@@ -113,6 +113,17 @@ fn bench_prints_the_kernel_figures_as_json() {
     assert!(v["particle_steps_per_s"].as_f64().expect("rate") > 0.0);
     assert!(v["threads"].as_u64().expect("threads") >= 1);
     assert_eq!(v["kernel"], "exact");
+    // The machine the figures were measured on: the CPU's model name and the SIMD paths.
+    let cpu = v["cpu"].as_str().expect("cpu");
+    assert!(!cpu.is_empty());
+    if let Ok(info) = std::fs::read_to_string("/proc/cpuinfo") {
+        assert!(
+            info.contains(&format!(": {cpu}")),
+            "{cpu:?} not in /proc/cpuinfo"
+        );
+    }
+    let simd = v["simd"].as_str().expect("simd");
+    assert!(["avx512", "avx2", "baseline"].contains(&simd), "{simd}");
     // The fast kernel times the same block: same particles, same pairs at the start.
     let f = bench_json(&["--kernel", "fast"]);
     assert_eq!(f["kernel"], "fast");

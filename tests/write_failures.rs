@@ -1,5 +1,6 @@
 //! Failed writes (a full disk, a read-only filesystem: small tmpfs mounts, as root) leave the
-//! previous output intact and say what failed; Ctrl-C saves a checkpoint that resumes.
+//! previous output intact and say what failed; Ctrl-C saves a checkpoint that resumes; a
+//! closed stdout pipe ends a command quietly.
 
 mod common;
 
@@ -181,4 +182,26 @@ fn ctrl_c_saves_a_checkpoint_and_resumes_to_the_same_dem() {
             .to_vec()
     };
     assert_eq!(v(cut.join("dem_final.tif")), v(whole.join("dem_final.tif")));
+}
+
+/// `lavascape bench | head -1` where the reader is gone before bench prints: the command
+/// ends on SIGPIPE, as other tools do, without a panic's message on stderr.
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_pipe_ends_the_command_without_a_panic() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::Stdio;
+    let bin = env!("CARGO_BIN_EXE_lavascape");
+    let mut child = Command::new(bin)
+        .args(["bench", "--particles", "2000", "--steps", "20"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("bench");
+    // The read end closes before the block is even built (about a second of work).
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("wait");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{:?}", out.status);
 }

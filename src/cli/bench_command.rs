@@ -57,6 +57,21 @@ fn peak_rss() -> Option<u64> {
     Some(kb * 1024)
 }
 
+/// The CPU's model name (Linux: /proc/cpuinfo), so that a benchmark's figures carry the
+/// machine they were measured on; "unknown" elsewhere.
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, m)| m.trim().to_string())
+        })
+        .filter(|m| !m.is_empty())
+        .unwrap_or_else(|| "unknown".to_string())
+}
+
 /// One step, after the emitter's burst when one falls due (as `run` steps).
 fn step_with_bursts(sim: &mut Simulation, emitter: Option<&mut Emitter>) {
     if let Some(e) = emitter {
@@ -149,6 +164,8 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
             "dem_cols": dem.cols(),
             "dem_rows": dem.rows(),
             "peak_rss_bytes": rss,
+            "cpu": cpu_model(),
+            "simd": lavascape::particles::simd_paths(),
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
@@ -158,6 +175,11 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
             dem.rows(),
             a.steps,
             sim.kernel.name()
+        );
+        println!(
+            "  CPU {} ({} SIMD paths)",
+            cpu_model(),
+            lavascape::particles::simd_paths()
         );
         println!("  {:.3} ms per step", step_s * 1e3);
         println!(

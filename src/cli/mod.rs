@@ -105,7 +105,21 @@ enum Command {
 }
 
 /// Runs the CLI and maps errors to a one-line message and exit code 1.
+/// A closed pipe ends the program quietly, as it ends other command-line tools
+/// (`lavascape bench | head -3`): Rust starts programs with SIGPIPE ignored, so the next
+/// print to the closed pipe would panic. Files are never pipes: outputs, written through
+/// `dem::atomic`, are whole or absent either way.
+fn quiet_on_a_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: sets one signal's disposition to the default before any thread is started;
+    // no handler runs Rust code.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 pub fn main() -> ExitCode {
+    quiet_on_a_closed_pipe();
     let cli = Cli::parse();
     let level = if cli.quiet { "error" } else { "warn" };
     let filter = tracing_subscriber::EnvFilter::try_from_env("LAVASCAPE_LOG")

@@ -32,6 +32,7 @@ pub mod vents;
 
 pub use gather::PairKernel;
 pub use params::{GroundParams, ModelParams, SolidParams};
+pub use simd::simd_paths;
 pub use state::{Particles, Phase};
 pub use stepper::{Counters, SimState, Simulation, TimeStep};
 pub use vents::{Emitter, Schedule, VentShape};

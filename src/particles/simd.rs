@@ -49,3 +49,17 @@ pub(crate) fn offsets_and_r2(
     );
     (d, r2)
 }
+
+/// Which instruction sets the step's SIMD paths use on this CPU, as `lavascape bench`
+/// reports them: `"avx512"` (the fast kernel's packing and the lists' scan with AVX-512 VL,
+/// its pair laws with AVX2), `"avx2"` (the pair laws only) or `"baseline"`. Every path gives
+/// the same bits.
+pub fn simd_paths() -> &'static str {
+    if avx512_available() && avx2_available() {
+        "avx512"
+    } else if avx2_available() {
+        "avx2"
+    } else {
+        "baseline"
+    }
+}
