@@ -11,9 +11,9 @@
 //! 3. the partial sums, in a fixed order, into the particle's f64 sums.
 //!
 //! The partial sums have a fixed number of lanes and a fixed order, so the result is the
-//! same for any thread count and any vector width: pass 2 is compiled for the baseline
-//! x86-64 (SSE2) and for AVX2, picked at run time, and neither uses FMA (tested bit for
-//! bit). What f32 costs in accuracy is measured in docs/tradeoff.md.
+//! same for any thread count and any vector width: each particle's passes are compiled for
+//! the baseline x86-64 (SSE2) and for AVX2, picked at run time, and neither uses FMA (tested
+//! bit for bit). What f32 costs in accuracy is measured in docs/tradeoff.md.
 
 use crate::particles::gather::{Gather, coincident_direction};
 use crate::particles::params::ModelParams;
@@ -142,6 +142,41 @@ impl FastPairs {
 
     /// The lava pairs of fluid particle i (what `gather::exact_lava_pairs` computes).
     pub fn lava_pairs(
+        &self,
+        parts: &Particles,
+        list: &[u32],
+        i: usize,
+        s: &mut Scratch,
+        g: &mut Gather,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU reports AVX2.
+            unsafe { self.lava_pairs_avx2(parts, list, i, s, g) };
+            return;
+        }
+        self.lava_pairs_body(parts, list, i, s, g)
+    }
+
+    /// [`FastPairs::lava_pairs`] compiled for AVX2 as a whole (no FMA: the same bits):
+    /// the zeroing of the partial sums becomes a few vector stores instead of a `memset`
+    /// call per particle, and the per-pair loads and pass 3 get AVX2 too; 2-4 % of a step
+    /// on the paper run's states (docs/performance.md).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn lava_pairs_avx2(
+        &self,
+        parts: &Particles,
+        list: &[u32],
+        i: usize,
+        s: &mut Scratch,
+        g: &mut Gather,
+    ) {
+        self.lava_pairs_body(parts, list, i, s, g)
+    }
+
+    #[inline(always)]
+    fn lava_pairs_body(
         &self,
         parts: &Particles,
         list: &[u32],
@@ -662,6 +697,47 @@ mod tests {
         );
         assert_eq!(base_s.fd.map(f32::to_bits), wide_s.fd.map(f32::to_bits));
         assert!(base.iter().flatten().any(|&x| x != 0.0));
+    }
+
+    /// A whole particle's lava pairs give the same bits with every build the CPU allows
+    /// (baseline; AVX2; AVX2 with the AVX-512 packing): 299 candidates, some
+    /// solid, over more than one chunk.
+    #[test]
+    fn every_build_gives_a_particle_the_same_sums() {
+        let p = ModelParams::paper();
+        let mut parts = Particles::default();
+        let mut unit = crate::particles::unit_stream(0x9e37_79b9_7f4a_7c15u64);
+        parts.push([50.25, 40.5, 12.125], 990.0, 0);
+        for id in 1..300u64 {
+            let q = [0, 1, 2].map(|k| parts.pos[0][k] + (unit() - 0.5) * 3.6);
+            parts.push(q, 600.0 + 400.0 * unit(), id);
+            parts.vel[id as usize] = [unit() - 0.5, unit() - 0.5, -unit()];
+            if id % 7 == 0 {
+                parts.phase[id as usize] = Phase::Solid;
+            }
+        }
+        let list: Vec<u32> = (1..parts.len() as u32).collect();
+        let sums = |avx2: bool, avx512: bool| {
+            let mut fast = FastPairs::new(&p, &parts, Vec::new(), &Team::new(1));
+            (fast.avx2, fast.avx512) = (avx2 && fast.avx2, avx512 && fast.avx512);
+            let mut g = Gather::default();
+            let mut s = Box::<Scratch>::default();
+            fast.lava_pairs(&parts, &list, 0, &mut s, &mut g);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            (
+                bits(&[g.force, g.vsum].concat()),
+                bits(&[g.damping, g.dtemp, g.stiffness, g.solid_push]),
+                (g.occupied, g.solid_j),
+            )
+        };
+        let base = sums(false, false);
+        assert!(base.0.iter().any(|&b| b != 0), "the particle has pairs");
+        assert!(base.1[3] != 0, "a solid neighbour pushes");
+        assert!(sums(true, false) == base, "AVX2 against the baseline build");
+        assert!(
+            sums(true, true) == base,
+            "AVX2 and AVX-512 against the baseline build"
+        );
     }
 
     /// Pass 1 with AVX-512 packs what the scalar pass packs, bit for bit: chunks of 1 to 64
