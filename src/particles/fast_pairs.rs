@@ -193,7 +193,8 @@ impl FastPairs {
             if n == 0 {
                 continue;
             }
-            for l in 0..n {
+            let quads = self.partner_tv_quads(parts, n, s);
+            for l in quads..n {
                 let j = s.j[l] as usize;
                 s.solid[l] = (parts.phase[j] == Phase::Solid) as u32;
                 let [t, vx, vy, vz] = self.tv[j];
@@ -236,6 +237,46 @@ impl FastPairs {
         g.damping += total[6];
         g.dtemp += total[7];
         g.stiffness += total[8];
+    }
+
+    /// The packed pairs' partner T, v (from the f32 copy) and phase, four pairs at a time
+    /// with one 4 x 4 transpose instead of four scalar stores per pair; returns how many
+    /// pairs it did (a multiple of 4), the caller does the rest.
+    #[inline(always)]
+    fn partner_tv_quads(&self, parts: &Particles, n: usize, s: &mut Scratch) -> usize {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::*;
+            let n = n.min(CHUNK);
+            let mut l = 0;
+            while l + 4 <= n {
+                let j: [usize; 4] = std::array::from_fn(|k| s.j[l + k] as usize);
+                let q = j.map(|j| &self.tv[j]);
+                // SAFETY: SSE is part of x86-64; each load reads one [f32; 4] and each store
+                // writes 4 floats at l..l + 4 <= CHUNK of a CHUNK-long buffer.
+                unsafe {
+                    let (a, b) = (_mm_loadu_ps(q[0].as_ptr()), _mm_loadu_ps(q[1].as_ptr()));
+                    let (c, d) = (_mm_loadu_ps(q[2].as_ptr()), _mm_loadu_ps(q[3].as_ptr()));
+                    let (ab_lo, cd_lo) = (_mm_unpacklo_ps(a, b), _mm_unpacklo_ps(c, d));
+                    let (ab_hi, cd_hi) = (_mm_unpackhi_ps(a, b), _mm_unpackhi_ps(c, d));
+                    _mm_storeu_ps(s.tj.as_mut_ptr().add(l), _mm_movelh_ps(ab_lo, cd_lo));
+                    _mm_storeu_ps(s.v[0].as_mut_ptr().add(l), _mm_movehl_ps(cd_lo, ab_lo));
+                    _mm_storeu_ps(s.v[1].as_mut_ptr().add(l), _mm_movelh_ps(ab_hi, cd_hi));
+                    _mm_storeu_ps(s.v[2].as_mut_ptr().add(l), _mm_movehl_ps(cd_hi, ab_hi));
+                }
+                for (k, &j) in j.iter().enumerate() {
+                    s.solid[l + k] = (parts.phase[j] == Phase::Solid) as u32;
+                    s.live[l + k] = 1.0;
+                }
+                l += 4;
+            }
+            l
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = (parts, n, s);
+            0
+        }
     }
 
     /// Pass 1 for one chunk: the candidates within R packed to the front of `s` (offsets,
