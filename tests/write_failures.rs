@@ -198,7 +198,7 @@ fn a_closed_stdout_pipe_ends_the_command_without_a_panic() {
         .stderr(Stdio::piped())
         .spawn()
         .expect("bench");
-    // The read end closes before the block is even built (about a second of work).
+    // The read end closes at once; bench prints only after building and timing the block.
     drop(child.stdout.take());
     let out = child.wait_with_output().expect("wait");
     let stderr = String::from_utf8_lossy(&out.stderr);

@@ -104,7 +104,6 @@ enum Command {
     },
 }
 
-/// Runs the CLI and maps errors to a one-line message and exit code 1.
 /// A closed pipe ends the program quietly, as it ends other command-line tools
 /// (`lavascape bench | head -3`): Rust starts programs with SIGPIPE ignored, so the next
 /// print to the closed pipe would panic. Files are never pipes: outputs, written through
@@ -118,6 +117,7 @@ fn quiet_on_a_closed_pipe() {
     }
 }
 
+/// Runs the CLI and maps errors to a one-line message and exit code 1.
 pub fn main() -> ExitCode {
     quiet_on_a_closed_pipe();
     let cli = Cli::parse();

@@ -193,17 +193,7 @@ impl FastPairs {
             if n == 0 {
                 continue;
             }
-            let quads = self.partner_tv_quads(parts, n, s);
-            for l in quads..n {
-                let j = s.j[l] as usize;
-                s.solid[l] = (parts.phase[j] == Phase::Solid) as u32;
-                let [t, vx, vy, vz] = self.tv[j];
-                s.tj[l] = t;
-                s.v[0][l] = vx;
-                s.v[1][l] = vy;
-                s.v[2][l] = vz;
-                s.live[l] = 1.0;
-            }
+            self.partner_tv(parts, n, s);
             // Padding: a harmless pair (r = 1, no offset, no velocity, weight 0): finite laws
             // that add nothing.
             for l in n..n.next_multiple_of(LANES) {
@@ -239,43 +229,41 @@ impl FastPairs {
         g.stiffness += total[8];
     }
 
-    /// The packed pairs' partner T, v (from the f32 copy) and phase, four pairs at a time
-    /// with one 4 x 4 transpose instead of four scalar stores per pair; returns how many
-    /// pairs it did (a multiple of 4), the caller does the rest.
+    /// The packed pairs' partners (`0..n`): T and v from the f32 copy, the phase, and the
+    /// live flag. Four pairs at a time with one 4 x 4 transpose on x86-64 (instead of four
+    /// scalar stores per pair), the rest one by one.
     #[inline(always)]
-    fn partner_tv_quads(&self, parts: &Particles, n: usize, s: &mut Scratch) -> usize {
+    fn partner_tv(&self, parts: &Particles, n: usize, s: &mut Scratch) {
+        let n = n.min(CHUNK);
+        let mut l = 0;
         #[cfg(target_arch = "x86_64")]
-        {
+        while l + 4 <= n {
             use std::arch::x86_64::*;
-            let n = n.min(CHUNK);
-            let mut l = 0;
-            while l + 4 <= n {
-                let j: [usize; 4] = std::array::from_fn(|k| s.j[l + k] as usize);
-                let q = j.map(|j| &self.tv[j]);
-                // SAFETY: SSE is part of x86-64; each load reads one [f32; 4] and each store
-                // writes 4 floats at l..l + 4 <= CHUNK of a CHUNK-long buffer.
-                unsafe {
-                    let (a, b) = (_mm_loadu_ps(q[0].as_ptr()), _mm_loadu_ps(q[1].as_ptr()));
-                    let (c, d) = (_mm_loadu_ps(q[2].as_ptr()), _mm_loadu_ps(q[3].as_ptr()));
-                    let (ab_lo, cd_lo) = (_mm_unpacklo_ps(a, b), _mm_unpacklo_ps(c, d));
-                    let (ab_hi, cd_hi) = (_mm_unpackhi_ps(a, b), _mm_unpackhi_ps(c, d));
-                    _mm_storeu_ps(s.tj.as_mut_ptr().add(l), _mm_movelh_ps(ab_lo, cd_lo));
-                    _mm_storeu_ps(s.v[0].as_mut_ptr().add(l), _mm_movehl_ps(cd_lo, ab_lo));
-                    _mm_storeu_ps(s.v[1].as_mut_ptr().add(l), _mm_movelh_ps(ab_hi, cd_hi));
-                    _mm_storeu_ps(s.v[2].as_mut_ptr().add(l), _mm_movehl_ps(cd_hi, ab_hi));
-                }
-                for (k, &j) in j.iter().enumerate() {
-                    s.solid[l + k] = (parts.phase[j] == Phase::Solid) as u32;
-                    s.live[l + k] = 1.0;
-                }
-                l += 4;
+            let q: [&[f32; 4]; 4] = std::array::from_fn(|k| &self.tv[s.j[l + k] as usize]);
+            // SAFETY: SSE is part of x86-64; each load reads one [f32; 4] and each store
+            // writes 4 floats at l..l + 4 <= CHUNK of a CHUNK-long buffer.
+            unsafe {
+                let (a, b) = (_mm_loadu_ps(q[0].as_ptr()), _mm_loadu_ps(q[1].as_ptr()));
+                let (c, d) = (_mm_loadu_ps(q[2].as_ptr()), _mm_loadu_ps(q[3].as_ptr()));
+                let (ab_lo, cd_lo) = (_mm_unpacklo_ps(a, b), _mm_unpacklo_ps(c, d));
+                let (ab_hi, cd_hi) = (_mm_unpackhi_ps(a, b), _mm_unpackhi_ps(c, d));
+                _mm_storeu_ps(s.tj.as_mut_ptr().add(l), _mm_movelh_ps(ab_lo, cd_lo));
+                _mm_storeu_ps(s.v[0].as_mut_ptr().add(l), _mm_movehl_ps(cd_lo, ab_lo));
+                _mm_storeu_ps(s.v[1].as_mut_ptr().add(l), _mm_movelh_ps(ab_hi, cd_hi));
+                _mm_storeu_ps(s.v[2].as_mut_ptr().add(l), _mm_movehl_ps(cd_hi, ab_hi));
             }
-            l
+            l += 4;
         }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            let _ = (parts, n, s);
-            0
+        for l in l..n {
+            let [t, vx, vy, vz] = self.tv[s.j[l] as usize];
+            s.tj[l] = t;
+            s.v[0][l] = vx;
+            s.v[1][l] = vy;
+            s.v[2][l] = vz;
+        }
+        for l in 0..n {
+            s.solid[l] = (parts.phase[s.j[l] as usize] == Phase::Solid) as u32;
+            s.live[l] = 1.0;
         }
     }
 
@@ -356,8 +344,8 @@ fn pack_scalar(parts: &Particles, i: usize, r2max: f64, chunk: &[u32], s: &mut S
 }
 
 /// Pass 1 with AVX-512 VL, four candidates at a time in 256-bit registers: the positions
-/// loaded one candidate at a time (not gathered: below), the offsets and r^2 in f64 (the operations of [`pack_scalar`] in its order),
-/// those within R compressed to the front. 512-bit registers are left alone on purpose: on
+/// loaded one candidate at a time (not gathered: below), the offsets and r^2 in f64 (the
+/// operations of [`pack_scalar`] in its order), those within R compressed to the front. 512-bit registers are left alone on purpose: on
 /// the build machine, switching between them and pass 2's AVX2 for every particle made
 /// pass 2 six times slower. None where a candidate sits at the particle's position (the
 /// scalar pass gives it its direction). The build machine's CPU ("Intel Xeon Processor @
