@@ -1,4 +1,4 @@
-// Pass 1 of the fast kernel (src/particles/fast_pairs.rs, `pack_avx512`) four ways, on
+// Pass 1 of the fast kernel (src/particles/fast_pairs/pack.rs, `pack_avx512`) four ways, on
 // 24-candidate chunks of random indices into N points: AVX-512 gathers, plain loads into
 // _mm256_set_pd, scalar code, and one masked load per candidate with a 4 x 4 transpose.
 // Prints ns per candidate. Not part of the build:
