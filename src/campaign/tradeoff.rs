@@ -15,7 +15,7 @@
 //! exchange to the finest level's physical values (`[model] similar_to_spacing_m`). The
 //! reference is the finest spacing with the smallest fixed dt and the first kernel and
 //! similarity of the plan. Errors
-//! against it: footprint Jaccard ([`crate::validation::score`] on nodes with total
+//! against it: footprint Jaccard ([`crate::validation::score()`] on nodes with total
 //! thickness above 1 % of L0), runout-length error (relative, largest over the eruptions),
 //! thickness RMSE (metres, over the union of the two footprints) and deposited-volume error
 //! (relative).

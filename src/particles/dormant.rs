@@ -3,7 +3,7 @@
 //! costs however much solid lava lies around.
 //!
 //! A solid particle exchanges nothing with its neighbours (it does not gather) and cools at
-//! its frozen exposure: dT/dt = -k T with k = (n/8) k_ha + [contact] k_hg (eqs. 9-10). A
+//! its frozen exposure: dT/dt = -k T with k = (n/8) k_ha + (contact ? 1 : 0) k_hg (eqs. 9-10). A
 //! dormant particle therefore only needs its temperature when it returns, and gets the exact
 //! solution T exp(-k dt_elapsed) then; the stepper's explicit Euler step for the same law
 //! differs by O((k dt)^2) per step: about 1e-9 relative at the paper's values, 2e-5 after

@@ -103,7 +103,7 @@ impl Particles {
         out
     }
 
-    /// Reorders every array by `order` (new index k holds old index order[k]).
+    /// Reorders every array by `order` (new index k holds old index `order[k]`).
     pub fn permute(&mut self, order: &[u32]) {
         self.permute_on(order, &Team::new(1));
     }
