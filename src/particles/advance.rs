@@ -35,6 +35,8 @@ pub(crate) struct StepInputs<'a> {
     pub solid: &'a SolidParams,
     pub ground: &'a GroundModel,
     pub dt: f64,
+    /// [`SolidParams::window_steps`] at `dt`.
+    pub solid_window: u32,
     /// The current Verlet lists' build; None when they are due for a rebuild anyway.
     pub built: Option<ListsBuilt<'a>>,
     /// Whether to return the f32 copy of T and v (the fast kernel's).
@@ -355,7 +357,7 @@ pub(crate) fn constrain(
     tally.max_speed = tally.max_speed.max(speed);
     if temp < s.solid.temperature && speed < s.solid.speed {
         *slow += 1;
-        if *slow >= s.solid.steps {
+        if *slow >= s.solid_window {
             *phase = Phase::Solid;
             *v = [0.0; 3];
             tally.solidified += 1;
@@ -382,4 +384,60 @@ fn dist2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 #[inline(always)]
 pub(crate) fn f32_tv(t: f64, v: &[f64; 3]) -> [f32; 4] {
     [t as f32, v[0] as f32, v[1] as f32, v[2] as f32]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::terrain::synthetic;
+
+    /// Model time a cold particle resting on flat ground takes to become solid at step `dt`.
+    fn time_to_solid(solid: &SolidParams, dt: f64) -> f64 {
+        let params = ModelParams::paper();
+        let ground = GroundModel::new(
+            synthetic::plane(20, 1.0, 0.0).expect("dem"),
+            1.0,
+            params.ground.spacing,
+        );
+        let team = Team::new(1);
+        let s = StepInputs {
+            params: &params,
+            solid,
+            ground: &ground,
+            dt,
+            solid_window: solid.window_steps(dt),
+            built: None,
+            want_tv: false,
+            team: &team,
+        };
+        let h = ground.surface(10.0, 10.0).expect("on the DEM");
+        let (mut x, mut v) = ([10.0, 10.0, h], [0.0; 3]);
+        let (mut phase, mut slow, mut tally) = (Phase::Fluid, 0, Tally::default());
+        let mut steps = 0;
+        while phase == Phase::Fluid {
+            assert!(constrain(
+                &s, &mut x, &mut v, 800.0, &mut phase, &mut slow, &mut tally
+            ));
+            steps += 1;
+            assert!(steps < 100_000, "never solid");
+        }
+        steps as f64 * dt
+    }
+
+    /// `[solid] time` is a window of model time, the same at any dt; `steps` counts steps,
+    /// so its window grows with dt.
+    #[test]
+    fn the_solidification_window_is_model_time_where_time_is_set() {
+        let by_time = SolidParams {
+            time: Some(50.0),
+            ..SolidParams::default()
+        };
+        for dt in [0.25, 0.5, 0.6, 1.0] {
+            let t = time_to_solid(&by_time, dt);
+            assert!((50.0..50.0 + dt).contains(&t), "dt {dt}: solid after {t}");
+        }
+        let by_steps = SolidParams::default();
+        assert_eq!(time_to_solid(&by_steps, 0.25), 50.0);
+        assert_eq!(time_to_solid(&by_steps, 0.5), 100.0);
+    }
 }

@@ -236,10 +236,16 @@ impl ModelParams {
 pub struct SolidParams {
     /// A particle colder than this ...
     pub temperature: f64,
-    /// ... and slower than this (model lengths per step) ...
+    /// ... and slower than this (model lengths per unit time) ...
     pub speed: f64,
-    /// ... for this many consecutive integrator steps becomes solid.
+    /// ... for this many consecutive integrator steps becomes solid: a window of `steps` x
+    /// dt in model time, so it grows with dt (the default, as every calibrated scene was
+    /// made) ...
     pub steps: u32,
+    /// ... or, where set, for this much model time: `ceil(time / dt)` steps at the step's
+    /// dt, the same window at any dt (`time = 100` is `steps = 200` at dt = 0.5, bit for
+    /// bit; docs/tradeoff.md measures what the step-count window costs). Replaces `steps`.
+    pub time: Option<f64>,
     /// A solid particle pushed by a fluid neighbour with a pair force above this is woken
     /// (crust breaking, the paper's phenomenon 6).
     pub wake_force: f64,
@@ -251,13 +257,39 @@ impl Default for SolidParams {
             temperature: 850.0,
             speed: 2.0e-3,
             steps: 200,
+            time: None,
             wake_force: 0.08,
         }
     }
 }
 
 impl SolidParams {
+    /// The consecutive cold and slow steps that make a particle solid at step size `dt`.
+    ///
+    /// ```
+    /// use lavascape::particles::SolidParams;
+    /// let by_steps = SolidParams::default();
+    /// assert_eq!(by_steps.window_steps(0.25), 200);
+    /// let by_time = SolidParams { time: Some(100.0), ..SolidParams::default() };
+    /// assert_eq!(by_time.window_steps(0.5), 200);
+    /// assert_eq!(by_time.window_steps(0.25), 400);
+    /// assert_eq!(by_time.window_steps(0.6), 167);
+    /// ```
+    pub fn window_steps(&self, dt: f64) -> u32 {
+        match self.time {
+            Some(t) => (t / dt).ceil().clamp(1.0, u32::MAX as f64) as u32,
+            None => self.steps,
+        }
+    }
+
     pub fn validate(&self) -> Result<()> {
+        if let Some(t) = self.time
+            && !(t.is_finite() && t > 0.0)
+        {
+            return Err(Error::invalid(format!(
+                "solid.time must be a positive model time, got {t}; or leave it out to count solid.steps"
+            )));
+        }
         for (key, v) in [
             ("solid.temperature", self.temperature),
             ("solid.speed", self.speed),
@@ -287,6 +319,23 @@ mod tests {
         assert_eq!(f.ground.k_hg, 5e-6);
         assert_eq!(p.ground.a_d, 0.00275);
         assert_eq!((p.t_max, p.r_cut, p.b_w), (1000.0, 1.5, 0.25f64.exp()));
+    }
+
+    #[test]
+    fn a_solidification_time_must_be_positive() {
+        for t in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let s = SolidParams {
+                time: Some(t),
+                ..SolidParams::default()
+            };
+            let e = s.validate().expect_err("not a model time").to_string();
+            assert!(e.contains("solid.time"), "{e}");
+        }
+        let s = SolidParams {
+            time: Some(100.0),
+            ..SolidParams::default()
+        };
+        s.validate().expect("100 units is a window");
     }
 
     #[test]

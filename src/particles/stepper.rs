@@ -472,6 +472,7 @@ impl Simulation {
             solid: &self.solid,
             ground: &self.ground,
             dt,
+            solid_window: self.solid.window_steps(dt),
             built: (!self.lists_dirty).then(|| ListsBuilt {
                 at: self.lists.built_at(),
                 wanted: self.lists.wanted(),
@@ -536,6 +537,7 @@ impl Simulation {
                 solid: &self.solid,
                 ground: &self.ground,
                 dt,
+                solid_window: self.solid.window_steps(dt),
                 built: None,
                 want_tv: false,
                 team: &self.team,
