@@ -315,7 +315,33 @@ fn corpus() -> Vec<(Case, &'static str, Vec<u8>)> {
             "bin",
             b"hello".to_vec(),
         ),
+        (
+            Case {
+                name: "checkpoint: another version's format",
+                args: &["run", "{SCENE}", "--out", "{OUT_DIR}", "--resume"],
+                error: "(written by another version); run the scene again without --resume",
+            },
+            "bin",
+            checkpoint_bytes(lavascape::campaign::checkpoint::VERSION - 1, &[0; 16]),
+        ),
+        (
+            Case {
+                name: "checkpoint: this version's header, corrupt body",
+                args: &["run", "{SCENE}", "--out", "{OUT_DIR}", "--resume"],
+                error: "the checkpoint is corrupt",
+            },
+            "bin",
+            checkpoint_bytes(lavascape::campaign::checkpoint::VERSION, &[0xff; 16]),
+        ),
     ]
+}
+
+/// A checkpoint's header (magic and format version) before `body`.
+fn checkpoint_bytes(version: u32, body: &[u8]) -> Vec<u8> {
+    let mut b = b"LAVACKPT".to_vec();
+    b.extend_from_slice(&version.to_le_bytes());
+    b.extend_from_slice(body);
+    b
 }
 
 #[test]

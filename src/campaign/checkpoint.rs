@@ -106,14 +106,18 @@ impl Checkpoint {
             return Err(Error::format(
                 path,
                 format!(
-                    "checkpoint format {version}, this lavascape reads {VERSION}; rerun without --resume"
+                    "checkpoint format {version}, this lavascape reads {VERSION} (written by another \
+                     version); run the scene again without --resume to write a new one"
                 ),
             ));
         }
         postcard::from_bytes(&bytes[12..]).map_err(|e| {
             Error::format(
                 path,
-                format!("the checkpoint is corrupt ({e}); rerun without --resume"),
+                format!(
+                    "the checkpoint is corrupt ({e}); run the scene again without --resume to \
+                     write a new one"
+                ),
             )
         })
     }
