@@ -35,8 +35,6 @@ pub(crate) struct StepInputs<'a> {
     pub solid: &'a SolidParams,
     pub ground: &'a GroundModel,
     pub dt: f64,
-    /// [`SolidParams::window_steps`] at `dt`.
-    pub solid_window: u32,
     /// The current Verlet lists' build; None when they are due for a rebuild anyway.
     pub built: Option<ListsBuilt<'a>>,
     /// Whether to return the f32 copy of T and v (the fast kernel's).
@@ -357,7 +355,9 @@ pub(crate) fn constrain(
     tally.max_speed = tally.max_speed.max(speed);
     if temp < s.solid.temperature && speed < s.solid.speed {
         *slow += 1;
-        if *slow >= s.solid_window {
+        // Only cold, slow particles get here: the window's division (where `[solid] time`
+        // is set) is not paid per particle.
+        if *slow >= s.solid.window_steps(s.dt) {
             *phase = Phase::Solid;
             *v = [0.0; 3];
             tally.solidified += 1;
@@ -405,7 +405,6 @@ mod tests {
             solid,
             ground: &ground,
             dt,
-            solid_window: solid.window_steps(dt),
             built: None,
             want_tv: false,
             team: &team,

@@ -472,7 +472,6 @@ impl Simulation {
             solid: &self.solid,
             ground: &self.ground,
             dt,
-            solid_window: self.solid.window_steps(dt),
             built: (!self.lists_dirty).then(|| ListsBuilt {
                 at: self.lists.built_at(),
                 wanted: self.lists.wanted(),
@@ -537,7 +536,6 @@ impl Simulation {
                 solid: &self.solid,
                 ground: &self.ground,
                 dt,
-                solid_window: self.solid.window_steps(dt),
                 built: None,
                 want_tv: false,
                 team: &self.team,

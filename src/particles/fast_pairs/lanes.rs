@@ -44,7 +44,7 @@ pub(super) fn pair_laws_lanes(
 }
 
 #[inline(always)]
-pub(super) fn lanes<const SAME_EXP: bool>(
+fn lanes<const SAME_EXP: bool>(
     k: &Consts,
     ti: f32,
     n: usize,
