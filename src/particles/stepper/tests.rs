@@ -1,0 +1,84 @@
+//! Tests of a step's stages against fresh passes over the state.
+
+use super::*;
+use crate::particles::vents::{Emitter, Schedule, VentShape};
+use crate::terrain::synthetic;
+
+/// What the last step carried over equals what a fresh pass finds now; returns whether
+/// the lists hold.
+fn check_carry(s: &Simulation) -> bool {
+    let c = s.carry.as_ref().expect("a step leaves what it found");
+    let p = &s.particles;
+    let fresh: Vec<[f32; 4]> = (0..p.len())
+        .map(|i| advance::f32_tv(p.temp[i], &p.vel[i]))
+        .collect();
+    assert!(c.tv == fresh, "f32 copy of T and v");
+    let fresh = s
+        .lists
+        .escaped_for(&p.pos, |i| p.phase[i] == Phase::Fluid, &s.team);
+    assert_eq!(
+        c.escaped, fresh,
+        "escaped particles at step {}",
+        s.counters.steps
+    );
+    s.lists.valid_given(p.len(), c.escaped.as_deref())
+}
+
+/// A solid crust that hot lava breaks (wakes), on a DEM it flows off (losses), with the
+/// fast kernel: after every step, the f32 copy and the particles past half the skin that
+/// the step's pass carried over are those a separate pass over the new state finds.
+#[test]
+fn what_a_step_carries_over_matches_a_fresh_pass() {
+    let p = ModelParams::paper();
+    let dem = synthetic::incline(40, 1.0, 25.0).expect("dem");
+    let g = GroundModel::new(dem, 1.0, p.ground.spacing);
+    let mut s = Simulation::new(p, SolidParams::default(), g, TimeStep::Fixed(0.5));
+    s.kernel = PairKernel::Fast;
+    let mut id = 1_000_000;
+    for layer in 0..2 {
+        for j in 12..28 {
+            let (x, y) = (14.0 + layer as f64, j as f64);
+            let h = s.ground.surface(x, y).expect("on the DEM");
+            s.add_particle([x, y, h + 0.9], 0.0, id);
+            id += 1;
+        }
+    }
+    for ph in s.particles_mut().phase.iter_mut() {
+        *ph = Phase::Solid;
+    }
+    let mut e = Emitter::new(
+        VentShape::Points(vec![[8.0, 20.0], [32.0, 20.0]]),
+        Schedule::Bursts {
+            per_burst: 16,
+            interval: 50.0,
+        },
+        1000.0,
+        1000.0,
+        0,
+    );
+    let (mut held, mut patched, mut broke) = (0, 0, 0);
+    while s.time < 1500.0 {
+        let dt = s.next_dt();
+        e.emit(&mut s, dt);
+        let dirty = s.lists_dirty;
+        s.step();
+        if check_carry(&s) {
+            held += 1;
+            let escaped = s.carry.as_ref().and_then(|c| c.escaped.as_ref());
+            patched += escaped.is_some_and(|e| !e.is_empty()) as usize;
+        } else if !dirty {
+            broke += 1;
+        }
+    }
+    eprintln!(
+        "{held} steps kept the lists ({patched} with escaped particles), {broke} did not; \
+         {} woken, {} lost",
+        s.counters.woken, s.counters.lost
+    );
+    assert!(
+        held > 100 && patched > 100 && broke > 0,
+        "every outcome compared"
+    );
+    assert!(s.counters.woken > 0, "a crust particle was woken");
+    assert!(s.counters.lost > 0, "lava left the DEM");
+}
