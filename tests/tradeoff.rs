@@ -248,6 +248,51 @@ fn tradeoff_compares_physically_rescaled_coarse_runs() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("use particle or physical"));
 }
 
+/// Where stderr is not a terminal (a log), `tradeoff` prints a line as each run starts and
+/// `run` one per tenth of an eruption, with the elapsed time; `-q` prints neither.
+#[test]
+fn long_commands_log_their_progress_where_stderr_is_not_a_terminal() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = dir.path().join("s.toml");
+    std::fs::write(&scene, SCENE).expect("write");
+    let scene = scene.to_str().expect("u");
+    let out = dir.path().join("to");
+    let out = out.to_str().expect("u");
+    let o = lavascape(&[
+        "tradeoff", scene, "--out", out, "--levels", "2", "--dts", "0.5",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    let runs: Vec<&str> = err.lines().filter(|l| l.starts_with("run ")).collect();
+    assert_eq!(runs.len(), 2, "{err}");
+    assert!(
+        runs[0].starts_with("run 1/2: spacing 0.794 m, dt 0.5"),
+        "{}",
+        runs[0]
+    );
+    assert!(runs[1].starts_with("run 2/2: spacing 1.000 m") && runs[1].ends_with(" s)"));
+
+    let run_out = dir.path().join("r");
+    let o = lavascape(&["run", scene, "--out", run_out.to_str().expect("u")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    let tenths: Vec<String> = err
+        .lines()
+        .filter_map(|l| l.strip_prefix("eruption 1/1: "))
+        .map(|l| l.split(' ').next().unwrap_or_default().to_string())
+        .collect();
+    let expected: Vec<String> = (0..=10).map(|k| (10 * k).to_string()).collect();
+    assert_eq!(tenths, expected, "{err}");
+
+    let quiet = lavascape(&["run", scene, "-q", "--out", run_out.to_str().expect("u")]);
+    assert!(quiet.status.success());
+    assert!(
+        quiet.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&quiet.stderr)
+    );
+}
+
 /// `bench --scene S --checkpoint F` times the steps of a saved eruption: its particles, its
 /// kernel, its bursts; a checkpoint of another scene is refused.
 #[test]

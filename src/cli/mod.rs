@@ -3,6 +3,7 @@
 mod bench_command;
 mod calibrate_command;
 mod dem_commands;
+mod progress;
 mod render_command;
 mod run_command;
 mod score_command;

@@ -1,10 +1,10 @@
-//! `run`: a scene's eruptions, with a progress bar on a terminal.
+//! `run`: a scene's eruptions, with a progress bar on a terminal and a line per tenth of an
+//! eruption in a log.
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use crate::cli::progress::Progress;
+use anyhow::Result;
 use lavascape::campaign::{
     CampaignOptions, Overrides, RunOptions, Scene, run::output_dir, run_campaign,
 };
@@ -65,26 +65,23 @@ pub fn run(
         resume,
         interrupt: Some(interrupt_flag()),
     };
-    let bar = ProgressBar::new(1000);
-    if quiet || !std::io::stderr().is_terminal() {
-        bar.set_draw_target(ProgressDrawTarget::hidden());
-    }
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:40}] {percent}% eta {eta}")
-            .context("progress style")?
-            .progress_chars("=> "),
-    );
+    let mut progress = Progress::new(quiet, 1000, "{msg} [{bar:40}] {percent}% eta {eta}")?;
     let n = scene.eruption.len();
     let report = run_campaign(&scene, &dir, &opts, &mut |k, f| {
-        bar.set_message(format!("eruption {}/{n}", k + 1));
-        bar.set_position((f * 1000.0) as u64);
+        let tenth = (f.clamp(0.0, 1.0) * 10.0).floor() as u64;
+        progress.update(
+            (f * 1000.0) as u64,
+            || format!("eruption {}/{n}", k + 1),
+            k as u64 * 11 + tenth,
+            || format!("eruption {}/{n}: {} %", k + 1, tenth * 10),
+        );
     })
     .map_err(|e| match e {
         // Scene-level problems found while running name the scene file.
         lavascape::Error::Invalid(m) => lavascape::Error::format(scene_path, m),
         other => other,
     });
-    bar.finish_and_clear();
+    progress.finish();
     let report = report?;
     if !quiet {
         for (k, e) in report.eruptions.iter().enumerate() {

@@ -1,16 +1,15 @@
 //! `tradeoff`: a scene at several particle spacings and time steps, each compared with the
 //! finest (see [`lavascape::campaign::tradeoff`]); writes DIR/tradeoff.csv and DIR/tradeoff.png.
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use lavascape::campaign::Scene;
 use lavascape::campaign::scene::DtSpec;
 use lavascape::campaign::tradeoff::{TradeoffPlan, plot, run_tradeoff, to_csv};
 
+use crate::cli::progress::Progress;
 use crate::cli::run_command::QUICK_MODEL_TIME;
 
 #[derive(Args, Debug)]
@@ -74,24 +73,24 @@ pub fn tradeoff(a: &TradeoffArgs, quiet: bool) -> Result<()> {
         similarities: a.similarity.clone(),
     };
     let runs = plan.levels * plan.dts.len() * plan.kernels.len() * plan.similarities.len();
-    let bar = ProgressBar::new(runs as u64);
-    if quiet || !std::io::stderr().is_terminal() {
-        bar.set_draw_target(ProgressDrawTarget::hidden());
-    }
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} runs, elapsed {elapsed}")
-            .context("progress style")?
-            .progress_chars("=> "),
-    );
-    let rows = run_tradeoff(&scene, &a.out, &plan, &mut |k, _, label| {
-        bar.set_position(k as u64);
-        bar.set_message(label.to_string());
+    let mut progress = Progress::new(
+        quiet,
+        runs as u64,
+        "{msg} [{bar:30}] {pos}/{len} runs, elapsed {elapsed}",
+    )?;
+    let rows = run_tradeoff(&scene, &a.out, &plan, &mut |k, total, label| {
+        progress.update(
+            k as u64,
+            || label.to_string(),
+            k as u64,
+            || format!("run {}/{total}: {label}", k + 1),
+        );
     })
     .map_err(|e| match e {
         lavascape::Error::Invalid(m) => lavascape::Error::format(&a.scene, m),
         other => other,
     });
-    bar.finish_and_clear();
+    progress.finish();
     let rows = rows?;
     let csv = a.out.join("tradeoff.csv");
     let text = to_csv(&rows);
