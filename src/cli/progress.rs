@@ -2,7 +2,7 @@
 //! per stage of the work where it is a file or a pipe (so that a log of a run under `nohup`
 //! shows how far it is), nothing with `-q`.
 
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -60,7 +60,13 @@ impl Progress {
             && *last != Some(key)
         {
             *last = Some(key);
-            eprintln!("{} ({:.0} s)", line(), start.elapsed().as_secs_f64());
+            // A log that cannot be written to must not stop the run.
+            let _ = writeln!(
+                std::io::stderr(),
+                "{} ({:.0} s)",
+                line(),
+                start.elapsed().as_secs_f64()
+            );
         }
     }
 
