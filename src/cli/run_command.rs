@@ -3,11 +3,12 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::cli::progress::Progress;
 use anyhow::Result;
 use lavascape::campaign::{
     CampaignOptions, Overrides, RunOptions, Scene, run::output_dir, run_campaign,
 };
+
+use crate::cli::progress::Progress;
 
 /// Model time that `--quick` caps each eruption at.
 pub const QUICK_MODEL_TIME: f64 = 5000.0;
@@ -72,6 +73,7 @@ pub fn run(
         progress.update(
             (f * 1000.0) as u64,
             || format!("eruption {}/{n}", k + 1),
+            // A line per tenth, 0 % to 100 %: eleven keys per eruption.
             k as u64 * 11 + tenth,
             || format!("eruption {}/{n}: {} %", k + 1, tenth * 10),
         );
