@@ -50,10 +50,54 @@ pub(crate) fn offsets_and_r2(
     (d, r2)
 }
 
+/// For each 4-bit mask, the lanes it selects in ascending order, then lane 0: the
+/// `_mm_permutevar_ps` indices that move the selected lanes to the front ([`compress4`]).
+#[cfg(target_arch = "x86_64")]
+const COMPRESS4: [[i32; 4]; 16] = {
+    let mut table = [[0i32; 4]; 16];
+    let mut mask = 0;
+    while mask < 16 {
+        let (mut kept, mut lane) = (0usize, 0i32);
+        while lane < 4 {
+            if mask & (1 << lane) != 0 {
+                table[mask][kept] = lane;
+                kept += 1;
+            }
+            lane += 1;
+        }
+        mask += 1;
+    }
+    table
+};
+
+/// The lanes of `v` whose bits are set in `mask` (the low 4 bits), moved to the front in
+/// ascending order; the lanes after them are filler. AVX's stand-in for AVX-512's
+/// `_mm_maskz_compress_ps`: a permutation moves bits, so the values are those of `v`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+pub(crate) fn compress4(v: std::arch::x86_64::__m128, mask: i32) -> std::arch::x86_64::__m128 {
+    use std::arch::x86_64::*;
+    let [a, b, c, d] = COMPRESS4[(mask & 15) as usize];
+    _mm_permutevar_ps(v, _mm_setr_epi32(a, b, c, d))
+}
+
+/// [`compress4`] for four 32-bit integers.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+pub(crate) fn compress4_epi32(
+    v: std::arch::x86_64::__m128i,
+    mask: i32,
+) -> std::arch::x86_64::__m128i {
+    use std::arch::x86_64::*;
+    _mm_castps_si128(compress4(_mm_castsi128_ps(v), mask))
+}
+
 /// Which instruction sets the step's SIMD paths use on this CPU, as `lavascape bench`
 /// reports them: `"avx512"` (the fast kernel's packing and the lists' scan with AVX-512 VL,
-/// its pair laws with AVX2), `"avx2"` (the pair laws only) or `"baseline"`. Every path gives
-/// the same bits.
+/// its pair laws with AVX2), `"avx2"` (all three with AVX2) or `"baseline"`. Every path
+/// gives the same bits.
 pub fn simd_paths() -> &'static str {
     if avx512_available() && avx2_available() {
         "avx512"

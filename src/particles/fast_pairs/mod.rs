@@ -4,8 +4,9 @@
 //! them into SIMD lanes, with a polynomial `exp`.
 //!
 //! Per fluid particle, in three passes over chunks of its Verlet list:
-//! 1. scalar: offsets d = x_i - x_j and r^2 in f64; the pairs within R are packed to the
-//!    front, their offsets, temperatures and velocities as f32;
+//! 1. four candidates at a time with AVX-512 VL or AVX2, else scalar: offsets d = x_i - x_j
+//!    and r^2 in f64; the pairs within R are packed to the front, their offsets,
+//!    temperatures and velocities as f32;
 //! 2. lanes, f32: the pair laws (r, the pair temperature, k2, k_v, w, f_d, |f_d'|) and each
 //!    pair's terms of the sums, added into eight partial sums per quantity;
 //! 3. the partial sums, in a fixed order, into the particle's f64 sums.
@@ -27,9 +28,9 @@ mod pack;
 mod tests;
 
 use lanes::{Occupied, Sums, pair_laws_avx2, pair_laws_lanes};
-#[cfg(target_arch = "x86_64")]
-use pack::pack_avx512;
 use pack::pack_scalar;
+#[cfg(target_arch = "x86_64")]
+use pack::{pack_avx2, pack_avx512};
 
 /// Neighbour candidates per batch.
 const CHUNK: usize = 64;
@@ -66,6 +67,8 @@ pub(crate) struct FastPairs {
     same_exp: bool,
     r2max: f64,
     tv: Vec<[f32; 4]>,
+    /// Pass 2 with AVX2 ([`pair_laws_avx2`]), and pass 1 ([`pack_avx2`]) where AVX-512 is
+    /// missing.
     avx2: bool,
     /// Pass 1 with AVX-512 ([`pack_avx512`]).
     avx512: bool,
@@ -278,8 +281,8 @@ impl FastPairs {
     }
 
     /// Pass 1 for one chunk: the candidates within R packed to the front of `s` (offsets,
-    /// r^2 and index); returns how many. With AVX-512 four candidates at a time (the same
-    /// values: the same f64 operations in the same order, no FMA), else [`pack_scalar`].
+    /// r^2 and index); returns how many. With AVX-512 or AVX2 four candidates at a time (the
+    /// same values: the same f64 operations in the same order, no FMA), else [`pack_scalar`].
     #[inline(always)]
     fn pack(&self, parts: &Particles, i: usize, chunk: &[u32], s: &mut Scratch) -> usize {
         #[cfg(target_arch = "x86_64")]
@@ -288,6 +291,11 @@ impl FastPairs {
             // index of the lists is below `parts.len()` (`pack_avx512`'s contract).
             if let Some(n) = unsafe { pack_avx512(&parts.pos, parts.pos[i], self.r2max, chunk, s) }
             {
+                return n;
+            }
+        } else if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU reports AVX2; the indices as above.
+            if let Some(n) = unsafe { pack_avx2(&parts.pos, parts.pos[i], self.r2max, chunk, s) } {
                 return n;
             }
         }

@@ -218,14 +218,22 @@ fn every_build_gives_a_particle_the_same_sums() {
     );
 }
 
-/// Pass 1 with AVX-512 packs what the scalar pass packs, bit for bit: chunks of 1 to 64
-/// candidates in shuffled order around a particle far from the origin, about half within
-/// R, some at r^2 within a few ulps of R^2; and it hands a chunk with a coincident
-/// candidate to the scalar pass.
+/// Pass 1 with AVX-512 and with AVX2 (those the CPU has) packs what the scalar pass packs,
+/// bit for bit: chunks of 1 to 64 candidates in shuffled order around a particle far from
+/// the origin, about half within R, some at r^2 within a few ulps of R^2; and each hands a
+/// chunk with a coincident candidate to the scalar pass.
 #[test]
 fn simd_packing_matches_the_scalar_one() {
-    if !avx512_available() {
-        eprintln!("no AVX-512 on this CPU: only the scalar pass runs");
+    type Pack = unsafe fn(&[[f64; 3]], [f64; 3], f64, &[u32], &mut Scratch) -> Option<usize>;
+    let mut packs: Vec<(&str, Pack)> = Vec::new();
+    if avx512_available() {
+        packs.push(("AVX-512", pack_avx512));
+    }
+    if avx2_available() {
+        packs.push(("AVX2", pack_avx2));
+    }
+    if packs.is_empty() {
+        eprintln!("no AVX2 on this CPU: only the scalar pass runs");
         return;
     }
     let r2max = 1.5f64 * 1.5;
@@ -254,32 +262,38 @@ fn simd_packing_matches_the_scalar_one() {
         let m = (unit() * (k + 1) as f64) as usize;
         order.swap(k, m.min(k));
     }
-    let mut packed_any = 0;
-    for len in 1..=CHUNK {
-        let start = (len * 5) % (order.len() - CHUNK);
-        let chunk = &order[start..start + len];
-        let (mut a, mut b) = (Box::<Scratch>::default(), Box::<Scratch>::default());
-        let n = pack_scalar(&parts, 0, r2max, chunk, &mut a);
-        // SAFETY: AVX-512 F and VL are present (checked above), every index < len.
-        let m = unsafe { pack_avx512(&parts.pos, xi, r2max, chunk, &mut b) };
-        assert_eq!(m, Some(n), "chunk of {len}");
-        for l in 0..n {
-            assert_eq!(a.j[l], b.j[l]);
-            assert_eq!(a.r2[l].to_bits(), b.r2[l].to_bits());
-            for k in 0..3 {
-                assert_eq!(a.d[k][l].to_bits(), b.d[k][l].to_bits());
+    for &(name, pack) in &packs {
+        let mut packed_any = 0;
+        for len in 1..=CHUNK {
+            let start = (len * 5) % (order.len() - CHUNK);
+            let chunk = &order[start..start + len];
+            let (mut a, mut b) = (Box::<Scratch>::default(), Box::<Scratch>::default());
+            let n = pack_scalar(&parts, 0, r2max, chunk, &mut a);
+            // SAFETY: the CPU has the pass's instruction sets (checked above), every index
+            // < len.
+            let m = unsafe { pack(&parts.pos, xi, r2max, chunk, &mut b) };
+            assert_eq!(m, Some(n), "{name}: chunk of {len}");
+            for l in 0..n {
+                assert_eq!(a.j[l], b.j[l], "{name}");
+                assert_eq!(a.r2[l].to_bits(), b.r2[l].to_bits(), "{name}");
+                for k in 0..3 {
+                    assert_eq!(a.d[k][l].to_bits(), b.d[k][l].to_bits(), "{name}");
+                }
             }
+            packed_any += n;
         }
-        packed_any += n;
+        assert!(
+            packed_any > 300,
+            "{name}: pairs within R packed: {packed_any}"
+        );
     }
-    assert!(packed_any > 300, "pairs within R packed: {packed_any}");
     // A candidate at the particle's own position: the scalar pass's direction.
     parts.push(xi, 900.0, 999);
     let chunk = [1, 2, n_all, 3];
-    let mut b = Box::<Scratch>::default();
-    // SAFETY: as above.
-    assert_eq!(
-        unsafe { pack_avx512(&parts.pos, xi, r2max, &chunk, &mut b) },
-        None
-    );
+    for &(name, pack) in &packs {
+        let mut b = Box::<Scratch>::default();
+        // SAFETY: as above.
+        let m = unsafe { pack(&parts.pos, xi, r2max, &chunk, &mut b) };
+        assert_eq!(m, None, "{name}");
+    }
 }

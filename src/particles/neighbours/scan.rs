@@ -1,9 +1,9 @@
 //! The lists' scan: the candidates within reach of a particle among the rows of cells
-//! around it, kept in ascending order, four at a time with AVX-512 VL where the CPU has it
-//! (the same lists: the same f64 test).
+//! around it, kept in ascending order, four at a time with AVX-512 VL or AVX2 where the CPU
+//! has it (the same lists: the same f64 test).
 
 use super::CellGrid;
-use crate::particles::simd::avx512_available;
+use crate::particles::simd::{avx2_available, avx512_available};
 
 /// Appends to `idx` the particles within `reach` of particle i at `pos` (ascending, i
 /// excluded), scanning `grid`. Inlined into the build's loop (called through a reference,
@@ -44,6 +44,12 @@ pub(super) fn keep_within(
         // panics otherwise).
         let (k, done) =
             unsafe { keep_within_avx512(&pos[js.clone()], js.start, p, skip, reach2, out) };
+        kept = k;
+        rest = js.start + done..js.end;
+    } else if js.len() >= 4 && avx2_available() {
+        // SAFETY: AVX2 is present, and `js` indexes `pos` (the slice below panics otherwise).
+        let (k, done) =
+            unsafe { keep_within_avx2(&pos[js.clone()], js.start, p, skip, reach2, out) };
         kept = k;
         rest = js.start + done..js.end;
     }
@@ -132,19 +138,92 @@ unsafe fn keep_within_avx512(
     (kept, 4 * groups)
 }
 
+/// [`keep_within_avx512`] with AVX2: each coordinate's four values taken from the three
+/// loads with lane swaps and shuffles, the kept indices moved to the front with a
+/// permutation from a table ([`compress4_epi32`]). The same r^2, test and order.
+///
+/// # Safety
+/// The CPU must have AVX2; `out` must hold `row.len()` entries.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn keep_within_avx2(
+    row: &[[f64; 3]],
+    first: usize,
+    p: [f64; 3],
+    skip: usize,
+    reach2: f64,
+    out: &mut [u32],
+) -> (usize, usize) {
+    use crate::particles::simd::{compress4_epi32, offsets_and_r2};
+    use std::arch::x86_64::*;
+    debug_assert!(out.len() >= row.len());
+    let (px, py, pz) = (
+        _mm256_set1_pd(p[0]),
+        _mm256_set1_pd(p[1]),
+        _mm256_set1_pd(p[2]),
+    );
+    let limit = _mm256_set1_pd(reach2);
+    let groups = row.len() / 4;
+    let base = row.as_ptr() as *const f64;
+    let mut kept = 0usize;
+    for g in 0..groups {
+        // SAFETY: group g's 12 values lie inside `row`; the store writes 4 entries at `kept`,
+        // and `kept <= 4 g`, so it ends within `out` (4 g + 4 <= row.len() <= out.len()).
+        let (a, b, c) = unsafe {
+            let q = base.add(12 * g);
+            (
+                _mm256_loadu_pd(q),
+                _mm256_loadu_pd(q.add(4)),
+                _mm256_loadu_pd(q.add(8)),
+            )
+        };
+        // a = x0 y0 | z0 x1, b = y1 z1 | x2 y2, c = z2 x3 | y3 z3: particles 0 and 1 in the
+        // low halves, 2 and 3 in the high ones (e: the even particle, o: the odd one).
+        let xy_e = _mm256_permute2f128_pd::<0x30>(a, b); // x0 y0 | x2 y2
+        let zx = _mm256_permute2f128_pd::<0x21>(a, c); // z0 x1 | z2 x3
+        let yz_o = _mm256_permute2f128_pd::<0x30>(b, c); // y1 z1 | y3 z3
+        let x = _mm256_shuffle_pd::<0b1010>(xy_e, zx);
+        let y = _mm256_shuffle_pd::<0b0101>(xy_e, yz_o);
+        let z = _mm256_shuffle_pd::<0b1010>(zx, yz_o);
+        let (_, r2) = offsets_and_r2([px, py, pz], [x, y, z]);
+        let j0 = first + 4 * g;
+        let mut near = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(r2, limit));
+        if (j0..j0 + 4).contains(&skip) {
+            near &= !(1 << (skip - j0));
+        }
+        let j = _mm_add_epi32(_mm_set1_epi32(j0 as i32), _mm_setr_epi32(0, 1, 2, 3));
+        unsafe {
+            _mm_storeu_si128(
+                out.as_mut_ptr().add(kept) as *mut __m128i,
+                compress4_epi32(j, near),
+            )
+        };
+        kept += near.count_ones() as usize;
+    }
+    (kept, 4 * groups)
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::tests::scatter;
     use super::*;
 
-    /// The AVX-512 scan keeps what the scalar test keeps, in the same order: rows of 0 to 40
-    /// particles, the particle itself inside the row or not, and points within a few ulps of
-    /// the reach.
+    /// The AVX-512 and AVX2 scans (those the CPU has) keep what the scalar test keeps, in the
+    /// same order: rows of 0 to 40 particles, the particle itself inside the row or not, and
+    /// points within a few ulps of the reach.
     #[test]
-    fn simd_scan_keeps_what_the_scalar_one_keeps() {
-        if !avx512_available() {
-            eprintln!("no AVX-512 on this CPU: only the scalar scan runs");
-            return;
+    fn simd_scans_keep_what_the_scalar_one_keeps() {
+        type Scan =
+            unsafe fn(&[[f64; 3]], usize, [f64; 3], usize, f64, &mut [u32]) -> (usize, usize);
+        let mut scans: Vec<(&str, Scan)> = Vec::new();
+        if avx512_available() {
+            scans.push(("AVX-512", keep_within_avx512));
+        }
+        if avx2_available() {
+            scans.push(("AVX2", keep_within_avx2));
+        }
+        if scans.is_empty() {
+            eprintln!("no AVX2 on this CPU: only the scalar scan runs");
         }
         let (mut pos, mut unit) = scatter(7, 600, [6.0, 6.0, 6.0]);
         let reach = 1.8;
@@ -171,35 +250,41 @@ mod tests {
                 })
                 .map(|j| j as u32)
                 .collect();
-            let mut out = vec![0u32; len];
-            // SAFETY: AVX-512 F and VL are present (checked above); `out` holds `len`.
-            let (kept, done) = unsafe {
-                keep_within_avx512(
-                    &pos[start..start + len],
-                    start,
-                    p,
-                    i,
-                    reach * reach,
-                    &mut out,
-                )
-            };
-            assert_eq!(done, len / 4 * 4);
-            let simd_part: Vec<u32> = want
-                .iter()
-                .copied()
-                .filter(|&j| (j as usize) < start + done)
-                .collect();
-            assert_eq!(
-                &out[..kept],
-                &simd_part[..],
-                "row {start}..+{len}, particle {i}"
-            );
+            for &(name, scan) in &scans {
+                let mut out = vec![0u32; len];
+                // SAFETY: the CPU has the scan's instruction sets (checked above); `out` holds
+                // `len`.
+                let (kept, done) = unsafe {
+                    scan(
+                        &pos[start..start + len],
+                        start,
+                        p,
+                        i,
+                        reach * reach,
+                        &mut out,
+                    )
+                };
+                assert_eq!(done, len / 4 * 4);
+                let simd_part: Vec<u32> = want
+                    .iter()
+                    .copied()
+                    .filter(|&j| (j as usize) < start + done)
+                    .collect();
+                assert_eq!(
+                    &out[..kept],
+                    &simd_part[..],
+                    "{name}: row {start}..+{len}, particle {i}"
+                );
+                kept_any += kept;
+            }
             let mut idx = vec![99];
             keep_within(&pos, p, i, start..start + len, reach, &mut idx);
             assert_eq!(idx[0], 99);
             assert_eq!(&idx[1..], &want[..]);
-            kept_any += kept;
         }
-        assert!(kept_any > 100, "candidates kept: {kept_any}");
+        assert!(
+            scans.is_empty() || kept_any > 100 * scans.len(),
+            "candidates kept: {kept_any}"
+        );
     }
 }
