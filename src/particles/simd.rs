@@ -50,6 +50,20 @@ pub(crate) fn offsets_and_r2(
     (d, r2)
 }
 
+/// The AVX-512 and AVX2 variants of one function, those this CPU can run, named: what the
+/// tests compare with the scalar code.
+#[cfg(test)]
+pub(crate) fn variants_on_this_cpu<F>(avx512: F, avx2: F) -> Vec<(&'static str, F)> {
+    let mut variants = Vec::new();
+    if avx512_available() {
+        variants.push(("AVX-512", avx512));
+    }
+    if avx2_available() {
+        variants.push(("AVX2", avx2));
+    }
+    variants
+}
+
 /// For each 4-bit mask, the lanes it selects in ascending order, then lane 0: the
 /// `_mm_permutevar_ps` indices that move the selected lanes to the front ([`compress4`]).
 #[cfg(target_arch = "x86_64")]

@@ -3,6 +3,7 @@
 
 use super::lanes::exp_f32;
 use super::*;
+use crate::particles::simd::variants_on_this_cpu;
 use crate::particles::{forces, heat};
 
 #[test]
@@ -225,13 +226,7 @@ fn every_build_gives_a_particle_the_same_sums() {
 #[test]
 fn simd_packing_matches_the_scalar_one() {
     type Pack = unsafe fn(&[[f64; 3]], [f64; 3], f64, &[u32], &mut Scratch) -> Option<usize>;
-    let mut packs: Vec<(&str, Pack)> = Vec::new();
-    if avx512_available() {
-        packs.push(("AVX-512", pack_avx512));
-    }
-    if avx2_available() {
-        packs.push(("AVX2", pack_avx2));
-    }
+    let packs = variants_on_this_cpu::<Pack>(pack_avx512, pack_avx2);
     if packs.is_empty() {
         eprintln!("no AVX2 on this CPU: only the scalar pass runs");
         return;

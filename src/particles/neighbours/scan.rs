@@ -207,6 +207,7 @@ unsafe fn keep_within_avx2(
 mod tests {
     use super::super::tests::scatter;
     use super::*;
+    use crate::particles::simd::variants_on_this_cpu;
 
     /// The AVX-512 and AVX2 scans (those the CPU has) keep what the scalar test keeps, in the
     /// same order: rows of 0 to 40 particles, the particle itself inside the row or not, and
@@ -215,13 +216,7 @@ mod tests {
     fn simd_scans_keep_what_the_scalar_one_keeps() {
         type Scan =
             unsafe fn(&[[f64; 3]], usize, [f64; 3], usize, f64, &mut [u32]) -> (usize, usize);
-        let mut scans: Vec<(&str, Scan)> = Vec::new();
-        if avx512_available() {
-            scans.push(("AVX-512", keep_within_avx512));
-        }
-        if avx2_available() {
-            scans.push(("AVX2", keep_within_avx2));
-        }
+        let scans = variants_on_this_cpu::<Scan>(keep_within_avx512, keep_within_avx2);
         if scans.is_empty() {
             eprintln!("no AVX2 on this CPU: only the scalar scan runs");
         }
