@@ -13,7 +13,7 @@
 
 use crate::particles::fast_pairs::{FastPairs, Scratch};
 use crate::particles::forces;
-use crate::particles::ground::GroundModel;
+use crate::particles::ground_lists::GroundQuery;
 use crate::particles::heat;
 use crate::particles::neighbours::VerletLists;
 use crate::particles::params::ModelParams;
@@ -94,7 +94,7 @@ pub(crate) fn gather(
     p: &ModelParams,
     parts: &Particles,
     lists: &VerletLists,
-    ground: &GroundModel,
+    ground: GroundQuery,
     kernel: PairKernel,
     tv: Vec<[f32; 4]>,
     team: &Team,
@@ -114,7 +114,7 @@ pub(crate) fn gather(
                         Some(f) => f.lava_pairs(parts, lists.of(i), i, s, &mut g),
                         None => exact_lava_pairs(p, parts, lists.of(i), i, &mut g),
                     }
-                    ground_pairs(p, ground, parts.pos[i], parts.temp[i], &mut g);
+                    ground_pairs(p, ground, i, parts.pos[i], parts.temp[i], &mut g);
                     out.push(g);
                 }
             }
@@ -176,7 +176,14 @@ fn exact_lava_pairs(p: &ModelParams, parts: &Particles, list: &[u32], i: usize, 
 /// The ground particles near a fluid particle at `xi` with temperature `ti` (eq. 11), its
 /// ground contact (eq. 10 and the ground viscosity) and its air cooling (eq. 9), which needs
 /// every neighbour's octant and so comes last.
-fn ground_pairs(p: &ModelParams, ground: &GroundModel, xi: [f64; 3], ti: f64, g: &mut Gather) {
+fn ground_pairs(
+    p: &ModelParams,
+    ground: GroundQuery,
+    i: usize,
+    xi: [f64; 3],
+    ti: f64,
+    g: &mut Gather,
+) {
     let gp = &p.ground;
     // One exp per lava particle, and only for those with ground within R0.
     let mut k20 = None;
@@ -184,7 +191,7 @@ fn ground_pairs(p: &ModelParams, ground: &GroundModel, xi: [f64; 3], ti: f64, g:
     // is widened far above rounding, so the tests on r below decide as before).
     let reach = gp.r_g.max(gp.r0) * (1.0 + 1e-9);
     let reach2 = reach * reach;
-    ground.for_each_within(&xi, p.r_cut, |d, r2| {
+    ground.for_each_within(i, &xi, p.r_cut, |d, r2| {
         g.occupied |= 1 << heat::octant(-d[0], -d[1], -d[2]);
         if r2 >= reach2 {
             return;

@@ -28,6 +28,14 @@ struct Tile {
     block_max: [f32; BLOCKS * BLOCKS],
 }
 
+/// One ground particle: its lattice indices (x = i s, y = j s) and height (model units).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GroundPoint {
+    pub i: u32,
+    pub j: u32,
+    pub z: f32,
+}
+
 /// The terrain as the particles see it.
 pub struct GroundModel {
     dem: Heightfield,
@@ -302,6 +310,46 @@ impl GroundModel {
                 }
             }
         }
+    }
+
+    /// Appends the lattice points of the ground particles within `radius` of `p`, in the
+    /// order [`GroundModel::for_each_within`] visits them (tile by tile, row by row): what a
+    /// [`GroundLists`](crate::particles::ground_lists::GroundLists) entry holds. Tiles must
+    /// have been ensured.
+    /// False (and `out` as it was) where a lattice index does not fit a `u32`.
+    pub fn points_within(&self, p: &[f64; 3], radius: f64, out: &mut Vec<GroundPoint>) -> bool {
+        let start = out.len();
+        let mut fits = true;
+        self.for_each_within(p, radius, |d, _| {
+            // The lattice indices back from the offset (exact to far below half a spacing).
+            let (i, j) = (
+                ((p[0] - d[0]) / self.spacing).round() as i64,
+                ((p[1] - d[1]) / self.spacing).round() as i64,
+            );
+            let (Ok(iu), Ok(ju)) = (u32::try_from(i), u32::try_from(j)) else {
+                fits = false;
+                return;
+            };
+            let (i, j) = (iu as usize, ju as usize);
+            if let Some(tile) = self.tiles[(j / TILE) * self.tiles_x + i / TILE].as_deref() {
+                let z = tile.h[(j % TILE) * TILE + i % TILE];
+                out.push(GroundPoint { i: iu, j: ju, z });
+            }
+        });
+        if !fits {
+            out.truncate(start);
+        }
+        fits
+    }
+
+    /// The offset `p - q` of lattice point `q` and its square, with the bits of
+    /// [`GroundModel::for_each_within`]'s.
+    #[inline]
+    pub fn offset(&self, p: &[f64; 3], q: &GroundPoint) -> ([f64; 3], f64) {
+        let dx = p[0] - q.i as i64 as f64 * self.spacing;
+        let dy = p[1] - q.j as i64 as f64 * self.spacing;
+        let dz = p[2] - q.z as f64;
+        ([dx, dy, dz], dx * dx + dy * dy + dz * dz)
     }
 
     /// Number of tiles built so far (for "only what the scene needs" checks).

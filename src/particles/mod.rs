@@ -21,6 +21,7 @@ pub(crate) mod fast_pairs;
 pub mod forces;
 pub mod gather;
 pub mod ground;
+pub mod ground_lists;
 pub mod heat;
 pub mod neighbours;
 pub mod params;

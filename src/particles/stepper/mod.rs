@@ -27,6 +27,7 @@ use crate::particles::advance::{self, Advanced, ListsBuilt, StepInputs};
 use crate::particles::dormant::Dormant;
 use crate::particles::gather::{self, Gather, PairKernel};
 use crate::particles::ground::GroundModel;
+use crate::particles::ground_lists::{GroundLists, GroundQuery};
 use crate::particles::neighbours::{CellGrid, VerletLists};
 use crate::particles::params::{ModelParams, SolidParams};
 use crate::particles::state::{Particles, Phase, retain_flagged};
@@ -113,6 +114,8 @@ pub struct Simulation {
     pub kernel: PairKernel,
     dt_next: f64,
     lists: VerletLists,
+    /// The ground particles near each fluid particle, built with `lists`.
+    ground_lists: GroundLists,
     /// Particles were added, removed or woken: rebuild the lists at the next step.
     lists_dirty: bool,
     /// Solid particles out of the flow's reach, out of the per-step work.
@@ -177,6 +180,7 @@ impl Simulation {
             kernel: PairKernel::Exact,
             dt_next: 0.1,
             lists: VerletLists::default(),
+            ground_lists: GroundLists::default(),
             lists_dirty: true,
             dormant: Dormant::default(),
             dormant_batch: DORMANT_BATCH,
@@ -236,6 +240,14 @@ impl Simulation {
                 reach,
             );
             self.lists = VerletLists::build_any_order(
+                &at,
+                &wanted,
+                self.params.r_cut,
+                self.skin(),
+                &self.team,
+            );
+            self.ground_lists = GroundLists::build(
+                &self.ground,
                 &at,
                 &wanted,
                 self.params.r_cut,
@@ -377,6 +389,14 @@ impl Simulation {
             self.skin(),
             &self.team,
         );
+        self.ground_lists = GroundLists::build(
+            &self.ground,
+            &self.particles.pos,
+            &wants,
+            self.params.r_cut,
+            self.skin(),
+            &self.team,
+        );
     }
 
     /// Every particle, active and dormant (dormant ones cooled to the current time), in
@@ -456,7 +476,10 @@ impl Simulation {
             &self.params,
             &self.particles,
             &self.lists,
-            &self.ground,
+            GroundQuery {
+                model: &self.ground,
+                lists: &self.ground_lists,
+            },
             self.kernel,
             tv,
             &self.team,
@@ -494,6 +517,7 @@ impl Simulation {
             if !self.lists_dirty {
                 self.lists.retain(&adv.keep);
             }
+            self.ground_lists.retain(&adv.keep);
             retain_flagged(&mut adv.tv, &adv.keep);
             if let Some(e) = &mut adv.escaped {
                 *e = renumbered(e, &adv.keep);

@@ -1,0 +1,281 @@
+//! Verlet lists of ground particles: for every fluid particle, the lattice points of the
+//! ground within `R + skin` of where it was when the neighbour lists were built, so that a
+//! step's ground pairs (eqs. 10, 11) read a short list instead of setting up a lattice box
+//! per particle (the box set-up, not the points, was most of the ground's cost:
+//! docs/performance.md).
+//!
+//! Reads: the [`GroundModel`]'s tiles (model units) and the particles' positions. The
+//! ground does not move during an eruption, so a list holds every ground particle within
+//! R of its particle for as long as the particle is within half the skin of where the list
+//! was built (the lava lists' escape distance: a margin of half the skin for rounding); a
+//! particle past it, or without a list (woken since the build), is served by
+//! [`GroundModel::for_each_within`]. Both give the same points in the same order with the
+//! same offsets ([`GroundModel::offset`]), so the choice changes no bit.
+
+use crate::particles::ground::{GroundModel, GroundPoint};
+use crate::particles::state::retain_flagged;
+use crate::particles::team::Team;
+
+/// A span with no list.
+const NONE: [u32; 2] = [u32::MAX, u32::MAX];
+
+/// Per-particle ground particles within `R + skin`: spans of one point array.
+#[derive(Clone, Debug, Default)]
+pub struct GroundLists {
+    span: Vec<[u32; 2]>,
+    points: Vec<GroundPoint>,
+    built_at: Vec<[f64; 3]>,
+    /// Squared displacement from `built_at` up to which a list serves queries.
+    max_move2: f64,
+    /// The largest radius a list serves.
+    radius: f64,
+}
+
+impl GroundLists {
+    /// The lists for particles at `pos` with `wants[i]`, holding the ground particles
+    /// within `radius + skin`; they serve queries within `radius` for moves up to skin / 2.
+    /// The tiles within `radius + skin` of those particles must have been ensured.
+    pub fn build(
+        ground: &GroundModel,
+        pos: &[[f64; 3]],
+        wants: &[bool],
+        radius: f64,
+        skin: f64,
+        team: &Team,
+    ) -> Self {
+        const BLOCK: usize = 1024;
+        let reach = radius + skin;
+        // Fixed blocks joined in order: the same lists at any thread count.
+        let blocks: Vec<(Vec<[u32; 2]>, Vec<GroundPoint>)> =
+            team.map(pos.len().div_ceil(BLOCK), |b| {
+                let range = b * BLOCK..((b + 1) * BLOCK).min(pos.len());
+                let mut spans = Vec::with_capacity(range.len());
+                let mut points = Vec::new();
+                for i in range {
+                    let at = points.len() as u32;
+                    if wants[i] && ground.points_within(&pos[i], reach, &mut points) {
+                        spans.push([at, points.len() as u32]);
+                    } else {
+                        spans.push(NONE);
+                    }
+                }
+                (spans, points)
+            });
+        let total: usize = blocks.iter().map(|(_, p)| p.len()).sum();
+        if total > u32::MAX as usize - 1 {
+            // Too many to index: every query takes the lattice.
+            return GroundLists::default();
+        }
+        let mut span = Vec::with_capacity(pos.len());
+        let mut points = Vec::with_capacity(total);
+        for (spans, pts) in blocks {
+            let base = points.len() as u32;
+            span.extend(spans.iter().map(|&s| {
+                if s == NONE {
+                    NONE
+                } else {
+                    [base + s[0], base + s[1]]
+                }
+            }));
+            points.extend_from_slice(&pts);
+        }
+        GroundLists {
+            span,
+            points,
+            built_at: pos.to_vec(),
+            max_move2: 0.25 * skin * skin,
+            radius,
+        }
+    }
+
+    /// Drops the particles with `keep[i] == false` (the particle arrays' `retain`).
+    pub fn retain(&mut self, keep: &[bool]) {
+        if keep.len() != self.span.len() {
+            *self = GroundLists::default();
+            return;
+        }
+        let mut points = Vec::with_capacity(self.points.len());
+        let mut span = Vec::with_capacity(self.span.len());
+        for (s, _) in self.span.iter().zip(keep).filter(|(_, k)| **k) {
+            if *s == NONE {
+                span.push(NONE);
+            } else {
+                let at = points.len() as u32;
+                points.extend_from_slice(&self.points[s[0] as usize..s[1] as usize]);
+                span.push([at, points.len() as u32]);
+            }
+        }
+        self.span = span;
+        self.points = points;
+        retain_flagged(&mut self.built_at, keep);
+    }
+
+    /// Calls `f(d, r2)` for every ground particle q within `radius` of `p`, particle i's
+    /// position, as [`GroundModel::for_each_within`] would (the same points, order and
+    /// bits), and returns true; returns false without calling `f` where particle i's list
+    /// does not serve (none, moved past half the skin, or a larger radius).
+    #[inline]
+    pub fn for_each_within(
+        &self,
+        ground: &GroundModel,
+        i: usize,
+        p: &[f64; 3],
+        radius: f64,
+        mut f: impl FnMut([f64; 3], f64),
+    ) -> bool {
+        let Some(&[a, b]) = self.span.get(i) else {
+            return false;
+        };
+        if a == u32::MAX || radius > self.radius {
+            return false;
+        }
+        let w = self.built_at[i];
+        let m = [p[0] - w[0], p[1] - w[1], p[2] - w[2]];
+        let moved2 = m[0] * m[0] + m[1] * m[1] + m[2] * m[2];
+        if moved2.is_nan() || moved2 > self.max_move2 {
+            return false;
+        }
+        let r2max = radius * radius;
+        for q in &self.points[a as usize..b as usize] {
+            let (d, r2) = ground.offset(p, q);
+            if r2 < r2max {
+                f(d, r2);
+            }
+        }
+        true
+    }
+
+    /// Number of stored ground points.
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+}
+
+/// The ground as a step's gather queries it: particle i's list where it serves, else the
+/// lattice.
+#[derive(Clone, Copy)]
+pub struct GroundQuery<'a> {
+    pub model: &'a GroundModel,
+    pub lists: &'a GroundLists,
+}
+
+impl GroundQuery<'_> {
+    /// Calls `f(d, r2)` for every ground particle within `radius` of `p`, particle i's
+    /// position ([`GroundModel::for_each_within`], whose points, order and bits these are).
+    #[inline]
+    pub fn for_each_within(
+        &self,
+        i: usize,
+        p: &[f64; 3],
+        radius: f64,
+        mut f: impl FnMut([f64; 3], f64),
+    ) {
+        if !self.lists.for_each_within(self.model, i, p, radius, &mut f) {
+            self.model.for_each_within(p, radius, f);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::terrain::synthetic;
+
+    /// What a query visits: (d, r2) bits in order.
+    fn visits(f: impl FnOnce(&mut dyn FnMut([f64; 3], f64))) -> Vec<[u64; 4]> {
+        let mut v = Vec::new();
+        f(&mut |d, r2| {
+            v.push([d[0].to_bits(), d[1].to_bits(), d[2].to_bits(), r2.to_bits()]);
+        });
+        v
+    }
+
+    /// Over a rough cone (heights off the lattice's exact values), particles at and above
+    /// the surface, moved by up to half the skin: the lists give the lattice query's
+    /// points, order and bits; past half the skin, without a list, or for a larger radius
+    /// they refuse; after a retain they still serve the kept particles.
+    #[test]
+    fn lists_give_the_lattice_querys_points_order_and_bits() {
+        let dem = synthetic::PaperCone {
+            size: 60,
+            height: 12.0,
+            radius_cells: 25.0,
+            crater_radius_cells: 6.0,
+            ..Default::default()
+        }
+        .build()
+        .expect("dem");
+        let mut g = GroundModel::new(dem, 1.0, 0.5);
+        let (r, skin) = (1.5, 0.3);
+        let mut unit = crate::particles::unit_stream(0x9e37_79b9_7f4a_7c15u64);
+        let pos: Vec<[f64; 3]> = (0..400)
+            .map(|k| {
+                let (x, y) = (10.0 + 40.0 * unit(), 10.0 + 40.0 * unit());
+                // Every tenth on a lattice point, where points sit at exactly the radius.
+                let (x, y) = if k % 10 == 0 {
+                    ((x * 2.0).round() / 2.0, (y * 2.0).round() / 2.0)
+                } else {
+                    (x, y)
+                };
+                [x, y, g.surface(x, y).expect("inside") + 2.2 * unit()]
+            })
+            .collect();
+        let wants: Vec<bool> = (0..pos.len()).map(|i| i % 7 != 3).collect();
+        g.ensure_tiles(pos.iter(), r + skin);
+        let lists = GroundLists::build(&g, &pos, &wants, r, skin, &Team::new(2));
+        assert_eq!(
+            lists.points.len(),
+            GroundLists::build(&g, &pos, &wants, r, skin, &Team::new(1))
+                .points
+                .len()
+        );
+        let (mut served, mut found) = (0, 0);
+        for (i, p0) in pos.iter().enumerate() {
+            let a = unit() * std::f64::consts::TAU;
+            let e = [a.cos() * 0.8, a.sin() * 0.8, 0.6 * (2.0 * unit() - 1.0)];
+            let norm = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+            for s in [0.0, 0.3, 0.49] {
+                let p = [0, 1, 2].map(|k| p0[k] + s * skin * e[k] / norm);
+                g.ensure_tiles(std::iter::once(&p), r);
+                let want = visits(|f| g.for_each_within(&p, r, f));
+                let mut ok = false;
+                let got = visits(|f| ok = lists.for_each_within(&g, i, &p, r, f));
+                assert_eq!(ok, wants[i], "particle {i} moved {s} skin");
+                if ok {
+                    assert_eq!(got, want, "particle {i} moved {s} skin");
+                    served += 1;
+                    found += got.len();
+                } else {
+                    assert!(got.is_empty());
+                }
+            }
+            let far = [p0[0] + 0.16, p0[1], p0[2]];
+            assert!(!lists.for_each_within(&g, i, &far, r, |_, _| ()));
+            assert!(!lists.for_each_within(&g, i, p0, r + 0.01, |_, _| ()));
+        }
+        assert!(served > 900 && found > 5 * served, "{served} / {found}");
+        // A NaN position is not served.
+        assert!(!lists.for_each_within(&g, 0, &[f64::NAN; 3], r, |_, _| ()));
+        // Retain: the kept particles keep their lists, renumbered.
+        let keep: Vec<bool> = (0..pos.len()).map(|i| i % 3 != 0).collect();
+        let mut kept = lists.clone();
+        kept.retain(&keep);
+        let old: Vec<usize> = (0..pos.len()).filter(|&i| keep[i]).collect();
+        for (k, &i) in old.iter().enumerate() {
+            let mut ok = false;
+            let got = visits(|f| ok = kept.for_each_within(&g, k, &pos[i], r, f));
+            assert_eq!(ok, wants[i]);
+            if ok {
+                assert_eq!(got, visits(|f| g.for_each_within(&pos[i], r, f)));
+            }
+        }
+        assert!(kept.len() < lists.len());
+        // A retain for other particles drops everything.
+        kept.retain(&[true; 3]);
+        assert!(kept.is_empty() && !kept.for_each_within(&g, 0, &pos[0], r, |_, _| ()));
+    }
+}
