@@ -6,8 +6,9 @@
 //!
 //! Reads: the [`GroundModel`]'s tiles (model units) and the particles' positions. The
 //! ground does not move during an eruption, so a list holds every ground particle within
-//! R of its particle for as long as the particle is within half the skin of where the list
-//! was built (the lava lists' escape distance: a margin of half the skin for rounding); a
+//! R of its particle for as long as the particle is within [`MAX_MOVE`] of the skin of
+//! where the list was built (unlike a pair of lava particles, of which both move and so
+//! each only half the skin; the rest of the skin is a margin far above rounding); a
 //! particle past it, or without a list (woken since the build), is served by
 //! [`GroundModel::for_each_within`]. Both give the same points in the same order with the
 //! same offsets ([`GroundModel::offset`]), so the choice changes no bit.
@@ -15,6 +16,9 @@
 use crate::particles::ground::{GroundModel, GroundPoint};
 use crate::particles::state::retain_flagged;
 use crate::particles::team::Team;
+
+/// The move since the build, as a fraction of the skin, up to which a list serves.
+pub const MAX_MOVE: f64 = 0.9;
 
 /// A span with no list.
 const NONE: [u32; 2] = [u32::MAX, u32::MAX];
@@ -33,7 +37,8 @@ pub struct GroundLists {
 
 impl GroundLists {
     /// The lists for particles at `pos` with `wants[i]`, holding the ground particles
-    /// within `radius + skin`; they serve queries within `radius` for moves up to skin / 2.
+    /// within `radius + skin`; they serve queries within `radius` for moves up to
+    /// [`MAX_MOVE`] x skin.
     /// The tiles within `radius + skin` of those particles must have been ensured.
     pub fn build(
         ground: &GroundModel,
@@ -83,7 +88,7 @@ impl GroundLists {
             span,
             points,
             built_at: pos.to_vec(),
-            max_move2: 0.25 * skin * skin,
+            max_move2: (MAX_MOVE * skin).powi(2),
             radius,
         }
     }
@@ -113,7 +118,7 @@ impl GroundLists {
     /// Calls `f(d, r2)` for every ground particle q within `radius` of `p`, particle i's
     /// position, as [`GroundModel::for_each_within`] would (the same points, order and
     /// bits), and returns true; returns false without calling `f` where particle i's list
-    /// does not serve (none, moved past half the skin, or a larger radius).
+    /// does not serve (none, moved past [`MAX_MOVE`] x skin, or a larger radius).
     #[inline]
     pub fn for_each_within(
         &self,
@@ -195,8 +200,8 @@ mod tests {
     }
 
     /// Over a rough cone (heights off the lattice's exact values), particles at and above
-    /// the surface, moved by up to half the skin: the lists give the lattice query's
-    /// points, order and bits; past half the skin, without a list, or for a larger radius
+    /// the surface, moved by up to [`MAX_MOVE`] x skin: the lists give the lattice query's
+    /// points, order and bits; past it, without a list, or for a larger radius
     /// they refuse; after a retain they still serve the kept particles.
     #[test]
     fn lists_give_the_lattice_querys_points_order_and_bits() {
@@ -238,7 +243,7 @@ mod tests {
             let a = unit() * std::f64::consts::TAU;
             let e = [a.cos() * 0.8, a.sin() * 0.8, 0.6 * (2.0 * unit() - 1.0)];
             let norm = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
-            for s in [0.0, 0.3, 0.49] {
+            for s in [0.0, 0.5, 0.999 * MAX_MOVE] {
                 let p = [0, 1, 2].map(|k| p0[k] + s * skin * e[k] / norm);
                 g.ensure_tiles(std::iter::once(&p), r);
                 let want = visits(|f| g.for_each_within(&p, r, f));
@@ -253,7 +258,7 @@ mod tests {
                     assert!(got.is_empty());
                 }
             }
-            let far = [p0[0] + 0.16, p0[1], p0[2]];
+            let far = [p0[0] + 1.001 * MAX_MOVE * skin, p0[1], p0[2]];
             assert!(!lists.for_each_within(&g, i, &far, r, |_, _| ()));
             assert!(!lists.for_each_within(&g, i, p0, r + 0.01, |_, _| ()));
         }
