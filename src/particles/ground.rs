@@ -248,6 +248,17 @@ impl GroundModel {
     /// computed once per column of the box, the y ones once per row.
     #[inline]
     pub fn for_each_within(&self, p: &[f64; 3], radius: f64, mut f: impl FnMut([f64; 3], f64)) {
+        self.visit_within(p, radius, |_, d, r2| f(d, r2));
+    }
+
+    /// [`GroundModel::for_each_within`] with each point as well: `f(q, d, r2)`.
+    #[inline(always)]
+    fn visit_within(
+        &self,
+        p: &[f64; 3],
+        radius: f64,
+        mut f: impl FnMut(GroundPoint, [f64; 3], f64),
+    ) {
         let floor = p[2] - radius - 1e-9 * (1.0 + p[2].abs() + radius);
         let Some(((i0, i1), (j0, j1))) = self.lattice_box(p, radius) else {
             return;
@@ -299,12 +310,18 @@ impl GroundModel {
                     let dy2 = dy * dy;
                     let start = (j - tj * TILE) * TILE + (a0 - ti * TILE);
                     let heights = &tile.h[start..start + row_cols.len()];
-                    for (&[dx, dx2], &z) in row_cols.iter().zip(heights) {
+                    for (k, (&[dx, dx2], &z)) in row_cols.iter().zip(heights).enumerate() {
                         // A nodata point (NaN height) fails the test.
                         let dz = p[2] - z as f64;
                         let r2 = dx2 + dy2 + dz * dz;
                         if r2 < r2max {
-                            f([dx, dy, dz], r2);
+                            // (Indices below u32::MAX: `points_within` checks the lattice.)
+                            let q = GroundPoint {
+                                i: (a0 + k) as u32,
+                                j: j as u32,
+                                z,
+                            };
+                            f(q, [dx, dy, dz], r2);
                         }
                     }
                 }
@@ -316,30 +333,13 @@ impl GroundModel {
     /// order [`GroundModel::for_each_within`] visits them (tile by tile, row by row): what a
     /// [`GroundLists`](crate::particles::ground_lists::GroundLists) entry holds. Tiles must
     /// have been ensured.
-    /// False (and `out` as it was) where a lattice index does not fit a `u32`.
+    /// False (and `out` as it was) where the lattice's indices do not fit a `u32`.
     pub fn points_within(&self, p: &[f64; 3], radius: f64, out: &mut Vec<GroundPoint>) -> bool {
-        let start = out.len();
-        let mut fits = true;
-        self.for_each_within(p, radius, |d, _| {
-            // The lattice indices back from the offset (exact to far below half a spacing).
-            let (i, j) = (
-                ((p[0] - d[0]) / self.spacing).round() as i64,
-                ((p[1] - d[1]) / self.spacing).round() as i64,
-            );
-            let (Ok(iu), Ok(ju)) = (u32::try_from(i), u32::try_from(j)) else {
-                fits = false;
-                return;
-            };
-            let (i, j) = (iu as usize, ju as usize);
-            if let Some(tile) = self.tiles[(j / TILE) * self.tiles_x + i / TILE].as_deref() {
-                let z = tile.h[(j % TILE) * TILE + i % TILE];
-                out.push(GroundPoint { i: iu, j: ju, z });
-            }
-        });
-        if !fits {
-            out.truncate(start);
+        if self.nx > u32::MAX as usize || self.ny > u32::MAX as usize {
+            return false;
         }
-        fits
+        self.visit_within(p, radius, |q, _, _| out.push(q));
+        true
     }
 
     /// The offset `p - q` of lattice point `q` and its square, with the bits of
