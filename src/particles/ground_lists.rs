@@ -14,22 +14,31 @@
 //! same offsets ([`GroundModel::offset`]), so the choice changes no bit.
 
 use crate::particles::ground::{GroundModel, GroundPoint};
-use crate::particles::state::retain_flagged;
 use crate::particles::team::Team;
 
 /// The move since the build, as a fraction of the skin, up to which a list serves.
 pub const MAX_MOVE: f64 = 0.9;
 
-/// A span with no list.
-const NONE: [u32; 2] = [u32::MAX, u32::MAX];
+/// The slot of a particle without a list.
+const NONE: u32 = u32::MAX;
 
-/// Per-particle ground particles within `R + skin`: spans of one point array.
+/// One particle's list: where the particle was at the build, and its span of points.
+#[derive(Clone, Copy, Debug)]
+struct Entry {
+    at: [f64; 3],
+    start: u32,
+    end: u32,
+}
+
+/// Per-particle ground particles within `R + skin`: spans of one point array, held only
+/// for the particles that got a list (4 bytes for each of the others: solid lava).
 #[derive(Clone, Debug, Default)]
 pub struct GroundLists {
-    span: Vec<[u32; 2]>,
+    /// Each particle's index into `entries`, or [`NONE`].
+    slot: Vec<u32>,
+    entries: Vec<Entry>,
     points: Vec<GroundPoint>,
-    built_at: Vec<[f64; 3]>,
-    /// Squared displacement from `built_at` up to which a list serves queries.
+    /// Squared displacement from an entry's `at` up to which its list serves queries.
     max_move2: f64,
     /// The largest radius a list serves.
     radius: f64,
@@ -51,43 +60,51 @@ impl GroundLists {
         const BLOCK: usize = 1024;
         let reach = radius + skin;
         // Fixed blocks joined in order: the same lists at any thread count.
-        let blocks: Vec<(Vec<[u32; 2]>, Vec<GroundPoint>)> =
-            team.map(pos.len().div_ceil(BLOCK), |b| {
-                let range = b * BLOCK..((b + 1) * BLOCK).min(pos.len());
-                let mut spans = Vec::with_capacity(range.len());
-                let mut points = Vec::new();
-                for i in range {
-                    let at = points.len() as u32;
-                    if wants[i] && ground.points_within(&pos[i], reach, &mut points) {
-                        spans.push([at, points.len() as u32]);
-                    } else {
-                        spans.push(NONE);
-                    }
+        // Per block: (particle, entry relative to the block's points), the points.
+        type Block = (Vec<(usize, Entry)>, Vec<GroundPoint>);
+        let blocks: Vec<Block> = team.map(pos.len().div_ceil(BLOCK), |b| {
+            let mut entries = Vec::new();
+            let mut points = Vec::new();
+            for i in b * BLOCK..((b + 1) * BLOCK).min(pos.len()) {
+                let start = points.len() as u32;
+                if wants[i] && ground.points_within(&pos[i], reach, &mut points) {
+                    let end = points.len() as u32;
+                    entries.push((
+                        i,
+                        Entry {
+                            at: pos[i],
+                            start,
+                            end,
+                        },
+                    ));
                 }
-                (spans, points)
-            });
+            }
+            (entries, points)
+        });
         let total: usize = blocks.iter().map(|(_, p)| p.len()).sum();
-        if total > u32::MAX as usize - 1 {
+        if total >= u32::MAX as usize || pos.len() >= u32::MAX as usize {
             // Too many to index: every query takes the lattice.
             return GroundLists::default();
         }
-        let mut span = Vec::with_capacity(pos.len());
+        let mut slot = vec![NONE; pos.len()];
+        let mut entries = Vec::with_capacity(blocks.iter().map(|(e, _)| e.len()).sum());
         let mut points = Vec::with_capacity(total);
-        for (spans, pts) in blocks {
+        for (block_entries, pts) in blocks {
             let base = points.len() as u32;
-            span.extend(spans.iter().map(|&s| {
-                if s == NONE {
-                    NONE
-                } else {
-                    [base + s[0], base + s[1]]
-                }
-            }));
+            for (i, e) in block_entries {
+                slot[i] = entries.len() as u32;
+                entries.push(Entry {
+                    start: base + e.start,
+                    end: base + e.end,
+                    ..e
+                });
+            }
             points.extend_from_slice(&pts);
         }
         GroundLists {
-            span,
+            slot,
+            entries,
             points,
-            built_at: pos.to_vec(),
             max_move2: (MAX_MOVE * skin).powi(2),
             radius,
         }
@@ -95,24 +112,31 @@ impl GroundLists {
 
     /// Drops the particles with `keep[i] == false` (the particle arrays' `retain`).
     pub fn retain(&mut self, keep: &[bool]) {
-        if keep.len() != self.span.len() {
+        if keep.len() != self.slot.len() {
             *self = GroundLists::default();
             return;
         }
+        let mut slot = Vec::with_capacity(self.slot.len());
+        let mut entries = Vec::with_capacity(self.entries.len());
         let mut points = Vec::with_capacity(self.points.len());
-        let mut span = Vec::with_capacity(self.span.len());
-        for (s, _) in self.span.iter().zip(keep).filter(|(_, k)| **k) {
-            if *s == NONE {
-                span.push(NONE);
-            } else {
-                let at = points.len() as u32;
-                points.extend_from_slice(&self.points[s[0] as usize..s[1] as usize]);
-                span.push([at, points.len() as u32]);
+        for (&s, _) in self.slot.iter().zip(keep).filter(|(_, k)| **k) {
+            if s == NONE {
+                slot.push(NONE);
+                continue;
             }
+            let e = self.entries[s as usize];
+            let start = points.len() as u32;
+            points.extend_from_slice(&self.points[e.start as usize..e.end as usize]);
+            slot.push(entries.len() as u32);
+            entries.push(Entry {
+                start,
+                end: points.len() as u32,
+                ..e
+            });
         }
-        self.span = span;
+        self.slot = slot;
+        self.entries = entries;
         self.points = points;
-        retain_flagged(&mut self.built_at, keep);
     }
 
     /// Calls `f(d, r2)` for every ground particle q within `radius` of `p`, particle i's
@@ -128,20 +152,20 @@ impl GroundLists {
         radius: f64,
         mut f: impl FnMut([f64; 3], f64),
     ) -> bool {
-        let Some(&[a, b]) = self.span.get(i) else {
+        let Some(&e) = self.slot.get(i).and_then(|&s| self.entries.get(s as usize)) else {
             return false;
         };
-        if a == u32::MAX || radius > self.radius {
+        if radius > self.radius {
             return false;
         }
-        let w = self.built_at[i];
+        let w = e.at;
         let m = [p[0] - w[0], p[1] - w[1], p[2] - w[2]];
         let moved2 = m[0] * m[0] + m[1] * m[1] + m[2] * m[2];
         if moved2.is_nan() || moved2 > self.max_move2 {
             return false;
         }
         let r2max = radius * radius;
-        for q in &self.points[a as usize..b as usize] {
+        for q in &self.points[e.start as usize..e.end as usize] {
             let (d, r2) = ground.offset(p, q);
             if r2 < r2max {
                 f(d, r2);
@@ -232,6 +256,8 @@ mod tests {
         let wants: Vec<bool> = (0..pos.len()).map(|i| i % 7 != 3).collect();
         g.ensure_tiles(pos.iter(), r + skin);
         let lists = GroundLists::build(&g, &pos, &wants, r, skin, &Team::new(2));
+        // An entry for each particle that wants a list, none for the others.
+        assert_eq!(lists.entries.len(), wants.iter().filter(|w| **w).count());
         assert_eq!(
             lists.points.len(),
             GroundLists::build(&g, &pos, &wants, r, skin, &Team::new(1))
