@@ -16,7 +16,7 @@
 //!   velocity into the ground.
 //!
 //! A step's stages ([`Simulation::step`]): refresh the neighbour lists where the last step
-//! found them invalid; the gather (`gather`: one parallel loop, and the fast kernel's f32
+//! found them invalid (a rebuild makes the ground's lists too, `ground_lists`); the gather (`gather`: one parallel loop, and the fast kernel's f32
 //! copy of T and v where a rebuild reordered the particles); one parallel pass over every
 //! particle (`advance`: the integration, the constraint, solidification, and what the next
 //! step needs); the wakes and removals, serial and in index order; the next dt.
