@@ -191,11 +191,7 @@ fn ground_pairs(
     // is widened far above rounding, so the tests on r below decide as before).
     let reach = gp.r_g.max(gp.r0) * (1.0 + 1e-9);
     let reach2 = reach * reach;
-    ground.for_each_within(i, &xi, p.r_cut, |d, r2| {
-        g.occupied |= 1 << heat::octant(-d[0], -d[1], -d[2]);
-        if r2 >= reach2 {
-            return;
-        }
+    let near = |d: [f64; 3], r2: f64| {
         let r = r2.sqrt();
         if r < gp.r_g {
             g.contact = true;
@@ -213,7 +209,8 @@ fn ground_pairs(
             }
             g.stiffness += forces::ground_stiffness(p.c, gp, r, k20);
         }
-    });
+    };
+    g.occupied |= ground.octants_and_near(i, &xi, p.r_cut, reach2, near);
     if g.contact {
         g.damping += forces::ground_viscosity_kv(gp, ti);
         g.dtemp += heat::ground_cooling(gp.k_hg, ti);

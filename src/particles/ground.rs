@@ -352,6 +352,17 @@ impl GroundModel {
         ([dx, dy, dz], dx * dx + dy * dy + dz * dz)
     }
 
+    /// The lattice spacing s of the ground particles (model lengths): point (i, j) lies at
+    /// x = i s, y = j s.
+    pub fn spacing(&self) -> f64 {
+        self.spacing
+    }
+
+    /// Whether every lattice index fits an `i32` (below 2^31 points per side).
+    pub fn indices_fit_i32(&self) -> bool {
+        self.nx <= i32::MAX as usize && self.ny <= i32::MAX as usize
+    }
+
     /// Number of tiles built so far (for "only what the scene needs" checks).
     pub fn tiles_built(&self) -> usize {
         self.tiles.iter().filter(|t| t.is_some()).count()

@@ -14,6 +14,8 @@
 //! same offsets ([`GroundModel::offset`]), so the choice changes no bit.
 
 use crate::particles::ground::{GroundModel, GroundPoint};
+use crate::particles::heat;
+use crate::particles::simd::avx2_available;
 use crate::particles::team::Team;
 
 /// The move since the build, as a fraction of the skin, up to which a list serves.
@@ -139,10 +141,31 @@ impl GroundLists {
         self.points = points;
     }
 
+    /// Particle i's ground particles within `radius + skin` of where it was at the build,
+    /// which hold every one within `radius` of `p`, its position now; None where its list
+    /// does not serve (none, moved past [`MAX_MOVE`] x skin, or a larger radius).
+    #[inline]
+    pub fn serving(&self, i: usize, p: &[f64; 3], radius: f64) -> Option<&[GroundPoint]> {
+        let e = self
+            .slot
+            .get(i)
+            .and_then(|&s| self.entries.get(s as usize))?;
+        if radius > self.radius {
+            return None;
+        }
+        let w = e.at;
+        let m = [p[0] - w[0], p[1] - w[1], p[2] - w[2]];
+        let moved2 = m[0] * m[0] + m[1] * m[1] + m[2] * m[2];
+        if moved2.is_nan() || moved2 > self.max_move2 {
+            return None;
+        }
+        Some(&self.points[e.start as usize..e.end as usize])
+    }
+
     /// Calls `f(d, r2)` for every ground particle q within `radius` of `p`, particle i's
     /// position, as [`GroundModel::for_each_within`] would (the same points, order and
     /// bits), and returns true; returns false without calling `f` where particle i's list
-    /// does not serve (none, moved past [`MAX_MOVE`] x skin, or a larger radius).
+    /// does not serve ([`GroundLists::serving`]).
     #[inline]
     pub fn for_each_within(
         &self,
@@ -152,20 +175,11 @@ impl GroundLists {
         radius: f64,
         mut f: impl FnMut([f64; 3], f64),
     ) -> bool {
-        let Some(&e) = self.slot.get(i).and_then(|&s| self.entries.get(s as usize)) else {
+        let Some(points) = self.serving(i, p, radius) else {
             return false;
         };
-        if radius > self.radius {
-            return false;
-        }
-        let w = e.at;
-        let m = [p[0] - w[0], p[1] - w[1], p[2] - w[2]];
-        let moved2 = m[0] * m[0] + m[1] * m[1] + m[2] * m[2];
-        if moved2.is_nan() || moved2 > self.max_move2 {
-            return false;
-        }
         let r2max = radius * radius;
-        for q in &self.points[e.start as usize..e.end as usize] {
+        for q in points {
             let (d, r2) = ground.offset(p, q);
             if r2 < r2max {
                 f(d, r2);
@@ -190,9 +204,20 @@ impl GroundLists {
 pub struct GroundQuery<'a> {
     pub model: &'a GroundModel,
     pub lists: &'a GroundLists,
+    /// The lists' points four at a time ([`octants_and_near_avx2`]): the CPU has AVX2 and
+    /// the lattice's indices fit an i32.
+    avx2: bool,
 }
 
-impl GroundQuery<'_> {
+impl<'a> GroundQuery<'a> {
+    pub fn new(model: &'a GroundModel, lists: &'a GroundLists) -> Self {
+        GroundQuery {
+            model,
+            lists,
+            avx2: avx2_available() && model.indices_fit_i32(),
+        }
+    }
+
     /// Calls `f(d, r2)` for every ground particle within `radius` of `p`, particle i's
     /// position ([`GroundModel::for_each_within`], whose points, order and bits these are).
     #[inline]
@@ -207,6 +232,150 @@ impl GroundQuery<'_> {
             self.model.for_each_within(p, radius, f);
         }
     }
+
+    /// What a step needs of the ground particles within `radius` of particle i at `p`:
+    /// returns the octants that hold one (bit [`heat::octant`] of -d, eq. 9) and calls
+    /// `near(d, r2)`, in [`GroundQuery::for_each_within`]'s order and with its bits, for
+    /// those also within r2 < `near2` (the few that push or touch: eqs. 10, 11). From a
+    /// list that serves, four points at a time with AVX2.
+    #[inline]
+    pub fn octants_and_near(
+        &self,
+        i: usize,
+        p: &[f64; 3],
+        radius: f64,
+        near2: f64,
+        mut near: impl FnMut([f64; 3], f64),
+    ) -> u8 {
+        let r2max = radius * radius;
+        let Some(points) = self.lists.serving(i, p, radius) else {
+            let mut occupied = 0;
+            self.model.for_each_within(p, radius, |d, r2| {
+                occupied |= 1 << heat::octant(-d[0], -d[1], -d[2]);
+                if r2 < near2 {
+                    near(d, r2);
+                }
+            });
+            return occupied;
+        };
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 && points.len() >= 4 {
+            // SAFETY: `avx2` is set only where the CPU reports AVX2 and every lattice index
+            // fits an i32.
+            return unsafe {
+                octants_and_near_avx2(self.model, points, p, r2max, near2, &mut near)
+            };
+        }
+        octants_and_near_scalar(self.model, points, p, r2max, near2, &mut near)
+    }
+}
+
+/// [`GroundQuery::octants_and_near`] over `points`, one at a time.
+#[inline(always)]
+fn octants_and_near_scalar(
+    ground: &GroundModel,
+    points: &[GroundPoint],
+    p: &[f64; 3],
+    r2max: f64,
+    near2: f64,
+    near: &mut impl FnMut([f64; 3], f64),
+) -> u8 {
+    let mut occupied = 0;
+    for q in points {
+        let (d, r2) = ground.offset(p, q);
+        if r2 < r2max {
+            occupied |= 1 << heat::octant(-d[0], -d[1], -d[2]);
+            if r2 < near2 {
+                near(d, r2);
+            }
+        }
+    }
+    occupied
+}
+
+/// [`octants_and_near_scalar`] four points at a time: [`GroundModel::offset`]'s f64
+/// operations in its order (the lattice indices through i32, exact), the octants from the signs in lanes (octant(-d) sets
+/// bit k where d_k <= 0) OR-ed together, and `near` for the lanes within `near2`, in order.
+///
+/// # Safety
+/// The CPU must have AVX2, and every lattice index of `ground` must fit an i32
+/// ([`GroundModel::indices_fit_i32`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn octants_and_near_avx2(
+    ground: &GroundModel,
+    points: &[GroundPoint],
+    p: &[f64; 3],
+    r2max: f64,
+    near2: f64,
+    near: &mut impl FnMut([f64; 3], f64),
+) -> u8 {
+    use crate::particles::simd::offsets_and_r2;
+    use std::arch::x86_64::*;
+    let at = [
+        _mm256_set1_pd(p[0]),
+        _mm256_set1_pd(p[1]),
+        _mm256_set1_pd(p[2]),
+    ];
+    let spacing = _mm256_set1_pd(ground.spacing());
+    let (limit, close, zero) = (
+        _mm256_set1_pd(r2max),
+        _mm256_set1_pd(near2),
+        _mm256_setzero_pd(),
+    );
+    let (one, two, four) = (
+        _mm256_set1_epi64x(1),
+        _mm256_set1_epi64x(2),
+        _mm256_set1_epi64x(4),
+    );
+    let mut octants = _mm256_setzero_si256();
+    let groups = points.chunks_exact(4);
+    let rest = groups.remainder();
+    for q in groups {
+        let ii = _mm_setr_epi32(q[0].i as i32, q[1].i as i32, q[2].i as i32, q[3].i as i32);
+        let jj = _mm_setr_epi32(q[0].j as i32, q[1].j as i32, q[2].j as i32, q[3].j as i32);
+        let at_q = [
+            _mm256_mul_pd(_mm256_cvtepi32_pd(ii), spacing),
+            _mm256_mul_pd(_mm256_cvtepi32_pd(jj), spacing),
+            _mm256_cvtps_pd(_mm_setr_ps(q[0].z, q[1].z, q[2].z, q[3].z)),
+        ];
+        let (d, r2) = offsets_and_r2(at, at_q);
+        // Per lane within R: bit (dx <= 0) | (dy <= 0) << 1 | (dz <= 0) << 2 of a byte,
+        // OR-ed into `octants` (lanes outside R add nothing).
+        let [bx, by, bz] = d.map(|v| _mm256_castpd_si256(_mm256_cmp_pd::<_CMP_LE_OQ>(v, zero)));
+        let code = _mm256_or_si256(
+            _mm256_and_si256(bx, one),
+            _mm256_or_si256(_mm256_and_si256(by, two), _mm256_and_si256(bz, four)),
+        );
+        let within = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, limit);
+        octants = _mm256_or_si256(
+            octants,
+            _mm256_and_si256(_mm256_castpd_si256(within), _mm256_sllv_epi64(one, code)),
+        );
+        let mut lanes = _mm256_movemask_pd(_mm256_and_pd(
+            within,
+            _mm256_cmp_pd::<_CMP_LT_OQ>(r2, close),
+        ));
+        if lanes != 0 {
+            let mut v = [[0.0f64; 4]; 4];
+            // SAFETY: each store writes 4 f64 into a [f64; 4].
+            unsafe {
+                for (out, x) in v.iter_mut().zip([d[0], d[1], d[2], r2]) {
+                    _mm256_storeu_pd(out.as_mut_ptr(), x);
+                }
+            }
+            while lanes != 0 {
+                let l = lanes.trailing_zeros() as usize;
+                near([v[0][l], v[1][l], v[2][l]], v[3][l]);
+                lanes &= lanes - 1;
+            }
+        }
+    }
+    let mut lanes = [0u64; 4];
+    // SAFETY: the store writes 4 u64 into a [u64; 4].
+    unsafe { _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, octants) };
+    let octants = lanes.iter().fold(0, |a, &b| a | b) as u8;
+    octants | octants_and_near_scalar(ground, rest, p, r2max, near2, near)
 }
 
 #[cfg(test)]
@@ -308,5 +477,86 @@ mod tests {
         // A retain for other particles drops everything.
         kept.retain(&[true; 3]);
         assert!(kept.is_empty() && !kept.for_each_within(&g, 0, &pos[0], r, |_, _| ()));
+    }
+
+    /// The octants and near points of a list, four at a time with AVX2 and one by one, are
+    /// those of the lattice query (mask, points, order and bits), over the rough cone of
+    /// the test above, for particles at and above the surface and moved within the skin;
+    /// and where a list does not serve the lattice gives them.
+    #[test]
+    fn octants_and_near_points_are_the_lattice_querys() {
+        let dem = synthetic::PaperCone {
+            size: 60,
+            height: 12.0,
+            radius_cells: 25.0,
+            crater_radius_cells: 6.0,
+            ..Default::default()
+        }
+        .build()
+        .expect("dem");
+        let mut g = GroundModel::new(dem, 1.0, 0.5);
+        let (r, skin, near2) = (1.5, 0.3, 1.15f64.powi(2));
+        let mut unit = crate::particles::unit_stream(0x2545_f491_4f6c_dd1du64);
+        let pos: Vec<[f64; 3]> = (0..300)
+            .map(|k| {
+                let (x, y) = (10.0 + 40.0 * unit(), 10.0 + 40.0 * unit());
+                // Every fifth on a lattice point: offsets of exactly 0 and +-0.5.
+                let (x, y) = if k % 5 == 0 {
+                    ((x * 2.0).round() / 2.0, (y * 2.0).round() / 2.0)
+                } else {
+                    (x, y)
+                };
+                [x, y, g.surface(x, y).expect("inside") + 1.8 * unit()]
+            })
+            .collect();
+        let wants: Vec<bool> = (0..pos.len()).map(|i| i % 9 != 4).collect();
+        g.ensure_tiles(pos.iter(), r + skin);
+        let lists = GroundLists::build(&g, &pos, &wants, r, skin, &Team::new(1));
+        let lattice = |p: &[f64; 3]| {
+            let mut occupied = 0u8;
+            let near = visits(|f| {
+                g.for_each_within(p, r, |d, r2| {
+                    occupied |= 1 << heat::octant(-d[0], -d[1], -d[2]);
+                    if r2 < near2 {
+                        f(d, r2);
+                    }
+                })
+            });
+            (occupied, near)
+        };
+        let (mut listed, mut nears, mut masks) = (0, 0, std::collections::BTreeSet::new());
+        for (i, p0) in pos.iter().enumerate() {
+            for s in [0.0, 0.4 * MAX_MOVE, 0.999 * MAX_MOVE] {
+                let p = [p0[0] + s * skin, p0[1], p0[2] - 0.3 * s * skin];
+                let want = lattice(&p);
+                masks.insert(want.0);
+                let mut ways = vec![false];
+                if avx2_available() {
+                    ways.push(true);
+                }
+                for avx2 in ways {
+                    let q = GroundQuery {
+                        model: &g,
+                        lists: &lists,
+                        avx2,
+                    };
+                    let mut occupied = 0;
+                    let got = visits(|f| occupied = q.octants_and_near(i, &p, r, near2, f));
+                    assert_eq!(
+                        (occupied, &got),
+                        (want.0, &want.1),
+                        "particle {i}, avx2 {avx2}"
+                    );
+                }
+                listed += lists.serving(i, &p, r).is_some() as usize;
+                nears += want.1.len();
+            }
+        }
+        // Most queries come from lists (the moves of 0.999 x MAX_MOVE along (1, 0, -0.3) are
+        // past it), many with near points, with several octant masks.
+        assert!(
+            listed > 500 && nears > 300 && masks.len() >= 4,
+            "{listed} {nears} {masks:?}"
+        );
     }
 }

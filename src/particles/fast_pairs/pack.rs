@@ -121,6 +121,7 @@ pub(super) unsafe fn pack_avx512(
 /// The CPU must have AVX2, and every index in `chunk` must be below `pos.len()`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
+#[inline]
 pub(super) unsafe fn pack_avx2(
     pos: &[[f64; 3]],
     xi: [f64; 3],

@@ -476,10 +476,7 @@ impl Simulation {
             &self.params,
             &self.particles,
             &self.lists,
-            GroundQuery {
-                model: &self.ground,
-                lists: &self.ground_lists,
-            },
+            GroundQuery::new(&self.ground, &self.ground_lists),
             self.kernel,
             tv,
             &self.team,
