@@ -228,11 +228,7 @@ impl FastPairs {
         // Pass 3: the lanes' partial sums into the f64 sums, per quantity as a fixed tree
         // (lanes l and l + 4 first, then (0 + 2) + (1 + 3)), which vectorises: the same for
         // any thread count, with half the dependent adds of lane-by-lane sums.
-        let mut total = [0.0f64; SUMS];
-        for (t, lane) in total.iter_mut().zip(&sums) {
-            let a: [f64; 4] = std::array::from_fn(|l| lane[l] as f64 + lane[l + 4] as f64);
-            *t = (a[0] + a[2]) + (a[1] + a[3]);
-        }
+        let total = lane_totals(&sums);
         for k in 0..3 {
             g.force[k] += total[k];
             g.vsum[k] += total[3 + k];
@@ -311,6 +307,41 @@ impl FastPairs {
         }
         pair_laws_lanes(&self.k, self.same_exp, ti, n, s, sums, occ);
     }
+}
+
+/// Pass 3's totals: per quantity, (a0 + a2) + (a1 + a3) in f64 with a_l = lane l + lane
+/// l + 4. With SSE2 two lanes at a time (the same operations in the same order: the same
+/// bits; the compiler left the scalar form unvectorised, 115 instructions per particle).
+#[inline(always)]
+fn lane_totals(sums: &Sums) -> [f64; SUMS] {
+    let mut total = [0.0f64; SUMS];
+    for (t, lane) in total.iter_mut().zip(sums) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::*;
+            // SAFETY: SSE2 is part of x86-64; the loads read lanes 0..4 and 4..8 of 8.
+            unsafe {
+                let (x, y) = (
+                    _mm_loadu_ps(lane.as_ptr()),
+                    _mm_loadu_ps(lane.as_ptr().add(4)),
+                );
+                // (a0, a1) and (a2, a3).
+                let a01 = _mm_add_pd(_mm_cvtps_pd(x), _mm_cvtps_pd(y));
+                let a23 = _mm_add_pd(
+                    _mm_cvtps_pd(_mm_movehl_ps(x, x)),
+                    _mm_cvtps_pd(_mm_movehl_ps(y, y)),
+                );
+                let s = _mm_add_pd(a01, a23);
+                *t = _mm_cvtsd_f64(_mm_add_sd(s, _mm_unpackhi_pd(s, s)));
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let a: [f64; 4] = std::array::from_fn(|l| lane[l] as f64 + lane[l + 4] as f64);
+            *t = (a[0] + a[2]) + (a[1] + a[3]);
+        }
+    }
+    total
 }
 
 /// The strongest repulsive push (f_d > 0, eq. 3) of a solid neighbour among the packed
