@@ -21,6 +21,12 @@ use crate::particles::team::Team;
 /// The move since the build, as a fraction of the skin, up to which a list serves.
 pub const MAX_MOVE: f64 = 0.9;
 
+/// The move since an earlier list's build, as a fraction of the skin, up to which a new
+/// build copies that list instead of querying the lattice again: it then still serves for
+/// half a skin more, about what a particle moves between two builds of the neighbour lists
+/// (they are rebuilt when particles have moved half the skin).
+pub const REUSE_MOVE: f64 = 0.4;
+
 /// The slot of a particle without a list.
 const NONE: u32 = u32::MAX;
 
@@ -46,10 +52,47 @@ pub struct GroundLists {
     radius: f64,
 }
 
+/// The lists of an earlier build that a new one may copy from, and where each particle
+/// was then: new index k held index `old_of[k]` in them (the particle arrays' `permute`).
+#[derive(Clone, Copy)]
+pub struct Earlier<'a> {
+    pub lists: &'a GroundLists,
+    pub old_of: &'a [u32],
+}
+
+impl<'a> Earlier<'a> {
+    /// Particle k's earlier list, where it was built with the same radius and skin and the
+    /// particle, now at `p`, is within [`REUSE_MOVE`] x skin of where it was built: its
+    /// build position and points (every ground particle within `radius + skin` of that
+    /// position, in the lattice query's order, as a new build there would give them).
+    fn reusable(
+        &self,
+        k: usize,
+        p: &[f64; 3],
+        radius: f64,
+        max_move2: f64,
+        reuse2: f64,
+    ) -> Option<([f64; 3], &'a [GroundPoint])> {
+        let l: &'a GroundLists = self.lists;
+        if l.radius != radius || l.max_move2 != max_move2 {
+            return None;
+        }
+        let old = *self.old_of.get(k)? as usize;
+        let e = l.slot.get(old).and_then(|&s| l.entries.get(s as usize))?;
+        let w = e.at;
+        let m = [p[0] - w[0], p[1] - w[1], p[2] - w[2]];
+        let moved2 = m[0] * m[0] + m[1] * m[1] + m[2] * m[2];
+        // NaN fails the test.
+        (moved2 <= reuse2).then(|| (w, &l.points[e.start as usize..e.end as usize]))
+    }
+}
+
 impl GroundLists {
     /// The lists for particles at `pos` with `wants[i]`, holding the ground particles
     /// within `radius + skin`; they serve queries within `radius` for moves up to
-    /// [`MAX_MOVE`] x skin.
+    /// [`MAX_MOVE`] x skin. A particle within [`REUSE_MOVE`] x skin of where its list in
+    /// `earlier` was built keeps that list (the ground does not move: the same points in the
+    /// same order, so no bit changes); the others query the lattice.
     /// The tiles within `radius + skin` of those particles must have been ensured.
     pub fn build(
         ground: &GroundModel,
@@ -57,10 +100,13 @@ impl GroundLists {
         wants: &[bool],
         radius: f64,
         skin: f64,
+        earlier: Option<Earlier>,
         team: &Team,
     ) -> Self {
         const BLOCK: usize = 1024;
         let reach = radius + skin;
+        let max_move2 = (MAX_MOVE * skin).powi(2);
+        let reuse2 = (REUSE_MOVE * skin).powi(2);
         // Fixed blocks joined in order: the same lists at any thread count.
         // Per block: (particle, entry relative to the block's points), the points.
         type Block = (Vec<(usize, Entry)>, Vec<GroundPoint>);
@@ -68,18 +114,21 @@ impl GroundLists {
             let mut entries = Vec::new();
             let mut points = Vec::new();
             for i in b * BLOCK..((b + 1) * BLOCK).min(pos.len()) {
-                let start = points.len() as u32;
-                if wants[i] && ground.points_within(&pos[i], reach, &mut points) {
-                    let end = points.len() as u32;
-                    entries.push((
-                        i,
-                        Entry {
-                            at: pos[i],
-                            start,
-                            end,
-                        },
-                    ));
+                if !wants[i] {
+                    continue;
                 }
+                let start = points.len() as u32;
+                let kept = earlier.and_then(|e| e.reusable(i, &pos[i], radius, max_move2, reuse2));
+                let at = match kept {
+                    Some((at, old)) => {
+                        points.extend_from_slice(old);
+                        at
+                    }
+                    None if ground.points_within(&pos[i], reach, &mut points) => pos[i],
+                    None => continue,
+                };
+                let end = points.len() as u32;
+                entries.push((i, Entry { at, start, end }));
             }
             (entries, points)
         });
@@ -107,7 +156,7 @@ impl GroundLists {
             slot,
             entries,
             points,
-            max_move2: (MAX_MOVE * skin).powi(2),
+            max_move2,
             radius,
         }
     }
@@ -424,12 +473,12 @@ mod tests {
             .collect();
         let wants: Vec<bool> = (0..pos.len()).map(|i| i % 7 != 3).collect();
         g.ensure_tiles(pos.iter(), r + skin);
-        let lists = GroundLists::build(&g, &pos, &wants, r, skin, &Team::new(2));
+        let lists = GroundLists::build(&g, &pos, &wants, r, skin, None, &Team::new(2));
         // An entry for each particle that wants a list, none for the others.
         assert_eq!(lists.entries.len(), wants.iter().filter(|w| **w).count());
         assert_eq!(
             lists.points.len(),
-            GroundLists::build(&g, &pos, &wants, r, skin, &Team::new(1))
+            GroundLists::build(&g, &pos, &wants, r, skin, None, &Team::new(1))
                 .points
                 .len()
         );
@@ -479,6 +528,88 @@ mod tests {
         assert!(kept.is_empty() && !kept.for_each_within(&g, 0, &pos[0], r, |_, _| ()));
     }
 
+    /// A build that copies the earlier lists of particles that have moved at most
+    /// [`REUSE_MOVE`] x skin (renumbered by a permutation) serves every query as the lattice
+    /// does, the copied lists up to [`MAX_MOVE`] x skin from where they were first built;
+    /// the particles that moved farther, and those without an earlier list, get new ones.
+    #[test]
+    fn a_build_copies_the_lists_of_particles_that_barely_moved() {
+        let dem = synthetic::PaperCone {
+            size: 60,
+            height: 12.0,
+            radius_cells: 25.0,
+            crater_radius_cells: 6.0,
+            ..Default::default()
+        }
+        .build()
+        .expect("dem");
+        let mut g = GroundModel::new(dem, 1.0, 0.5);
+        let (r, skin) = (1.5, 0.3);
+        let mut unit = crate::particles::unit_stream(0x5851_f42d_4c95_7f2du64);
+        let n = 300;
+        let pos0: Vec<[f64; 3]> = (0..n)
+            .map(|_| {
+                let (x, y) = (10.0 + 40.0 * unit(), 10.0 + 40.0 * unit());
+                [x, y, g.surface(x, y).expect("inside") + 1.5 * unit()]
+            })
+            .collect();
+        let wants0: Vec<bool> = (0..n).map(|i| i % 11 != 5).collect();
+        g.ensure_tiles(pos0.iter(), r + skin);
+        let team = Team::new(2);
+        let first = GroundLists::build(&g, &pos0, &wants0, r, skin, None, &team);
+        // Moves of 0.15-0.75 skin along x, then a permutation: new k is old order[k].
+        let shift = |i: usize| 0.15 * (1 + i % 5) as f64;
+        let moved: Vec<[f64; 3]> = pos0
+            .iter()
+            .enumerate()
+            .map(|(i, p)| [p[0] + shift(i) * skin, p[1], p[2]])
+            .collect();
+        let mut order: Vec<u32> = (0..n as u32).collect();
+        for k in (1..n).rev() {
+            order.swap(k, (unit() * (k + 1) as f64) as usize % (k + 1));
+        }
+        let pos: Vec<[f64; 3]> = order.iter().map(|&o| moved[o as usize]).collect();
+        let wants: Vec<bool> = order.iter().map(|&o| o % 13 != 7).collect();
+        g.ensure_tiles(pos.iter(), r + skin);
+        let earlier = Earlier {
+            lists: &first,
+            old_of: &order,
+        };
+        let lists = GroundLists::build(&g, &pos, &wants, r, skin, Some(earlier), &team);
+        let mut copied = 0;
+        for (k, &o) in order.iter().enumerate() {
+            let o = o as usize;
+            let Some(e) = lists
+                .slot
+                .get(k)
+                .and_then(|&s| lists.entries.get(s as usize))
+            else {
+                assert!(!wants[k]);
+                continue;
+            };
+            let shift = shift(o);
+            let copy = wants0[o] && shift <= REUSE_MOVE;
+            assert_eq!(
+                e.at == pos0[o],
+                copy,
+                "particle {k} (was {o}), moved {shift} skin"
+            );
+            assert_eq!(e.at == pos[k], !copy);
+            copied += copy as usize;
+            // Served as the lattice serves, up to MAX_MOVE from where the list was built.
+            let room = MAX_MOVE - if copy { shift } else { 0.0 };
+            for f in [0.0, 0.5, 0.99] {
+                let p = [pos[k][0] + f * room * skin, pos[k][1], pos[k][2]];
+                g.ensure_tiles(std::iter::once(&p), r);
+                let mut ok = false;
+                let got = visits(|v| ok = lists.for_each_within(&g, k, &p, r, v));
+                assert!(ok, "particle {k} moved {f} of its room");
+                assert_eq!(got, visits(|v| g.for_each_within(&p, r, v)));
+            }
+        }
+        assert!(copied > 80 && copied < n - 100, "{copied} copied");
+    }
+
     /// The octants and near points of a list, four at a time with AVX2 and one by one, are
     /// those of the lattice query (mask, points, order and bits), over the rough cone of
     /// the test above, for particles at and above the surface and moved within the skin;
@@ -511,7 +642,7 @@ mod tests {
             .collect();
         let wants: Vec<bool> = (0..pos.len()).map(|i| i % 9 != 4).collect();
         g.ensure_tiles(pos.iter(), r + skin);
-        let lists = GroundLists::build(&g, &pos, &wants, r, skin, &Team::new(1));
+        let lists = GroundLists::build(&g, &pos, &wants, r, skin, None, &Team::new(1));
         let lattice = |p: &[f64; 3]| {
             let mut occupied = 0u8;
             let near = visits(|f| {

@@ -27,7 +27,7 @@ use crate::particles::advance::{self, Advanced, ListsBuilt, StepInputs};
 use crate::particles::dormant::Dormant;
 use crate::particles::gather::{self, Gather, PairKernel};
 use crate::particles::ground::GroundModel;
-use crate::particles::ground_lists::{GroundLists, GroundQuery};
+use crate::particles::ground_lists::{Earlier, GroundLists, GroundQuery};
 use crate::particles::neighbours::{CellGrid, VerletLists};
 use crate::particles::params::{ModelParams, SolidParams};
 use crate::particles::state::{Particles, Phase, retain_flagged};
@@ -252,6 +252,7 @@ impl Simulation {
                 &wanted,
                 self.params.r_cut,
                 self.skin(),
+                None,
                 &self.team,
             );
             self.lists_dirty = false;
@@ -319,6 +320,8 @@ impl Simulation {
         if idle > 0 && idle >= self.dormant_batch.max(self.dormant.len() / 8) {
             let out = self.particles.split_off_where(&active);
             self.dormant.add(out, self.time, reach);
+            // The ground lists follow the particles kept, for the build to copy from.
+            self.ground_lists.retain(&active);
             self.build_lists(reach);
         }
         self.lists_dirty = false;
@@ -375,6 +378,8 @@ impl Simulation {
             .ensure_tiles_on(&parts.pos, fluid, reach, &self.team);
         let (grid, order) = CellGrid::build_on(&self.particles.pos, reach, &self.team);
         self.particles.permute_on(&order, &self.team);
+        // The last build's ground lists, by the particles' indices before the permutation.
+        let earlier = std::mem::take(&mut self.ground_lists);
         let wants: Vec<bool> = self
             .particles
             .phase
@@ -395,6 +400,10 @@ impl Simulation {
             &wants,
             self.params.r_cut,
             self.skin(),
+            Some(Earlier {
+                lists: &earlier,
+                old_of: &order,
+            }),
             &self.team,
         );
     }
