@@ -343,8 +343,9 @@ fn octants_and_near_scalar(
 }
 
 /// [`octants_and_near_scalar`] four points at a time: [`GroundModel::offset`]'s f64
-/// operations in its order (the lattice indices through i32, exact), the octants from the signs in lanes (octant(-d) sets
-/// bit k where d_k <= 0) OR-ed together, and `near` for the lanes within `near2`, in order.
+/// operations in its order (the lattice indices through i32, exact), the octants from the
+/// signs in lanes (octant(-d) sets bit k where d_k <= 0) OR-ed together, and `near` for
+/// the lanes within `near2`, in order.
 ///
 /// # Safety
 /// The CPU must have AVX2, and every lattice index of `ground` must fit an i32

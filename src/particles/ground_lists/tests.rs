@@ -4,6 +4,42 @@
 use super::*;
 use crate::terrain::synthetic;
 
+/// A rough cone (heights off the lattice's exact values) as ground, lattice spacing 0.5.
+fn cone_ground() -> GroundModel {
+    let dem = synthetic::PaperCone {
+        size: 60,
+        height: 12.0,
+        radius_cells: 25.0,
+        crater_radius_cells: 6.0,
+        ..Default::default()
+    }
+    .build()
+    .expect("dem");
+    GroundModel::new(dem, 1.0, 0.5)
+}
+
+/// `n` particles over the cone's middle, from its surface up to `above` over it, every
+/// `snap`-th (none for 0) moved to a lattice point's x and y; three draws of `unit` each.
+fn particles_over(
+    g: &GroundModel,
+    n: usize,
+    snap: usize,
+    above: f64,
+    unit: &mut impl FnMut() -> f64,
+) -> Vec<[f64; 3]> {
+    (0..n)
+        .map(|k| {
+            let (x, y) = (10.0 + 40.0 * unit(), 10.0 + 40.0 * unit());
+            let (x, y) = if snap > 0 && k % snap == 0 {
+                ((x * 2.0).round() / 2.0, (y * 2.0).round() / 2.0)
+            } else {
+                (x, y)
+            };
+            [x, y, g.surface(x, y).expect("inside") + above * unit()]
+        })
+        .collect()
+}
+
 /// What a query visits: (d, r2) bits in order.
 fn visits(f: impl FnOnce(&mut dyn FnMut([f64; 3], f64))) -> Vec<[u64; 4]> {
     let mut v = Vec::new();
@@ -19,30 +55,11 @@ fn visits(f: impl FnOnce(&mut dyn FnMut([f64; 3], f64))) -> Vec<[u64; 4]> {
 /// they refuse; after a retain they still serve the kept particles.
 #[test]
 fn lists_give_the_lattice_querys_points_order_and_bits() {
-    let dem = synthetic::PaperCone {
-        size: 60,
-        height: 12.0,
-        radius_cells: 25.0,
-        crater_radius_cells: 6.0,
-        ..Default::default()
-    }
-    .build()
-    .expect("dem");
-    let mut g = GroundModel::new(dem, 1.0, 0.5);
+    let mut g = cone_ground();
     let (r, skin) = (1.5, 0.3);
     let mut unit = crate::particles::unit_stream(0x9e37_79b9_7f4a_7c15u64);
-    let pos: Vec<[f64; 3]> = (0..400)
-        .map(|k| {
-            let (x, y) = (10.0 + 40.0 * unit(), 10.0 + 40.0 * unit());
-            // Every tenth on a lattice point, where points sit at exactly the radius.
-            let (x, y) = if k % 10 == 0 {
-                ((x * 2.0).round() / 2.0, (y * 2.0).round() / 2.0)
-            } else {
-                (x, y)
-            };
-            [x, y, g.surface(x, y).expect("inside") + 2.2 * unit()]
-        })
-        .collect();
+    // Every tenth on a lattice point, where points sit at exactly the radius.
+    let pos = particles_over(&g, 400, 10, 2.2, &mut unit);
     let wants: Vec<bool> = (0..pos.len()).map(|i| i % 7 != 3).collect();
     g.ensure_tiles(pos.iter(), r + skin);
     let lists = GroundLists::build(&g, &pos, &wants, r, skin, None, &Team::new(2));
@@ -106,25 +123,11 @@ fn lists_give_the_lattice_querys_points_order_and_bits() {
 /// the particles that moved farther, and those without an earlier list, get new ones.
 #[test]
 fn a_build_copies_the_lists_of_particles_that_barely_moved() {
-    let dem = synthetic::PaperCone {
-        size: 60,
-        height: 12.0,
-        radius_cells: 25.0,
-        crater_radius_cells: 6.0,
-        ..Default::default()
-    }
-    .build()
-    .expect("dem");
-    let mut g = GroundModel::new(dem, 1.0, 0.5);
+    let mut g = cone_ground();
     let (r, skin) = (1.5, 0.3);
     let mut unit = crate::particles::unit_stream(0x5851_f42d_4c95_7f2du64);
     let n = 300;
-    let pos0: Vec<[f64; 3]> = (0..n)
-        .map(|_| {
-            let (x, y) = (10.0 + 40.0 * unit(), 10.0 + 40.0 * unit());
-            [x, y, g.surface(x, y).expect("inside") + 1.5 * unit()]
-        })
-        .collect();
+    let pos0 = particles_over(&g, n, 0, 1.5, &mut unit);
     let wants0: Vec<bool> = (0..n).map(|i| i % 11 != 5).collect();
     g.ensure_tiles(pos0.iter(), r + skin);
     let team = Team::new(2);
@@ -188,30 +191,11 @@ fn a_build_copies_the_lists_of_particles_that_barely_moved() {
 /// and where a list does not serve the lattice gives them.
 #[test]
 fn octants_and_near_points_are_the_lattice_querys() {
-    let dem = synthetic::PaperCone {
-        size: 60,
-        height: 12.0,
-        radius_cells: 25.0,
-        crater_radius_cells: 6.0,
-        ..Default::default()
-    }
-    .build()
-    .expect("dem");
-    let mut g = GroundModel::new(dem, 1.0, 0.5);
+    let mut g = cone_ground();
     let (r, skin, near2) = (1.5, 0.3, 1.15f64.powi(2));
     let mut unit = crate::particles::unit_stream(0x2545_f491_4f6c_dd1du64);
-    let pos: Vec<[f64; 3]> = (0..300)
-        .map(|k| {
-            let (x, y) = (10.0 + 40.0 * unit(), 10.0 + 40.0 * unit());
-            // Every fifth on a lattice point: offsets of exactly 0 and +-0.5.
-            let (x, y) = if k % 5 == 0 {
-                ((x * 2.0).round() / 2.0, (y * 2.0).round() / 2.0)
-            } else {
-                (x, y)
-            };
-            [x, y, g.surface(x, y).expect("inside") + 1.8 * unit()]
-        })
-        .collect();
+    // Every fifth on a lattice point: offsets of exactly 0 and +-0.5.
+    let pos = particles_over(&g, 300, 5, 1.8, &mut unit);
     let wants: Vec<bool> = (0..pos.len()).map(|i| i % 9 != 4).collect();
     g.ensure_tiles(pos.iter(), r + skin);
     let lists = GroundLists::build(&g, &pos, &wants, r, skin, None, &Team::new(1));
