@@ -38,6 +38,16 @@ struct Entry {
     end: u32,
 }
 
+impl Entry {
+    /// The squared move from where the list was built to `p` (NaN for a NaN position).
+    #[inline]
+    fn moved2(&self, p: &[f64; 3]) -> f64 {
+        let w = self.at;
+        let m = [p[0] - w[0], p[1] - w[1], p[2] - w[2]];
+        m[0] * m[0] + m[1] * m[1] + m[2] * m[2]
+    }
+}
+
 /// Per-particle ground particles within `R + skin`: spans of one point array, held only
 /// for the particles that got a list (4 bytes for each of the others: solid lava).
 #[derive(Clone, Debug, Default)]
@@ -77,13 +87,9 @@ impl<'a> Earlier<'a> {
         if l.radius != radius || l.max_move2 != max_move2 {
             return None;
         }
-        let old = *self.old_of.get(k)? as usize;
-        let e = l.slot.get(old).and_then(|&s| l.entries.get(s as usize))?;
-        let w = e.at;
-        let m = [p[0] - w[0], p[1] - w[1], p[2] - w[2]];
-        let moved2 = m[0] * m[0] + m[1] * m[1] + m[2] * m[2];
+        let e = l.entry(*self.old_of.get(k)? as usize)?;
         // NaN fails the test.
-        (moved2 <= reuse2).then(|| (w, &l.points[e.start as usize..e.end as usize]))
+        (e.moved2(p) <= reuse2).then(|| (e.at, l.points_of(e)))
     }
 }
 
@@ -177,7 +183,7 @@ impl GroundLists {
             }
             let e = self.entries[s as usize];
             let start = points.len() as u32;
-            points.extend_from_slice(&self.points[e.start as usize..e.end as usize]);
+            points.extend_from_slice(self.points_of(&e));
             slot.push(entries.len() as u32);
             entries.push(Entry {
                 start,
@@ -195,27 +201,34 @@ impl GroundLists {
     /// does not serve (none, moved past [`MAX_MOVE`] x skin, or a larger radius).
     #[inline]
     pub fn serving(&self, i: usize, p: &[f64; 3], radius: f64) -> Option<&[GroundPoint]> {
-        let e = self
-            .slot
-            .get(i)
-            .and_then(|&s| self.entries.get(s as usize))?;
+        let e = self.entry(i)?;
         if radius > self.radius {
             return None;
         }
-        let w = e.at;
-        let m = [p[0] - w[0], p[1] - w[1], p[2] - w[2]];
-        let moved2 = m[0] * m[0] + m[1] * m[1] + m[2] * m[2];
+        let moved2 = e.moved2(p);
         if moved2.is_nan() || moved2 > self.max_move2 {
             return None;
         }
-        Some(&self.points[e.start as usize..e.end as usize])
+        Some(self.points_of(e))
+    }
+
+    /// Particle i's entry, if it has a list.
+    #[inline]
+    fn entry(&self, i: usize) -> Option<&Entry> {
+        self.slot.get(i).and_then(|&s| self.entries.get(s as usize))
+    }
+
+    #[inline]
+    fn points_of(&self, e: &Entry) -> &[GroundPoint] {
+        &self.points[e.start as usize..e.end as usize]
     }
 
     /// Calls `f(d, r2)` for every ground particle q within `radius` of `p`, particle i's
     /// position, as [`GroundModel::for_each_within`] would (the same points, order and
     /// bits), and returns true; returns false without calling `f` where particle i's list
-    /// does not serve ([`GroundLists::serving`]).
-    #[inline]
+    /// does not serve ([`GroundLists::serving`]). What the tests compare with the lattice;
+    /// a step reads the lists through [`GroundQuery::octants_and_near`].
+    #[cfg(test)]
     pub fn for_each_within(
         &self,
         ground: &GroundModel,
@@ -267,24 +280,9 @@ impl<'a> GroundQuery<'a> {
         }
     }
 
-    /// Calls `f(d, r2)` for every ground particle within `radius` of `p`, particle i's
-    /// position ([`GroundModel::for_each_within`], whose points, order and bits these are).
-    #[inline]
-    pub fn for_each_within(
-        &self,
-        i: usize,
-        p: &[f64; 3],
-        radius: f64,
-        mut f: impl FnMut([f64; 3], f64),
-    ) {
-        if !self.lists.for_each_within(self.model, i, p, radius, &mut f) {
-            self.model.for_each_within(p, radius, f);
-        }
-    }
-
     /// What a step needs of the ground particles within `radius` of particle i at `p`:
     /// returns the octants that hold one (bit [`heat::octant`] of -d, eq. 9) and calls
-    /// `near(d, r2)`, in [`GroundQuery::for_each_within`]'s order and with its bits, for
+    /// `near(d, r2)`, in [`GroundModel::for_each_within`]'s order and with its bits, for
     /// those also within r2 < `near2` (the few that push or touch: eqs. 10, 11). From a
     /// list that serves, four points at a time with AVX2.
     #[inline]
@@ -300,10 +298,7 @@ impl<'a> GroundQuery<'a> {
         let Some(points) = self.lists.serving(i, p, radius) else {
             let mut occupied = 0;
             self.model.for_each_within(p, radius, |d, r2| {
-                occupied |= 1 << heat::octant(-d[0], -d[1], -d[2]);
-                if r2 < near2 {
-                    near(d, r2);
-                }
+                octant_and_near(d, r2, near2, &mut occupied, &mut near)
             });
             return occupied;
         };
@@ -333,13 +328,26 @@ fn octants_and_near_scalar(
     for q in points {
         let (d, r2) = ground.offset(p, q);
         if r2 < r2max {
-            occupied |= 1 << heat::octant(-d[0], -d[1], -d[2]);
-            if r2 < near2 {
-                near(d, r2);
-            }
+            octant_and_near(d, r2, near2, &mut occupied, near);
         }
     }
     occupied
+}
+
+/// One ground particle within R at offset d: its octant (eq. 9) into `occupied`, and
+/// `near(d, r2)` where it is also within `near2`.
+#[inline(always)]
+fn octant_and_near(
+    d: [f64; 3],
+    r2: f64,
+    near2: f64,
+    occupied: &mut u8,
+    near: &mut impl FnMut([f64; 3], f64),
+) {
+    *occupied |= 1 << heat::octant(-d[0], -d[1], -d[2]);
+    if r2 < near2 {
+        near(d, r2);
+    }
 }
 
 /// [`octants_and_near_scalar`] four points at a time: [`GroundModel::offset`]'s f64
