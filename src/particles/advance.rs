@@ -114,15 +114,18 @@ struct Chunk<'a> {
 
 /// The pass over every particle (see the module docs).
 /// `sums`: the gather's tasks ([`crate::particles::gather::gather`]), each holding its fluid
-/// particles' results in order.
-pub(crate) fn advance(s: &StepInputs, parts: &mut Particles, sums: &[Vec<Gather>]) -> Advanced {
+/// particles' results in order. `tv`: the buffer for the f32 copy of T and v (the one this
+/// step's gather read: every entry is written here, so reusing it saves a zeroed allocation
+/// of 16 bytes per particle per step, on one thread).
+pub(crate) fn advance(
+    s: &StepInputs,
+    parts: &mut Particles,
+    sums: &[Vec<Gather>],
+    mut tv: Vec<[f32; 4]>,
+) -> Advanced {
     let n = parts.len();
     let mut keep = vec![true; n];
-    let mut tv = if s.want_tv {
-        vec![[0.0f32; 4]; n]
-    } else {
-        Vec::new()
-    };
+    tv.resize(if s.want_tv { n } else { 0 }, [0.0f32; 4]);
     let built = s.built.filter(|b| b.at.len() == n && b.wanted.len() == n);
     let c = CHUNK;
     let mut tvs = tv.chunks_mut(c);

@@ -11,7 +11,7 @@
 //! (`particles::fast_pairs`), single precision in SIMD lanes with f32 partial sums;
 //! each particle's totals are f64 in both.
 
-use crate::particles::fast_pairs::{FastPairs, Scratch};
+use crate::particles::fast_pairs::{FastPairs, Scratch, TvCopy};
 use crate::particles::forces;
 use crate::particles::ground_lists::GroundQuery;
 use crate::particles::heat;
@@ -89,21 +89,26 @@ pub(crate) fn coincident_direction(id_i: u64, id_j: u64) -> [f64; 3] {
 
 /// The gather of every fluid particle, in tasks of [`TASK`] particles: element k holds the
 /// fluid particles among `k * TASK..`, in order (solid ones gather nothing). `tv`: every
-/// particle's T and v as f32 where the caller has them (the last step's pass), else empty.
+/// particle's T and v as f32 for the fast kernel (the last step's pass's, or a buffer to
+/// refill); its buffer is returned with the sums, for the step's pass to write the next
+/// step's copy into.
 pub(crate) fn gather(
     p: &ModelParams,
     parts: &Particles,
     lists: &VerletLists,
     ground: GroundQuery,
     kernel: PairKernel,
-    tv: Vec<[f32; 4]>,
+    tv: TvCopy,
     team: &Team,
-) -> Vec<Vec<Gather>> {
-    let fast = (kernel == PairKernel::Fast).then(|| FastPairs::new(p, parts, tv, team));
+) -> (Vec<Vec<Gather>>, Vec<[f32; 4]>) {
+    let (fast, unused) = match kernel {
+        PairKernel::Fast => (Some(FastPairs::new(p, parts, tv, team)), Vec::new()),
+        PairKernel::Exact => (None, tv.values),
+    };
     let n = parts.len();
     // Each task allocates its own results: a serial allocation of all of them before the
     // loop cost 10-20 % of the gather at two threads.
-    team.map(n.div_ceil(TASK), |k| {
+    let sums = team.map(n.div_ceil(TASK), |k| {
         let range = k * TASK..((k + 1) * TASK).min(n);
         let mut out = Vec::with_capacity(range.len());
         SCRATCH.with_borrow_mut(|s| {
@@ -120,7 +125,8 @@ pub(crate) fn gather(
             }
         });
         out
-    })
+    });
+    (sums, fast.map_or(unused, FastPairs::into_tv))
 }
 
 thread_local! {

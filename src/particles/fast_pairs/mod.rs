@@ -59,6 +59,17 @@ struct Consts {
     k_h: f32,
 }
 
+/// Every particle's T and v as f32 (`advance::f32_tv`) for the fast kernel: one buffer,
+/// written by a step's pass and read by the next step's gather, for the whole run (a fresh
+/// zeroed one per step cost a `memset` of 16 bytes per particle on one thread).
+#[derive(Debug, Default)]
+pub(crate) struct TvCopy {
+    pub values: Vec<[f32; 4]>,
+    /// Whether `values` are those of the particles as they are now; else the buffer is
+    /// refilled before use (after a rebuild reordered the particles, or once they changed).
+    pub current: bool,
+}
+
 /// The fast kernel for one step: the constants and each particle's temperature and velocity
 /// in f32, packed (one 16-byte load per neighbour).
 pub(crate) struct FastPairs {
@@ -108,18 +119,21 @@ impl Default for Scratch {
 }
 
 impl FastPairs {
-    /// The kernel for `parts`; `tv`: their T and v as f32 (`advance::f32_tv`) where the
-    /// last step's pass made them, else empty.
-    pub fn new(p: &ModelParams, parts: &Particles, tv: Vec<[f32; 4]>, team: &Team) -> Self {
+    /// The kernel for `parts`, with their T and v as f32 from `tv` (refilled here unless
+    /// current; [`FastPairs::into_tv`] hands the buffer back).
+    pub fn new(p: &ModelParams, parts: &Particles, tv: TvCopy, team: &Team) -> Self {
         let rc = p.r_cut - p.c;
-        let tv = if tv.len() == parts.len() {
-            tv
-        } else {
+        let TvCopy {
+            values: mut tv,
+            current,
+        } = tv;
+        if !(current && tv.len() == parts.len()) {
+            // Every entry is written below; the resize zeroes only what the buffer gains.
             // In parallel, although it is light: a serial pass here would let the other
             // workers fall asleep just before the gather needs them (waking one takes 50-140
             // us on the 2-core build machine, against 18 us with no pause before a parallel
             // loop).
-            let mut tv = vec![[0.0f32; 4]; parts.len()];
+            tv.resize(parts.len(), [0.0f32; 4]);
             let c = crate::particles::stepper::LIGHT_CHUNK;
             let tasks: Vec<&mut [[f32; 4]]> = tv.chunks_mut(c).collect();
             team.map_items(tasks, |k, task| {
@@ -127,8 +141,7 @@ impl FastPairs {
                     *o = crate::particles::advance::f32_tv(parts.temp[i], &parts.vel[i]);
                 }
             });
-            tv
-        };
+        }
         FastPairs {
             k: Consts {
                 c: p.c as f32,
@@ -151,6 +164,12 @@ impl FastPairs {
             avx2: avx2_available(),
             avx512: avx512_available(),
         }
+    }
+
+    /// The buffer of the particles' f32 T and v, for the step's pass to write the next
+    /// step's into.
+    pub fn into_tv(self) -> Vec<[f32; 4]> {
+        self.tv
     }
 
     /// The lava pairs of fluid particle i (what `gather::exact_lava_pairs` computes).

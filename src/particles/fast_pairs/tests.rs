@@ -49,7 +49,7 @@ fn lanes_match_the_exact_pair_laws() {
         if !same {
             p.a_v = 0.004;
         }
-        let fast = FastPairs::new(&p, &Particles::default(), Vec::new(), &Team::new(1));
+        let fast = FastPairs::new(&p, &Particles::default(), TvCopy::default(), &Team::new(1));
         let ti = 950.0;
         for l in 0..CHUNK {
             let (r, tj) = (0.05 + 1.44 * l as f64 / CHUNK as f64, 20.0 * l as f64);
@@ -107,7 +107,7 @@ fn lanes_match_the_exact_pair_laws() {
 #[test]
 fn the_strongest_solid_push_is_the_first_largest_of_the_solid_pushes() {
     let p = ModelParams::paper();
-    let fast = FastPairs::new(&p, &Particles::default(), Vec::new(), &Team::new(1));
+    let fast = FastPairs::new(&p, &Particles::default(), TvCopy::default(), &Team::new(1));
     // r < c pushes (the closer, the harder); r in (c, R) pulls.
     let pairs = [
         (0.6, 900.0),
@@ -146,7 +146,7 @@ fn the_strongest_solid_push_is_the_first_largest_of_the_solid_pushes() {
 #[test]
 fn lane_widths_agree_bit_for_bit() {
     let p = ModelParams::paper();
-    let fast = FastPairs::new(&p, &Particles::default(), Vec::new(), &Team::new(1));
+    let fast = FastPairs::new(&p, &Particles::default(), TvCopy::default(), &Team::new(1));
     let pairs: Vec<(f64, f64)> = (0..CHUNK - 3)
         .map(|l| {
             (
@@ -197,7 +197,7 @@ fn every_build_gives_a_particle_the_same_sums() {
     }
     let list: Vec<u32> = (1..parts.len() as u32).collect();
     let sums = |avx2: bool, avx512: bool| {
-        let mut fast = FastPairs::new(&p, &parts, Vec::new(), &Team::new(1));
+        let mut fast = FastPairs::new(&p, &parts, TvCopy::default(), &Team::new(1));
         (fast.avx2, fast.avx512) = (avx2 && fast.avx2, avx512 && fast.avx512);
         let mut g = Gather::default();
         let mut s = Box::<Scratch>::default();

@@ -2,6 +2,8 @@
 //! around it, kept in ascending order, four at a time with AVX-512 VL or AVX2 where the CPU
 //! has it (the same lists: the same f64 test).
 
+use std::mem::MaybeUninit;
+
 use super::CellGrid;
 use crate::particles::simd::{avx2_available, avx512_available};
 
@@ -23,6 +25,8 @@ pub(super) fn scan_candidates(
 /// Appends to `idx` the particles of `js` (an index range, ascending) within `reach` of
 /// `p`, particle `skip` excluded. Branch-free: every candidate is written, and the end advances
 /// only past those within reach (about 1 in 6 is: a branch per candidate mispredicts often).
+/// The candidates go into the list's spare capacity, not into entries zeroed first (a
+/// `memset` call per row of cells: 0.7 % of a step on the paper run's 200,000-unit state).
 #[inline(always)]
 pub(super) fn keep_within(
     pos: &[[f64; 3]],
@@ -34,8 +38,8 @@ pub(super) fn keep_within(
 ) {
     let reach2 = reach * reach;
     let at = idx.len();
-    idx.resize(at + js.len(), 0);
-    let out = &mut idx[at..];
+    idx.reserve(js.len());
+    let out = &mut idx.spare_capacity_mut()[..js.len()];
     let mut kept = 0;
     let mut rest = js.clone();
     #[cfg(target_arch = "x86_64")]
@@ -56,10 +60,14 @@ pub(super) fn keep_within(
     for (j, q) in rest.clone().zip(&pos[rest]) {
         let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
         let near = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach2;
-        out[kept] = j as u32;
+        out[kept].write(j as u32);
         kept += (near && j != skip) as usize;
     }
-    idx.truncate(at + kept);
+    // SAFETY: the entries up to `kept` of `out` are written: each kept candidate is written
+    // at the end before the end moves past it, in the loop above and in the SIMD paths
+    // (which store four entries at the end and move it past those kept), and `kept <=
+    // js.len()`, the capacity reserved after `at`.
+    unsafe { idx.set_len(at + kept) };
 }
 
 /// [`keep_within`] for whole groups of four candidates of `row` (the positions of particles
@@ -77,7 +85,7 @@ unsafe fn keep_within_avx512(
     p: [f64; 3],
     skip: usize,
     reach2: f64,
-    out: &mut [u32],
+    out: &mut [MaybeUninit<u32>],
 ) -> (usize, usize) {
     use crate::particles::simd::offsets_and_r2;
     use std::arch::x86_64::*;
@@ -152,7 +160,7 @@ unsafe fn keep_within_avx2(
     p: [f64; 3],
     skip: usize,
     reach2: f64,
-    out: &mut [u32],
+    out: &mut [MaybeUninit<u32>],
 ) -> (usize, usize) {
     use crate::particles::simd::{compress4_epi32, offsets_and_r2};
     use std::arch::x86_64::*;
@@ -214,8 +222,14 @@ mod tests {
     /// points within a few ulps of the reach.
     #[test]
     fn simd_scans_keep_what_the_scalar_one_keeps() {
-        type Scan =
-            unsafe fn(&[[f64; 3]], usize, [f64; 3], usize, f64, &mut [u32]) -> (usize, usize);
+        type Scan = unsafe fn(
+            &[[f64; 3]],
+            usize,
+            [f64; 3],
+            usize,
+            f64,
+            &mut [MaybeUninit<u32>],
+        ) -> (usize, usize);
         let scans = variants_on_this_cpu::<Scan>(keep_within_avx512, keep_within_avx2);
         if scans.is_empty() {
             eprintln!("no AVX2 on this CPU: only the scalar scan runs");
@@ -246,7 +260,7 @@ mod tests {
                 .map(|j| j as u32)
                 .collect();
             for &(name, scan) in &scans {
-                let mut out = vec![0u32; len];
+                let mut out = vec![MaybeUninit::<u32>::uninit(); len];
                 // SAFETY: the CPU has the scan's instruction sets (checked above); `out` holds
                 // `len`.
                 let (kept, done) = unsafe {
@@ -265,8 +279,13 @@ mod tests {
                     .copied()
                     .filter(|&j| (j as usize) < start + done)
                     .collect();
+                // SAFETY: the scan wrote the entries it kept.
+                let out: Vec<u32> = out[..kept]
+                    .iter()
+                    .map(|o| unsafe { o.assume_init() })
+                    .collect();
                 assert_eq!(
-                    &out[..kept],
+                    &out[..],
                     &simd_part[..],
                     "{name}: row {start}..+{len}, particle {i}"
                 );

@@ -25,6 +25,7 @@ use rayon::prelude::*;
 
 use crate::particles::advance::{self, Advanced, ListsBuilt, StepInputs};
 use crate::particles::dormant::Dormant;
+use crate::particles::fast_pairs::TvCopy;
 use crate::particles::gather::{self, Gather, PairKernel};
 use crate::particles::ground::GroundModel;
 use crate::particles::ground_lists::{Earlier, GroundLists, GroundQuery};
@@ -273,25 +274,27 @@ impl Simulation {
     /// more than half the skin since the last
     /// build; otherwise patches the lists for those that have
     /// ([`VerletLists::patch_escaped`]).
-    /// Returns the last step's f32 copy of T and v where it still holds (no rebuild).
-    fn refresh_lists(&mut self, carry: Option<Carry>) -> Vec<[f32; 4]> {
+    /// Returns the last step's f32 copy of T and v, current where it still holds (no
+    /// rebuild).
+    fn refresh_lists(&mut self, carry: Option<Carry>) -> TvCopy {
+        let (carried, tv) = match carry {
+            Some(c) => (Some(c.escaped), c.tv),
+            None => (None, Vec::new()),
+        };
         if !self.lists_dirty {
-            let (escaped, tv) = match carry {
-                Some(c) => (c.escaped, c.tv),
-                None => {
-                    let parts = &self.particles;
-                    let fluid = |i: usize| parts.phase[i] == Phase::Fluid;
-                    (
-                        self.lists.escaped_for(&parts.pos, fluid, &self.team),
-                        Vec::new(),
-                    )
-                }
-            };
+            let escaped = carried.unwrap_or_else(|| {
+                let parts = &self.particles;
+                let fluid = |i: usize| parts.phase[i] == Phase::Fluid;
+                self.lists.escaped_for(&parts.pos, fluid, &self.team)
+            });
             let n = self.particles.len();
             if let Some(e) = escaped.filter(|e| self.lists.valid_given(n, Some(e)))
                 && self.patch_for_escaped(&e)
             {
-                return tv;
+                return TvCopy {
+                    values: tv,
+                    current: true,
+                };
             }
         }
         let parts = &self.particles;
@@ -326,7 +329,10 @@ impl Simulation {
         }
         self.lists_dirty = false;
         self.counters.list_builds += 1;
-        Vec::new()
+        TvCopy {
+            values: tv,
+            current: false,
+        }
     }
 
     /// Flags the fluid particles and every particle in a fluid particle's list, on the team
@@ -467,8 +473,8 @@ impl Simulation {
         }
         if n > 0 {
             let tv = self.refresh_lists(carry);
-            let sums = self.gather(tv);
-            self.advance(&sums, dt);
+            let (sums, tv) = self.gather(tv);
+            self.advance(&sums, dt, tv);
         }
         self.time += dt;
         let c = &mut self.counters;
@@ -478,9 +484,8 @@ impl Simulation {
         dt
     }
 
-    /// The gather; `tv`: the fast kernel's f32 copy of T and v where the last step left
-    /// one that still holds (else empty).
-    fn gather(&self, tv: Vec<[f32; 4]>) -> Vec<Vec<Gather>> {
+    /// The gather; `tv`: the fast kernel's f32 copy of T and v. Returns its buffer too.
+    fn gather(&self, tv: TvCopy) -> (Vec<Vec<Gather>>, Vec<[f32; 4]>) {
         gather::gather(
             &self.params,
             &self.particles,
@@ -495,7 +500,7 @@ impl Simulation {
     /// The second half of the step ([`advance::advance`]: integration, the ground
     /// constraint and solidification in one parallel pass), then the wakes, the removals and
     /// the next dt.
-    fn advance(&mut self, sums: &[Vec<Gather>], dt: f64) {
+    fn advance(&mut self, sums: &[Vec<Gather>], dt: f64, tv: Vec<[f32; 4]>) {
         let inputs = StepInputs {
             params: &self.params,
             solid: &self.solid,
@@ -509,7 +514,7 @@ impl Simulation {
             want_tv: self.kernel == PairKernel::Fast,
             team: &self.team,
         };
-        let mut adv = advance::advance(&inputs, &mut self.particles, sums);
+        let mut adv = advance::advance(&inputs, &mut self.particles, sums, tv);
         self.wake(&mut adv, dt);
         let (t, c) = (&adv.tally, &mut self.counters);
         c.speed_clamps += t.clamps;
