@@ -228,6 +228,63 @@ mod tests {
         assert_eq!((d.len(), d.particles.len()), (3, 3));
     }
 
+    /// `near` finds what a test of every live dormant particle against every point finds:
+    /// scattered particles, a seventh of them gone, points at random and at the reach from
+    /// a stored particle (to the rounding of the coordinates), on one and two threads.
+    #[test]
+    fn near_finds_what_a_test_of_every_pair_finds() {
+        let mut seed = 7u64;
+        let mut unit = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let points: Vec<[f64; 3]> = (0..3000)
+            .map(|_| [20.0 * unit(), 20.0 * unit(), 6.0 * unit()])
+            .collect();
+        let reach = 1.8;
+        let mut d = Dormant::default();
+        d.add(solid(&points), 0.0, reach);
+        let gone: Vec<usize> = (0..d.particles.len()).step_by(7).collect();
+        d.take(&gone, 0.0, 0.0, 0.0);
+        let mut queries: Vec<[f64; 3]> = (0..150)
+            .map(|_| [22.0 * unit() - 1.0, 22.0 * unit() - 1.0, 8.0 * unit() - 1.0])
+            .collect();
+        for k in 0..50 {
+            let q = d.particles.pos[37 * k + 1];
+            let a = k as f64 * 0.41;
+            queries.push([
+                q[0] + reach * a.cos() * 0.6,
+                q[1] + reach * a.sin() * 0.6,
+                q[2] + reach * 0.8,
+            ]);
+        }
+        let want: Vec<usize> = (0..d.particles.len())
+            .filter(|&j| {
+                let q = d.particles.pos[j];
+                !d.gone[j]
+                    && queries.iter().any(|p| {
+                        let e = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                        e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < reach * reach
+                    })
+            })
+            .collect();
+        assert!(
+            want.len() > 200 && want.len() < d.len(),
+            "{} of {} found",
+            want.len(),
+            d.len()
+        );
+        for threads in [1, 2] {
+            assert_eq!(
+                d.near(&queries, &Team::new(threads)),
+                want,
+                "{threads} threads"
+            );
+        }
+    }
+
     #[test]
     fn euler_and_exact_cooling_agree_at_the_papers_rates() {
         let k = cooling_rate(8e-5, 1e-6, 8, true);
