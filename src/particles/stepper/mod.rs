@@ -277,9 +277,10 @@ impl Simulation {
     /// Returns the last step's f32 copy of T and v, current where it still holds (no
     /// rebuild).
     fn refresh_lists(&mut self, carry: Option<Carry>) -> TvCopy {
-        let (carried, tv) = match carry {
-            Some(c) => (Some(c.escaped), c.tv),
-            None => (None, Vec::new()),
+        // The copy holds where the last step's pass made it and the lists stand.
+        let (carried, tv, current) = match carry {
+            Some(c) => (Some(c.escaped), c.tv, true),
+            None => (None, Vec::new(), false),
         };
         if !self.lists_dirty {
             let escaped = carried.unwrap_or_else(|| {
@@ -293,7 +294,7 @@ impl Simulation {
             {
                 return TvCopy {
                     values: tv,
-                    current: true,
+                    current,
                 };
             }
         }
