@@ -249,7 +249,8 @@ fn tradeoff_compares_physically_rescaled_coarse_runs() {
 }
 
 /// Where stderr is not a terminal (a log), `tradeoff` prints a line as each run starts and
-/// `run` one per tenth of an eruption, with the elapsed time; `-q` prints neither.
+/// `run` one per tenth of an eruption, with the elapsed time and, from the first tenth to
+/// the ninth, about how long the rest of the eruption will take; `-q` prints neither.
 #[test]
 fn long_commands_log_their_progress_where_stderr_is_not_a_terminal() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -283,6 +284,14 @@ fn long_commands_log_their_progress_where_stderr_is_not_a_terminal() {
         .collect();
     let expected: Vec<String> = (0..=10).map(|k| (10 * k).to_string()).collect();
     assert_eq!(tenths, expected, "{err}");
+    let lines: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("eruption 1/1: "))
+        .collect();
+    for (k, l) in lines.iter().enumerate() {
+        let estimate = l.contains(" s, about ") && l.ends_with(" s left in this eruption)");
+        assert_eq!(estimate, (1..=9).contains(&k), "line {k}: {l}");
+    }
 
     let quiet = lavascape(&["run", scene, "-q", "--out", run_out.to_str().expect("u")]);
     assert!(quiet.status.success());

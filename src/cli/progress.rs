@@ -13,6 +13,13 @@ pub(crate) struct Progress {
     bar: Option<ProgressBar>,
     /// Plain lines: the key of the last line printed and when the command started.
     lines: Option<(Option<u64>, Instant)>,
+    /// The bar's length, and, for plain lines with an estimate of the time left
+    /// ([`Progress::with_time_left`]), where the current pass over the bar started (its
+    /// position then, and when).
+    len: u64,
+    pass: Option<(u64, Instant)>,
+    /// What the estimate is of ("in this eruption").
+    left_of: &'static str,
 }
 
 impl Progress {
@@ -22,12 +29,18 @@ impl Progress {
             return Ok(Progress {
                 bar: None,
                 lines: None,
+                len,
+                pass: None,
+                left_of: "",
             });
         }
         if !std::io::stderr().is_terminal() {
             return Ok(Progress {
                 bar: None,
                 lines: Some((None, Instant::now())),
+                len,
+                pass: None,
+                left_of: "",
             });
         }
         let bar = ProgressBar::new(len);
@@ -39,7 +52,23 @@ impl Progress {
         Ok(Progress {
             bar: Some(bar),
             lines: None,
+            len,
+            pass: None,
+            left_of: "",
         })
+    }
+
+    /// Plain lines also say about how long the rest of the bar will take, from the rate
+    /// since the current pass over it began (at the first update, and again wherever the
+    /// position goes back: the next eruption of a campaign), once a twentieth of the bar is
+    /// behind. For work of an even cost per position.
+    /// `of`: what the rest is, after "about N s left" ("in this eruption").
+    pub fn with_time_left(mut self, of: &'static str) -> Self {
+        if self.lines.is_some() {
+            self.pass = Some((u64::MAX, Instant::now()));
+            self.left_of = of;
+        }
+        self
     }
 
     /// Moves the bar to `pos` with `msg`; where stderr is not a terminal, prints `line()`
@@ -56,14 +85,32 @@ impl Progress {
             bar.set_position(pos);
             bar.set_message(msg());
         }
+        if let Some((from, since)) = &mut self.pass
+            && pos < *from
+        {
+            (*from, *since) = (pos, Instant::now());
+        }
         if let Some((last, start)) = &mut self.lines
             && *last != Some(key)
         {
             *last = Some(key);
+            let left = match self.pass {
+                Some((from, since))
+                    if pos >= from.saturating_add(self.len.div_ceil(20)) && pos < self.len =>
+                {
+                    let rate = since.elapsed().as_secs_f64() / (pos - from) as f64;
+                    format!(
+                        ", about {:.0} s left{}",
+                        rate * (self.len - pos) as f64,
+                        self.left_of
+                    )
+                }
+                _ => String::new(),
+            };
             // A log that cannot be written to must not stop the run.
             let _ = writeln!(
                 std::io::stderr(),
-                "{} ({:.0} s)",
+                "{} ({:.0} s{left})",
                 line(),
                 start.elapsed().as_secs_f64()
             );

@@ -1,5 +1,5 @@
 //! `run`: a scene's eruptions, with a progress bar on a terminal and a line per tenth of an
-//! eruption in a log.
+//! eruption in a log (the time so far and about how long the rest of the eruption takes).
 
 use std::path::{Path, PathBuf};
 
@@ -66,7 +66,8 @@ pub fn run(
         resume,
         interrupt: Some(interrupt_flag()),
     };
-    let mut progress = Progress::new(quiet, 1000, "{msg} [{bar:40}] {percent}% eta {eta}")?;
+    let mut progress = Progress::new(quiet, 1000, "{msg} [{bar:40}] {percent}% eta {eta}")?
+        .with_time_left(" in this eruption");
     let n = scene.eruption.len();
     let report = run_campaign(&scene, &dir, &opts, &mut |k, f| {
         let tenth = (f.clamp(0.0, 1.0) * 10.0).floor() as u64;
