@@ -14,8 +14,8 @@ pub(crate) struct Progress {
     /// Plain lines: the key of the last line printed and when the command started.
     lines: Option<(Option<u64>, Instant)>,
     /// The bar's length, and, for plain lines with an estimate of the time left
-    /// ([`Progress::with_time_left`]), where the current pass over the bar started (its
-    /// position then, and when).
+    /// ([`Progress::with_time_left`]), the position and time the estimate's rate is taken
+    /// from.
     len: u64,
     pass: Option<(u64, Instant)>,
     /// What the estimate is of ("in this eruption").
@@ -58,11 +58,12 @@ impl Progress {
         })
     }
 
-    /// Plain lines also say about how long the rest of the bar will take, from the rate
-    /// since the current pass over it began (at the first update, and again wherever the
-    /// position goes back: the next eruption of a campaign), once a twentieth of the bar is
-    /// behind. For work of an even cost per position.
-    /// `of`: what the rest is, after "about N s left" ("in this eruption").
+    /// Plain lines also say about how long the rest of the bar will take, at the rate since
+    /// the last line with an estimate (the first: since the first update, or since the
+    /// position last went back, as at the next eruption of a campaign), once a twentieth of
+    /// the bar lies between: the recent rate, for work whose cost per position drifts (a
+    /// paper's run grows dearer as its lava piles up). `of`: what the rest is, after "about
+    /// N s left" ("in this eruption").
     pub fn with_time_left(mut self, of: &'static str) -> Self {
         if self.lines.is_some() {
             self.pass = Some((u64::MAX, Instant::now()));
@@ -94,19 +95,19 @@ impl Progress {
             && *last != Some(key)
         {
             *last = Some(key);
-            let left = match self.pass {
-                Some((from, since))
-                    if pos >= from.saturating_add(self.len.div_ceil(20)) && pos < self.len =>
-                {
-                    let rate = since.elapsed().as_secs_f64() / (pos - from) as f64;
-                    format!(
-                        ", about {:.0} s left{}",
-                        rate * (self.len - pos) as f64,
-                        self.left_of
-                    )
-                }
-                _ => String::new(),
-            };
+            let mut left = String::new();
+            if let Some((from, since)) = &mut self.pass
+                && pos >= from.saturating_add(self.len.div_ceil(20))
+                && pos < self.len
+            {
+                let rate = since.elapsed().as_secs_f64() / (pos - *from) as f64;
+                left = format!(
+                    ", about {:.0} s left{}",
+                    rate * (self.len - pos) as f64,
+                    self.left_of
+                );
+                (*from, *since) = (pos, Instant::now());
+            }
             // A log that cannot be written to must not stop the run.
             let _ = writeln!(
                 std::io::stderr(),
