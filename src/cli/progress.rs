@@ -17,7 +17,7 @@ pub(crate) struct Progress {
     /// ([`Progress::with_time_left`]), the position and time the estimate's rate is taken
     /// from.
     len: u64,
-    pass: Option<(u64, Instant)>,
+    rate_from: Option<(u64, Instant)>,
     /// What the estimate is of ("in this eruption").
     left_of: &'static str,
 }
@@ -25,23 +25,19 @@ pub(crate) struct Progress {
 impl Progress {
     /// `len` steps of the bar; `template`: its indicatif template.
     pub fn new(quiet: bool, len: u64, template: &str) -> Result<Self> {
+        let mut progress = Progress {
+            bar: None,
+            lines: None,
+            len,
+            rate_from: None,
+            left_of: "",
+        };
         if quiet {
-            return Ok(Progress {
-                bar: None,
-                lines: None,
-                len,
-                pass: None,
-                left_of: "",
-            });
+            return Ok(progress);
         }
         if !std::io::stderr().is_terminal() {
-            return Ok(Progress {
-                bar: None,
-                lines: Some((None, Instant::now())),
-                len,
-                pass: None,
-                left_of: "",
-            });
+            progress.lines = Some((None, Instant::now()));
+            return Ok(progress);
         }
         let bar = ProgressBar::new(len);
         bar.set_style(
@@ -49,13 +45,8 @@ impl Progress {
                 .context("progress style")?
                 .progress_chars("=> "),
         );
-        Ok(Progress {
-            bar: Some(bar),
-            lines: None,
-            len,
-            pass: None,
-            left_of: "",
-        })
+        progress.bar = Some(bar);
+        Ok(progress)
     }
 
     /// Plain lines also say about how long the rest of the bar will take, at the rate since
@@ -66,7 +57,7 @@ impl Progress {
     /// N s left" ("in this eruption").
     pub fn with_time_left(mut self, of: &'static str) -> Self {
         if self.lines.is_some() {
-            self.pass = Some((u64::MAX, Instant::now()));
+            self.rate_from = Some((u64::MAX, Instant::now()));
             self.left_of = of;
         }
         self
@@ -86,7 +77,7 @@ impl Progress {
             bar.set_position(pos);
             bar.set_message(msg());
         }
-        if let Some((from, since)) = &mut self.pass
+        if let Some((from, since)) = &mut self.rate_from
             && pos < *from
         {
             (*from, *since) = (pos, Instant::now());
@@ -96,7 +87,7 @@ impl Progress {
         {
             *last = Some(key);
             let mut left = String::new();
-            if let Some((from, since)) = &mut self.pass
+            if let Some((from, since)) = &mut self.rate_from
                 && pos >= from.saturating_add(self.len.div_ceil(20))
                 && pos < self.len
             {
