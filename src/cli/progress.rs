@@ -13,10 +13,10 @@ pub(crate) struct Progress {
     bar: Option<ProgressBar>,
     /// Plain lines: the key of the last line printed and when the command started.
     lines: Option<(Option<u64>, Instant)>,
-    /// The bar's length, and, for plain lines with an estimate of the time left
-    /// ([`Progress::with_time_left`]), the position and time the estimate's rate is taken
-    /// from.
+    /// The bar's length.
     len: u64,
+    /// For plain lines with an estimate of the time left ([`Progress::with_time_left`]):
+    /// the position and time the estimate's rate is taken from.
     rate_from: Option<(u64, Instant)>,
     /// What the estimate is of ("in this eruption").
     left_of: &'static str,
