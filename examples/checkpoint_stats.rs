@@ -1,8 +1,8 @@
 //! What a saved eruption is made of: the fluid lava's speeds and temperatures, each fluid
 //! particle's lava stiffness sum (eq. 3: sum over its neighbours within R of |f_d'|, what
 //! the dt controller bounds) and the solid lava in the step's arrays that no fluid particle
-//! reaches. It tells which per-step savings a state leaves room for (docs/performance.md,
-//! "Levers measured on the real eruption").
+//! reaches. It tells which per-step savings a state leaves room for (docs/performance_history.md,
+//! "Levers measured on the real eruption's states").
 //!
 //! `cargo run --release --example checkpoint_stats -- DIR/checkpoint.bin`
 //!

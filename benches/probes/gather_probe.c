@@ -4,7 +4,7 @@
 // Prints ns per candidate. Not part of the build:
 //   gcc -O2 benches/probes/gather_probe.c -o /tmp/gather_probe && /tmp/gather_probe 200
 // (the argument: how many distinct points the candidates index, 200 ~ L1, 4000 ~ L2).
-// docs/performance.md has what it measured on the build machine.
+// docs/performance_history.md ("Another host") has what it measured on the build machine.
 #include <immintrin.h>
 #include <stdio.h>
 #include <stdlib.h>

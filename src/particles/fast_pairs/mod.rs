@@ -193,7 +193,7 @@ impl FastPairs {
     /// [`FastPairs::lava_pairs`] compiled for AVX2 as a whole (no FMA: the same bits):
     /// the zeroing of the partial sums becomes a few vector stores instead of a `memset`
     /// call per particle, and the per-pair loads and pass 3 get AVX2 too; 2-4 % of a step
-    /// on the paper run's states (docs/performance.md).
+    /// on the paper run's states (docs/performance_history.md, "Another host").
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn lava_pairs_avx2(

@@ -46,7 +46,7 @@ pub(super) fn pack_scalar(
 /// pass 2 six times slower. None where a candidate sits at the particle's position (the
 /// scalar pass gives it its direction). The build machine's CPU ("Intel Xeon Processor @
 /// 2.60GHz", 2026-12-17) takes about 30 cycles per 4-lane gather, 8 ns per candidate in a
-/// C probe against 1.8-2.1 ns with plain loads (docs/performance.md).
+/// C probe against 1.8-2.1 ns with plain loads (docs/performance_history.md, "Another host").
 ///
 /// # Safety
 /// The CPU must have AVX2 and AVX-512 F and VL, and every index in `chunk` must be below

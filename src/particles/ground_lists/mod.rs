@@ -2,7 +2,7 @@
 //! ground within `R + skin` of where it was when the neighbour lists were built, so that a
 //! step's ground pairs (eqs. 10, 11) read a short list instead of setting up a lattice box
 //! per particle (the box set-up, not the points, was most of the ground's cost:
-//! docs/performance.md).
+//! docs/performance_history.md, "Ground lists").
 //!
 //! Reads: the [`GroundModel`]'s tiles (model units) and the particles' positions. The
 //! ground does not move during an eruption, so a list holds every ground particle within
