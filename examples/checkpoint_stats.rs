@@ -1,7 +1,9 @@
 //! What a saved eruption is made of: the fluid lava's speeds and temperatures, each fluid
 //! particle's lava stiffness sum (eq. 3: sum over its neighbours within R of |f_d'|, what
-//! the dt controller bounds) and the solid lava in the step's arrays that no fluid particle
-//! reaches. It tells which per-step savings a state leaves room for (docs/performance_history.md,
+//! the dt controller bounds), the largest eigenvalue of the fluid particles' stiffness
+//! matrix (the dt limit symplectic Euler has on this state: docs/tradeoff.md, "The
+//! controller's stiffness bound") and the solid lava in the step's arrays that no fluid
+//! particle reaches. It tells which per-step savings a state leaves room for (docs/performance_history.md,
 //! "Levers measured on the real eruption's states").
 //!
 //! `cargo run --release --example checkpoint_stats -- DIR/checkpoint.bin`
@@ -99,6 +101,14 @@ fn main() -> std::process::ExitCode {
         q(0.99),
         q(1.0)
     );
+    let (lambda, sum_max, iterations) =
+        largest_stiffness_eigenvalue(&pos, &fluid, &temp, &grid, &mp);
+    println!(
+        "lava stiffness matrix of the fluid particles (solid partners fixed): largest eigenvalue {lambda:.2} ({iterations} power iterations), {:.3} of the largest stiffness sum {sum_max:.2}: symplectic Euler is stable up to dt = {:.3} (2 / omega), the controller takes {:.3} (sqrt 2 / sqrt(max sum))",
+        lambda / sum_max,
+        2.0 / (lambda / mp.m).sqrt(),
+        std::f64::consts::SQRT_2 / (sum_max / mp.m).sqrt()
+    );
     for dt in [0.5f64, 0.75, 1.0] {
         // The diagonal bound of symplectic Euler for a particle: dt^2 k / m <= 2.
         let bound = 2.0 * mp.m / (dt * dt);
@@ -109,4 +119,117 @@ fn main() -> std::process::ExitCode {
         );
     }
     std::process::ExitCode::SUCCESS
+}
+
+/// The largest eigenvalue of the fluid particles' lava stiffness matrix (minus the
+/// Jacobian of eq. 3's pair forces, each pair's block `-f' n n^T - (f / r)(I - n n^T)`, the
+/// solid partners fixed) by power iteration, and the largest of the stiffness sums the
+/// controller bounds, `sum_j |f'|`; and the iterations it took (it stops when the
+/// Rayleigh quotient, a lower bound of the eigenvalue, moves by less than 1e-6 in 500). Gershgorin bounds the first by twice the second; how
+/// far below that it lies is the controller's margin.
+fn largest_stiffness_eigenvalue(
+    pos: &[[f64; 3]],
+    fluid: &[bool],
+    temp: &[f64],
+    grid: &CellGrid,
+    mp: &ModelParams,
+) -> (f64, f64, usize) {
+    let index: Vec<usize> = (0..pos.len()).filter(|&i| fluid[i]).collect();
+    let mut slot = vec![usize::MAX; pos.len()];
+    for (k, &i) in index.iter().enumerate() {
+        slot[i] = k;
+    }
+    // Per fluid particle: its diagonal block and its (fluid partner, block) pairs.
+    let mut diag = vec![[[0.0f64; 3]; 3]; index.len()];
+    let mut off: Vec<Vec<(usize, [[f64; 3]; 3])>> = vec![Vec::new(); index.len()];
+    let mut sum_max = 0.0f64;
+    for (k, &i) in index.iter().enumerate() {
+        let mut sum = 0.0;
+        grid.for_each_near(&pos[i], |j| {
+            let d = [
+                pos[i][0] - pos[j][0],
+                pos[i][1] - pos[j][1],
+                pos[i][2] - pos[j][2],
+            ];
+            let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            if j == i || r >= mp.r_cut || r == 0.0 {
+                return;
+            }
+            let k2 = forces::cohesion_k2(mp, forces::pair_temperature(temp[i], temp[j]));
+            let f = forces::pressure(mp, r, k2);
+            let h = 1e-7 * r;
+            let df =
+                (forces::pressure(mp, r + h, k2) - forces::pressure(mp, r - h, k2)) / (2.0 * h);
+            sum += forces::pressure_stiffness(mp, r, k2);
+            let n = [d[0] / r, d[1] / r, d[2] / r];
+            let mut a = [[0.0; 3]; 3];
+            for (p, row) in a.iter_mut().enumerate() {
+                for (q, v) in row.iter_mut().enumerate() {
+                    let nn = n[p] * n[q];
+                    let id = if p == q { 1.0 } else { 0.0 };
+                    *v = -df * nn - f / r * (id - nn);
+                }
+            }
+            for p in 0..3 {
+                for q in 0..3 {
+                    diag[k][p][q] += a[p][q];
+                }
+            }
+            if fluid[j] {
+                off[k].push((slot[j], a));
+            }
+        });
+        sum_max = sum_max.max(sum);
+    }
+    // Shifted so that every eigenvalue is positive (Gershgorin: |lambda| <= 2 x the largest
+    // row sum of block norms, bounded here by the sum of |f'| + |f| / r).
+    let shift = 4.0 * sum_max + 4.0;
+    let n = index.len();
+    let mut x: Vec<[f64; 3]> = (0..n)
+        .map(|k| {
+            let s = (k as f64 * 0.618_033_988_75).fract();
+            [s - 0.5, (s * 7.0).fract() - 0.5, (s * 13.0).fract() - 0.5]
+        })
+        .collect();
+    let mut lambda = 0.0;
+    let mut last = f64::INFINITY;
+    let mut iterations = 0;
+    for it in 0..20_000 {
+        iterations = it + 1;
+        let mut y = vec![[0.0f64; 3]; n];
+        for k in 0..n {
+            for p in 0..3 {
+                let mut v = shift * x[k][p];
+                for q in 0..3 {
+                    v += diag[k][p][q] * x[k][q];
+                }
+                for (m, a) in &off[k] {
+                    for q in 0..3 {
+                        v -= a[p][q] * x[*m][q];
+                    }
+                }
+                y[k][p] = v;
+            }
+        }
+        let dot: f64 = (0..n)
+            .map(|k| (0..3).map(|p| x[k][p] * y[k][p]).sum::<f64>())
+            .sum();
+        let xx: f64 = (0..n)
+            .map(|k| (0..3).map(|p| x[k][p] * x[k][p]).sum::<f64>())
+            .sum();
+        lambda = dot / xx - shift;
+        if it % 500 == 0 {
+            if (lambda - last).abs() < 1e-6 * lambda.abs() {
+                break;
+            }
+            last = lambda;
+        }
+        let norm = y.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+        for (xk, yk) in x.iter_mut().zip(&y) {
+            for p in 0..3 {
+                xk[p] = yk[p] / norm;
+            }
+        }
+    }
+    (lambda, sum_max, iterations)
 }

@@ -200,7 +200,7 @@ fn a_vent_under_dormant_crust_emits_on_top_of_it() {
             interval: 1000.0,
         },
         1000.0,
-        1.0,
+        s.time + 1.0,
         5_000_000,
     );
     assert_eq!(e.emit(&mut s, 0.5), 1);

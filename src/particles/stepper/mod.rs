@@ -7,9 +7,13 @@
 //!   `v' = (v + dt/m (F + m g + sum_j k_v w_ij v_j)) / (1 + dt D_i / m)`. The update matrix
 //!   has spectral radius <= 1 for any dt, so cold, stiff lava cannot gain energy.
 //! - Positions follow with the new velocity (symplectic Euler).
-//! - dt = "auto": `dt = min(0.5, 1 / omega_max, 0.25 c / v_max)`, floored at 0.01, where
-//!   omega_max^2 = max_i sum_j |f_d'(r_ij)| / m over fluid particles (lava and ground
-//!   pairs), from the previous step. A fixed dt is used as given.
+//! - dt = "auto": `dt = min(0.5, sqrt(2) / omega_max, 0.25 c / v_max)`, floored at 0.01,
+//!   where omega_max^2 = max_i sum_j |f_d'(r_ij)| / m over fluid particles (lava and ground
+//!   pairs), from the previous step. Gershgorin bounds the largest eigenvalue of the
+//!   particles' stiffness matrix by twice the largest such sum, so `dt omega <= 2`, symplectic
+//!   Euler's limit, holds for any arrangement of neighbours; in the paper scene's states the
+//!   eigenvalue is 0.58-0.63 of the sum (`examples/checkpoint_stats.rs`). A fixed dt is used
+//!   as given.
 //! - Whatever dt, a particle moves at most half a spacing per step: speeds are clamped to
 //!   0.5 c / dt (counted in `speed_clamps`); this keeps the paper's dt = 1 bounded.
 //! - No particle ends a step below the terrain: it is put back on the surface and loses its
@@ -601,12 +605,12 @@ impl Simulation {
     }
 
     /// The next dt of `dt = "auto"` from the stiffness maximum over the step's gathers
-    /// (taken before removals) and the largest fluid speed after it.
+    /// (taken before removals) and the largest fluid speed after it (the module docs).
     fn control_dt(&mut self, k_max: f64, v_max: f64) {
         let omega = (k_max / self.params.m).sqrt();
         let mut dt = STABLE_DT;
         if omega > 0.0 {
-            dt = dt.min(1.0 / omega);
+            dt = dt.min(std::f64::consts::SQRT_2 / omega);
         }
         if v_max > 0.0 {
             dt = dt.min(0.25 * self.params.c / v_max);

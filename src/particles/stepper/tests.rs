@@ -82,3 +82,69 @@ fn what_a_step_carries_over_matches_a_fresh_pass() {
     assert!(s.counters.woken > 0, "a crust particle was woken");
     assert!(s.counters.lost > 0, "lava left the DEM");
 }
+
+/// dt = "auto" on a compressed cluster of hot lava (27 particles 0.7 apart, far above the
+/// ground): the step it picks satisfies symplectic Euler's limit `dt^2 lambda_max / m <= 4`,
+/// lambda_max the largest eigenvalue of the cluster's full stiffness matrix (eq. 3's pair
+/// Jacobians, transverse terms included), and the stiffness bound is what sets it.
+#[test]
+fn auto_dt_is_within_the_stiffness_matrix_limit() {
+    use crate::particles::forces;
+    let p = ModelParams::paper();
+    let dem = synthetic::plane(30, 1.0, 0.0).expect("dem");
+    let g = GroundModel::new(dem, 1.0, p.ground.spacing);
+    let mut s = Simulation::new(p.clone(), SolidParams::default(), g, TimeStep::Auto);
+    let mut pos = Vec::new();
+    for (k, (a, b, c)) in (0..27).map(|k| (k % 3, (k / 3) % 3, k / 9)).enumerate() {
+        let x = [
+            15.0 + 0.7 * a as f64,
+            15.0 + 0.7 * b as f64,
+            10.0 + 0.7 * c as f64,
+        ];
+        s.add_particle(x, 1000.0, k as u64);
+        pos.push(x);
+    }
+    s.step();
+    let dt = s.next_dt();
+
+    let n = pos.len();
+    let mut h = nalgebra::DMatrix::<f64>::zeros(3 * n, 3 * n);
+    let k2 = forces::cohesion_k2(&p, 1000.0);
+    for i in 0..n {
+        for j in (0..n).filter(|&j| j != i) {
+            let d: Vec<f64> = (0..3).map(|q| pos[i][q] - pos[j][q]).collect();
+            let r = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if r >= p.r_cut {
+                continue;
+            }
+            let f = forces::pressure(&p, r, k2);
+            let e = 1e-7;
+            let df =
+                (forces::pressure(&p, r + e, k2) - forces::pressure(&p, r - e, k2)) / (2.0 * e);
+            for a in 0..3 {
+                for b in 0..3 {
+                    let nn = d[a] * d[b] / (r * r);
+                    let id = if a == b { 1.0 } else { 0.0 };
+                    let block = -df * nn - f / r * (id - nn);
+                    h[(3 * i + a, 3 * i + b)] += block;
+                    h[(3 * i + a, 3 * j + b)] -= block;
+                }
+            }
+        }
+    }
+    let lambda = h
+        .symmetric_eigen()
+        .eigenvalues
+        .iter()
+        .fold(f64::NEG_INFINITY, |m, &v| m.max(v));
+    let limit = 2.0 / (lambda / p.m).sqrt();
+    eprintln!("auto dt {dt}, the stiffness matrix's limit {limit}, lambda_max {lambda}");
+    assert!(
+        dt < 0.45,
+        "the stiffness bound sets dt, not the 0.5 cap: {dt}"
+    );
+    assert!(
+        dt <= limit,
+        "auto dt {dt} above symplectic Euler's limit {limit}"
+    );
+}
