@@ -10,10 +10,11 @@
 //! - dt = "auto": `dt = min(0.5, sqrt(2) / omega_max, 0.25 c / v_max)`, floored at 0.01,
 //!   where omega_max^2 = max_i sum_j |f_d'(r_ij)| / m over fluid particles (lava and ground
 //!   pairs), from the previous step. Gershgorin bounds the largest eigenvalue of the
-//!   particles' stiffness matrix by twice the largest such sum, so `dt omega <= 2`, symplectic
-//!   Euler's limit, holds for any arrangement of neighbours; in the paper scene's states the
-//!   eigenvalue is 0.58-0.63 of the sum (`examples/checkpoint_stats.rs`). A fixed dt is used
-//!   as given.
+//!   particles' stiffness matrix by twice the largest such sum (its radial terms; the
+//!   transverse f / r ones, negative under compression, aside), so `dt omega <= 2`,
+//!   symplectic Euler's limit, holds for any arrangement of neighbours; in the paper scene's
+//!   states the eigenvalue is 0.58-0.63 of the sum (`examples/checkpoint_stats.rs`). A fixed
+//!   dt is used as given.
 //! - Whatever dt, a particle moves at most half a spacing per step: speeds are clamped to
 //!   0.5 c / dt (counted in `speed_clamps`); this keeps the paper's dt = 1 bounded.
 //! - No particle ends a step below the terrain: it is put back on the surface and loses its
