@@ -121,9 +121,8 @@ fn main() -> std::process::ExitCode {
     std::process::ExitCode::SUCCESS
 }
 
-/// The largest eigenvalue of the fluid particles' lava stiffness matrix (minus the
-/// Jacobian of eq. 3's pair forces, each pair's block `-f' n n^T - (f / r)(I - n n^T)`, the
-/// solid partners fixed) by power iteration, and the largest of the stiffness sums the
+/// The largest eigenvalue of the fluid particles' lava stiffness matrix (each pair's block
+/// `forces::pressure_jacobian`, the solid partners fixed) by power iteration, and the largest of the stiffness sums the
 /// controller bounds, `sum_j |f'|`; and the iterations it took (it stops when the
 /// Rayleigh quotient, a lower bound of the eigenvalue, moves by less than 1e-6 in 500). Gershgorin bounds the first by twice the second; how
 /// far below that it lies is the controller's margin.
@@ -156,20 +155,8 @@ fn largest_stiffness_eigenvalue(
                 return;
             }
             let k2 = forces::cohesion_k2(mp, forces::pair_temperature(temp[i], temp[j]));
-            let f = forces::pressure(mp, r, k2);
-            let h = 1e-7 * r;
-            let df =
-                (forces::pressure(mp, r + h, k2) - forces::pressure(mp, r - h, k2)) / (2.0 * h);
             sum += forces::pressure_stiffness(mp, r, k2);
-            let n = [d[0] / r, d[1] / r, d[2] / r];
-            let mut a = [[0.0; 3]; 3];
-            for (p, row) in a.iter_mut().enumerate() {
-                for (q, v) in row.iter_mut().enumerate() {
-                    let nn = n[p] * n[q];
-                    let id = if p == q { 1.0 } else { 0.0 };
-                    *v = -df * nn - f / r * (id - nn);
-                }
-            }
+            let a = forces::pressure_jacobian(mp, d, r, k2);
             for p in 0..3 {
                 for q in 0..3 {
                     diag[k][p][q] += a[p][q];

@@ -30,18 +30,43 @@ pub fn pressure(p: &ModelParams, r: f64, k2: f64) -> f64 {
     }
 }
 
-/// |d f_d / d r| (eq. 3), the pair stiffness used by the time-step controller.
+/// d f_d / d r (eq. 3), signed: negative where the pair stiffens against compression.
 #[inline]
-pub fn pressure_stiffness(p: &ModelParams, r: f64, k2: f64) -> f64 {
+pub fn pressure_slope(p: &ModelParams, r: f64, k2: f64) -> f64 {
     if r < p.c {
-        2.0 * p.k1 * r.max(0.0)
+        -2.0 * p.k1 * r.max(0.0)
     } else if r < p.r_cut {
-        // d/dr of (r - c)(R - r)^5 / (R - c)^4
+        // d/dr of -k2 (r - c)(R - r)^5 / (R - c)^4
         let (a, b) = (r - p.c, p.r_cut - r);
-        (k2 * (b.powi(5) - 5.0 * a * b.powi(4)) / (p.r_cut - p.c).powi(4)).abs()
+        -(k2 * (b.powi(5) - 5.0 * a * b.powi(4)) / (p.r_cut - p.c).powi(4))
     } else {
         0.0
     }
+}
+
+/// |d f_d / d r| (eq. 3), the pair stiffness used by the time-step controller.
+#[inline]
+pub fn pressure_stiffness(p: &ModelParams, r: f64, k2: f64) -> f64 {
+    pressure_slope(p, r, k2).abs()
+}
+
+/// The pair's block of the stiffness matrix (minus the Jacobian of eq. 3's force on i with
+/// respect to x_i), for the offset `d = x_i - x_j` at distance `r < R`:
+/// `-f' n n^T - (f / r)(I - n n^T)`, n = d / r. The time-step controller bounds its
+/// radial part (`stepper`); `examples/checkpoint_stats.rs` and a test of the controller
+/// build the whole matrix from it.
+pub fn pressure_jacobian(p: &ModelParams, d: [f64; 3], r: f64, k2: f64) -> [[f64; 3]; 3] {
+    let (f, slope) = (pressure(p, r, k2), pressure_slope(p, r, k2));
+    let n = [d[0] / r, d[1] / r, d[2] / r];
+    let mut a = [[0.0; 3]; 3];
+    for (i, row) in a.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            let nn = n[i] * n[j];
+            let id = if i == j { 1.0 } else { 0.0 };
+            *v = -slope * nn - f / r * (id - nn);
+        }
+    }
+    a
 }
 
 /// Viscosity coefficient k_v = b_v exp(-a_v T_ij) (eq. 6).
@@ -141,6 +166,42 @@ mod tests {
         // Cut-off at R and beyond.
         assert_eq!(pressure(&p, 1.5, 4.0), 0.0);
         assert_eq!(pressure(&p, 2.0, 4.0), 0.0);
+    }
+
+    /// The slope and the pair's stiffness block against central differences of eq. 3's
+    /// force `f(r) d / r` on i, on both sides of c.
+    #[test]
+    fn slope_and_jacobian_match_differences_of_the_force() {
+        let p = p();
+        let force = |x: [f64; 3]| {
+            let r = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+            let f = pressure(&p, r, 0.7);
+            x.map(|v| f * v / r)
+        };
+        for d in [[0.5f64, 0.3, -0.2], [0.9, -0.4, 0.3], [1.1, 0.2, 0.6]] {
+            let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            let h = 1e-6;
+            let slope = (pressure(&p, r + h, 0.7) - pressure(&p, r - h, 0.7)) / (2.0 * h);
+            assert!(
+                (pressure_slope(&p, r, 0.7) - slope).abs() < 1e-7,
+                "slope at {r}"
+            );
+            let a = pressure_jacobian(&p, d, r, 0.7);
+            for k in 0..3 {
+                let (mut up, mut down) = (d, d);
+                up[k] += h;
+                down[k] -= h;
+                let (fu, fd) = (force(up), force(down));
+                for i in 0..3 {
+                    let minus_dfdx = -(fu[i] - fd[i]) / (2.0 * h);
+                    assert!(
+                        (a[i][k] - minus_dfdx).abs() < 1e-7,
+                        "block ({i}, {k}) at {r}"
+                    );
+                }
+            }
+        }
+        assert!(pressure_slope(&p, 0.5, 0.7) < 0.0, "compression stiffens");
     }
 
     #[test]

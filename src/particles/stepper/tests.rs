@@ -86,7 +86,7 @@ fn what_a_step_carries_over_matches_a_fresh_pass() {
 /// dt = "auto" on a compressed cluster of hot lava (27 particles 0.7 apart, far above the
 /// ground): the step it picks satisfies symplectic Euler's limit `dt^2 lambda_max / m <= 4`,
 /// lambda_max the largest eigenvalue of the cluster's full stiffness matrix (eq. 3's pair
-/// Jacobians, transverse terms included), and the stiffness bound is what sets it.
+/// Jacobians, `forces::pressure_jacobian`), and the stiffness bound is what sets it.
 #[test]
 fn auto_dt_is_within_the_stiffness_matrix_limit() {
     use crate::particles::forces;
@@ -112,22 +112,16 @@ fn auto_dt_is_within_the_stiffness_matrix_limit() {
     let k2 = forces::cohesion_k2(&p, 1000.0);
     for i in 0..n {
         for j in (0..n).filter(|&j| j != i) {
-            let d: Vec<f64> = (0..3).map(|q| pos[i][q] - pos[j][q]).collect();
+            let d = [0, 1, 2].map(|q| pos[i][q] - pos[j][q]);
             let r = d.iter().map(|v| v * v).sum::<f64>().sqrt();
             if r >= p.r_cut {
                 continue;
             }
-            let f = forces::pressure(&p, r, k2);
-            let e = 1e-7;
-            let df =
-                (forces::pressure(&p, r + e, k2) - forces::pressure(&p, r - e, k2)) / (2.0 * e);
+            let block = forces::pressure_jacobian(&p, d, r, k2);
             for a in 0..3 {
                 for b in 0..3 {
-                    let nn = d[a] * d[b] / (r * r);
-                    let id = if a == b { 1.0 } else { 0.0 };
-                    let block = -df * nn - f / r * (id - nn);
-                    h[(3 * i + a, 3 * i + b)] += block;
-                    h[(3 * i + a, 3 * j + b)] -= block;
+                    h[(3 * i + a, 3 * i + b)] += block[a][b];
+                    h[(3 * i + a, 3 * j + b)] -= block[a][b];
                 }
             }
         }
