@@ -101,8 +101,8 @@ fn main() -> std::process::ExitCode {
         q(0.99),
         q(1.0)
     );
-    let (lambda, sum_max, iterations) =
-        largest_stiffness_eigenvalue(&pos, &fluid, &temp, &grid, &mp);
+    let sum_max = q(1.0);
+    let (lambda, iterations) = largest_stiffness_eigenvalue(&pos, &fluid, &temp, &grid, &mp);
     println!(
         "lava stiffness matrix of the fluid particles (solid partners fixed): largest eigenvalue {lambda:.2} ({iterations} power iterations), {:.3} of the largest stiffness sum {sum_max:.2}: symplectic Euler is stable up to dt = {:.3} (2 / omega), the controller takes {:.3} (sqrt 2 / sqrt(max sum))",
         lambda / sum_max,
@@ -122,17 +122,17 @@ fn main() -> std::process::ExitCode {
 }
 
 /// The largest eigenvalue of the fluid particles' lava stiffness matrix (each pair's block
-/// `forces::pressure_jacobian`, the solid partners fixed) by power iteration, and the largest of the stiffness sums the
-/// controller bounds, `sum_j |f'|`; and the iterations it took (it stops when the
-/// Rayleigh quotient, a lower bound of the eigenvalue, moves by less than 1e-6 in 500). Gershgorin bounds the first by twice the second; how
-/// far below that it lies is the controller's margin.
+/// `forces::pressure_jacobian`, the solid partners fixed) by power iteration, and the
+/// iterations it took (it stops when the Rayleigh quotient, a lower bound of the
+/// eigenvalue, moves by less than 1e-6 in 500). Gershgorin bounds it by twice the largest
+/// stiffness sum; how far below that it lies is the controller's margin.
 fn largest_stiffness_eigenvalue(
     pos: &[[f64; 3]],
     fluid: &[bool],
     temp: &[f64],
     grid: &CellGrid,
     mp: &ModelParams,
-) -> (f64, f64, usize) {
+) -> (f64, usize) {
     let index: Vec<usize> = (0..pos.len()).filter(|&i| fluid[i]).collect();
     let mut slot = vec![usize::MAX; pos.len()];
     for (k, &i) in index.iter().enumerate() {
@@ -141,9 +141,9 @@ fn largest_stiffness_eigenvalue(
     // Per fluid particle: its diagonal block and its (fluid partner, block) pairs.
     let mut diag = vec![[[0.0f64; 3]; 3]; index.len()];
     let mut off: Vec<Vec<(usize, [[f64; 3]; 3])>> = vec![Vec::new(); index.len()];
-    let mut sum_max = 0.0f64;
+    let mut norm_sum_max = 0.0f64;
     for (k, &i) in index.iter().enumerate() {
-        let mut sum = 0.0;
+        let mut norm_sum = 0.0;
         grid.for_each_near(&pos[i], |j| {
             let d = [
                 pos[i][0] - pos[j][0],
@@ -155,8 +155,8 @@ fn largest_stiffness_eigenvalue(
                 return;
             }
             let k2 = forces::cohesion_k2(mp, forces::pair_temperature(temp[i], temp[j]));
-            sum += forces::pressure_stiffness(mp, r, k2);
             let a = forces::pressure_jacobian(mp, d, r, k2);
+            norm_sum += a.iter().flatten().map(|v| v.abs()).sum::<f64>();
             for p in 0..3 {
                 for q in 0..3 {
                     diag[k][p][q] += a[p][q];
@@ -166,11 +166,12 @@ fn largest_stiffness_eigenvalue(
                 off[k].push((slot[j], a));
             }
         });
-        sum_max = sum_max.max(sum);
+        norm_sum_max = norm_sum_max.max(norm_sum);
     }
-    // Shifted so that every eigenvalue is positive (Gershgorin: |lambda| <= 2 x the largest
-    // row sum of block norms, bounded here by the sum of |f'| + |f| / r).
-    let shift = 4.0 * sum_max + 4.0;
+    // Shifted so that every eigenvalue is positive and the iteration finds the top of the
+    // spectrum (Gershgorin: |lambda| <= 2 x the largest row sum of block norms, each block's
+    // norm at most the sum of its entries' magnitudes).
+    let shift = 2.0 * norm_sum_max;
     let n = index.len();
     let mut x: Vec<[f64; 3]> = (0..n)
         .map(|k| {
@@ -218,5 +219,5 @@ fn largest_stiffness_eigenvalue(
             }
         }
     }
-    (lambda, sum_max, iterations)
+    (lambda, iterations)
 }

@@ -168,10 +168,11 @@ mod tests {
         assert_eq!(pressure(&p, 2.0, 4.0), 0.0);
     }
 
-    /// The slope and the pair's stiffness block against central differences of eq. 3's
-    /// force `f(r) d / r` on i, on both sides of c.
+    /// The pair's stiffness block (and with it the signed slope) against central
+    /// differences of eq. 3's force `f(r) d / r` on i, on both sides of c (the slope's
+    /// magnitude: `stiffness_matches_a_finite_difference`).
     #[test]
-    fn slope_and_jacobian_match_differences_of_the_force() {
+    fn jacobian_matches_differences_of_the_force() {
         let p = p();
         let force = |x: [f64; 3]| {
             let r = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
@@ -181,11 +182,6 @@ mod tests {
         for d in [[0.5f64, 0.3, -0.2], [0.9, -0.4, 0.3], [1.1, 0.2, 0.6]] {
             let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
             let h = 1e-6;
-            let slope = (pressure(&p, r + h, 0.7) - pressure(&p, r - h, 0.7)) / (2.0 * h);
-            assert!(
-                (pressure_slope(&p, r, 0.7) - slope).abs() < 1e-7,
-                "slope at {r}"
-            );
             let a = pressure_jacobian(&p, d, r, 0.7);
             for k in 0..3 {
                 let (mut up, mut down) = (d, d);
