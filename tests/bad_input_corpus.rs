@@ -236,6 +236,24 @@ fn corpus() -> Vec<(Case, &'static str, Vec<u8>)> {
         ),
         (
             Case {
+                name: "convert: a vertical scale for a GeoTIFF",
+                args: &["convert", "{IN}", "{OUT}", "--z-scale", "0.1"],
+                error: "PNG heightmaps only",
+            },
+            "tif",
+            t.clone(),
+        ),
+        (
+            Case {
+                name: "scene: a PNG's vertical scale on a synthetic terrain",
+                args: &["run", "{IN}", "--out", "{OUT_DIR}"],
+                error: "[terrain] z_scale describes a DEM file",
+            },
+            "toml",
+            scene(&format!("z_scale = 0.1\n{ERUPTION}")),
+        ),
+        (
+            Case {
                 name: "scene: time compression of zero",
                 args: &["run", "{IN}", "--out", "{OUT_DIR}"],
                 error: "compression must be a positive number",

@@ -5,7 +5,7 @@ mod common;
 use std::path::Path;
 
 use common::{gdal_translate, gdalinfo, have_gdal, lavascape, terrains};
-use lavascape::dem::{ReadOptions, read_dem};
+use lavascape::dem::{ReadOptions, Remedy, read_dem};
 use serde_json::Value;
 
 fn epsg_of(info: &Value) -> Option<u64> {
@@ -119,8 +119,10 @@ fn marcath_without_geotags_loads_with_warnings_and_raw_heights() {
     let Some(t) = terrains() else { return };
     let p = t.join("marcath/topography.tif");
     let d = read_dem(&p, &ReadOptions::default()).expect("loads");
-    let all = d.warnings.join(" | ");
+    let all: Vec<String> = d.warnings.iter().map(|w| w.with_flags()).collect();
+    let all = all.join(" | ");
     assert!(all.contains("no georeferencing"), "{all}");
+    assert!(all.contains("give --cell-size and --origin"), "{all}");
     assert!(all.contains("MINISWHITE"), "{all}");
     assert!(all.contains("no CRS"), "{all}");
     assert_eq!((d.dem.cols(), d.dem.rows()), (160, 91));
@@ -142,10 +144,21 @@ fn fuji_png_heights_follow_the_given_scale() {
     let Some(t) = terrains() else { return };
     let p = t.join("fuji/fuji_scoped.png");
     let d = read_dem(&p, &ReadOptions::default()).expect("loads");
+    let vertical = d
+        .warnings
+        .iter()
+        .find(|w| w.text.contains("no vertical scale"))
+        .unwrap_or_else(|| panic!("{:?}", d.warnings));
+    assert_eq!(vertical.remedy, Some(Remedy::VerticalScale));
     assert!(
-        d.warnings.iter().any(|w| w.contains("no vertical scale")),
-        "{:?}",
-        d.warnings
+        vertical
+            .with_flags()
+            .ends_with("give --z-scale and --z-offset to set it")
+    );
+    assert!(
+        vertical
+            .with_scene_keys()
+            .ends_with("set z_scale and z_offset under [terrain] in the scene")
     );
     assert_eq!(
         d.dem.min_max(),
@@ -163,6 +176,52 @@ fn fuji_png_heights_follow_the_given_scale() {
     let (lo, hi) = d.dem.min_max().expect("has data");
     assert!((hi - 3776.0).abs() < 1e-3, "summit {hi}");
     assert!((lo - (-7.8 + 1025.0 * scale)).abs() < 1e-3, "lowest {lo}");
+    assert!(
+        d.warnings
+            .iter()
+            .all(|w| w.remedy != Some(Remedy::VerticalScale)),
+        "{:?}",
+        d.warnings
+    );
+    // A scale is a PNG's: a GeoTIFF holds metres, and saying otherwise is an error.
+    let e = read_dem(&t.join("st-helens-dome/msh_2.tif"), &o).expect_err("not a PNG");
+    assert!(e.to_string().contains("PNG heightmaps only"), "{e}");
+}
+
+/// A scene's `[terrain]` keys tell the reader what the flags of `convert` do: the Fuji
+/// heightmap read through a scene is the same grid, heights and corner as through the flags.
+#[test]
+fn a_scenes_terrain_keys_read_a_heightmap_as_the_flags_do() {
+    let Some(t) = terrains() else { return };
+    let p = t.join("fuji/fuji_scoped.png");
+    let scale = (3776.0 + 7.8) / 65535.0;
+    let by_flags = read_dem(
+        &p,
+        &ReadOptions {
+            z_scale: Some(scale),
+            z_offset: Some(-7.8),
+            cell_size: Some(lavascape::dem::CellSize::square(120.0)),
+            origin: Some((500_000.0, 3_900_000.0)),
+            epsg: Some(32654),
+            max_cells: None,
+        },
+    )
+    .expect("loads")
+    .dem;
+    let text = format!(
+        "[terrain]\ndem = {:?}\ncell_size = 120.0\norigin = [500000.0, 3900000.0]\nepsg = 32654\n\
+         z_scale = {scale:?}\nz_offset = -7.8\n[[eruption]]\nvent = [524000.0, 3924000.0]\n\
+         particles_per_burst = 5\nburst_interval_steps = 100\nsteps = 100\n",
+        p.display().to_string()
+    );
+    let scene = lavascape::campaign::Scene::from_toml(&text, Path::new(".")).expect("scene");
+    let by_scene = lavascape::campaign::run::load_terrain(&scene).expect("loads");
+    assert_eq!(by_scene.values(), by_flags.values());
+    assert_eq!(by_scene.transform, by_flags.transform);
+    assert_eq!(by_scene.crs.epsg, Some(32654));
+    assert_eq!(by_scene.transform.origin_y, 3_900_000.0 + 400.0 * 120.0);
+    let (lo, hi) = by_scene.min_max().expect("has data");
+    assert!((hi - 3776.0).abs() < 1e-3 && lo > 0.0, "{lo} .. {hi}");
 }
 
 #[test]

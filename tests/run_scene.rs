@@ -359,3 +359,53 @@ fn physical_schedules_erupt_their_volume() {
         assert!(e.to_string().contains(says), "{bad}: {e}");
     }
 }
+
+/// Every scene in examples/ parses, reads its terrain and passes the checks made before a
+/// run (vents on data, memory), so that a scene the docs point to cannot rot. Scenes on the
+/// shared real terrains need ../shared beside the project.
+#[test]
+fn every_example_scene_loads_and_passes_preflight() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let have_shared = common::terrains().is_some();
+    let mut checked = Vec::new();
+    let mut scenes: Vec<_> = std::fs::read_dir(root.join("examples"))
+        .expect("examples/")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    scenes.sort();
+    for path in &scenes {
+        let scene = lavascape::campaign::Scene::load(path)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let on_shared = scene
+            .terrain
+            .dem
+            .as_ref()
+            .is_some_and(|d| d.to_string_lossy().contains("shared/terrains"));
+        if on_shared && !have_shared {
+            continue;
+        }
+        let dem = lavascape::campaign::run::load_terrain(&scene)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        lavascape::campaign::run::preflight(&scene, &dem)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        if path.ends_with("fuji_heightmap.toml") {
+            // The scene's vertical scale gives the real summit; its cell size the 48 km square.
+            let (_, hi) = dem.min_max().expect("data");
+            assert!((hi - 3776.0).abs() < 0.01, "Fuji's summit at {hi} m");
+            assert_eq!(dem.transform.cell_width, 120.0);
+        }
+        checked.push(
+            path.file_name()
+                .expect("name")
+                .to_string_lossy()
+                .to_string(),
+        );
+    }
+    let expected = if have_shared { scenes.len() } else { 1 };
+    assert!(
+        checked.len() >= expected && checked.contains(&"paper_fig4.toml".to_string()),
+        "checked {checked:?} of {} scenes",
+        scenes.len()
+    );
+}

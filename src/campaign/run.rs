@@ -11,9 +11,9 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::campaign::checkpoint::InProgress;
-use crate::campaign::scene::{CellSizeSpec, DtSpec, EruptionSpec, RateSpec, Scene, Split};
+use crate::campaign::scene::{DtSpec, EruptionSpec, RateSpec, Scene, Split};
 use crate::campaign::units::Units;
-use crate::dem::{self, ReadOptions};
+use crate::dem;
 use crate::error::{Error, Result};
 use crate::particles::ModelParams;
 use crate::particles::ground::GroundModel;
@@ -134,15 +134,10 @@ pub fn load_terrain_logged(scene: &Scene, log_warnings: bool) -> Result<Heightfi
     let t = &scene.terrain;
     if let Some(rel) = &t.dem {
         let path = scene.base_dir.join(rel);
-        let opts = ReadOptions {
-            cell_size: t.cell_size.map(CellSizeSpec::cell_size),
-            epsg: t.epsg,
-            ..Default::default()
-        };
-        let loaded = dem::read_dem(&path, &opts)?;
+        let loaded = dem::read_dem(&path, &t.read_options())?;
         if log_warnings {
             for w in &loaded.warnings {
-                tracing::warn!("{}: {w}", path.display());
+                tracing::warn!("{}: {}", path.display(), w.with_scene_keys());
             }
         }
         return Ok(loaded.dem);

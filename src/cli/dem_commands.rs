@@ -77,7 +77,7 @@ impl ReadArgs {
 pub fn load(path: &Path, read: &ReadArgs) -> Result<LoadedDem> {
     let loaded = dem::read_dem(path, &read.options())?;
     for w in &loaded.warnings {
-        tracing::warn!("{}: {w}", path.display());
+        tracing::warn!("{}: {}", path.display(), w.with_flags());
     }
     Ok(loaded)
 }
@@ -119,7 +119,7 @@ pub fn info(path: &Path, json: bool, read: &ReadArgs) -> Result<()> {
         max: mm.map(|m| m.1),
         mean: d.mean(),
         format: format!("{:?}", loaded.format),
-        warnings: loaded.warnings.clone(),
+        warnings: loaded.warnings.iter().map(|w| w.with_flags()).collect(),
     };
     if json {
         println!("{}", serde_json::to_string_pretty(&info)?);

@@ -103,8 +103,17 @@ pub fn run(
                 e.wall_s
             );
         }
+        let eruptions = match report.eruptions.len() {
+            1 => "eruption_1/".to_string(),
+            k => format!("eruption_1/ .. eruption_{k}/"),
+        };
+        let animation = match scene.output.views.first() {
+            Some(v) if scene.output.animation => format!(", animation_{}.gif", v.name()),
+            _ => String::new(),
+        };
         println!(
-            "wrote {}/{{report.json, dem_final.tif, thickness.tif, eruption_K/}}",
+            "wrote {}/: report.json, dem_final.tif (the terrain with the new lava), thickness.tif, \
+             deposits.png, maps/, particles_final.ply, terrain_final.ply{animation}, {eruptions}",
             dir.display()
         );
     }

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::dem::{ReadOptions, WriteReport, atomic, check_size};
+use crate::dem::{ReadOptions, ReadWarning, Remedy, WriteReport, atomic, check_size};
 use crate::error::{Error, Result};
 use crate::terrain::Heightfield;
 use crate::terrain::georef::{Crs, GeoTransform};
@@ -28,7 +28,7 @@ pub fn prj_path(path: &Path) -> PathBuf {
 }
 
 /// Reads an ESRI ASCII grid and the `.prj` beside it.
-pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<String>)> {
+pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<ReadWarning>)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     parse(path, &bytes, opts, true)
 }
@@ -40,7 +40,7 @@ pub fn parse(
     bytes: &[u8],
     opts: &ReadOptions,
     sidecars: bool,
-) -> Result<(Heightfield, Vec<String>)> {
+) -> Result<(Heightfield, Vec<ReadWarning>)> {
     let text = std::str::from_utf8(bytes)
         .map_err(|_| Error::format(path, "the file is not text (not an ASCII grid)"))?;
     let mut h = Header::default();
@@ -157,19 +157,26 @@ pub fn parse(
         let wkt = std::fs::read_to_string(&prj).map_err(|e| Error::io(&prj, e))?;
         let crs = Crs::from_wkt(&wkt);
         if crs.epsg.is_none() {
-            warnings.push(format!(
+            warnings.push(ReadWarning::note(format!(
                 "{}: no EPSG code recognised in the WKT; it is kept verbatim",
                 prj.display()
-            ));
+            )));
         }
         crs
     } else {
         if opts.epsg.is_none() {
-            warnings
-                .push("no .prj beside the grid: CRS unknown; give --epsg to set one".to_string());
+            warnings.push(ReadWarning::settled_by(
+                "no .prj beside the grid: CRS unknown",
+                Remedy::Crs,
+            ));
         }
         Crs::default()
     };
+    if opts.cell_size.is_some() || opts.origin.is_some() {
+        warnings.push(ReadWarning::note(
+            "the header gives the cell size and corner: the cell size and origin given are ignored",
+        ));
+    }
     let t = GeoTransform::new(x0, y0, dx, dy).map_err(|e| Error::format(path, e.to_string()))?;
     let dem = Heightfield::new(nrows as usize, ncols as usize, z, t, crs, h.nodata)
         .map_err(|e| Error::format(path, e.to_string()))?;

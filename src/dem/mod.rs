@@ -69,8 +69,92 @@ impl std::fmt::Display for CellSize {
 pub struct LoadedDem {
     pub dem: Heightfield,
     /// Things the file lacked or lavascape ignored, one sentence each.
-    pub warnings: Vec<String>,
+    pub warnings: Vec<ReadWarning>,
     pub format: DemFormat,
+}
+
+/// One thing a reader had to assume or ignore, and which [`ReadOptions`] field would
+/// settle it: the caller names that option its own way (a command-line flag, a scene key).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReadWarning {
+    /// What was assumed or ignored, one sentence without the remedy.
+    pub text: String,
+    pub remedy: Option<Remedy>,
+}
+
+/// The [`ReadOptions`] that settle a [`ReadWarning`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Remedy {
+    /// `epsg`.
+    Crs,
+    /// `cell_size` and `origin`.
+    Georeferencing,
+    /// `z_scale` and `z_offset`.
+    VerticalScale,
+}
+
+impl Remedy {
+    /// The command-line flags of [`ReadOptions`] (`info`, `convert`, `remove-flow`).
+    pub fn flags(self) -> &'static str {
+        match self {
+            Remedy::Crs => "--epsg",
+            Remedy::Georeferencing => "--cell-size and --origin",
+            Remedy::VerticalScale => "--z-scale and --z-offset",
+        }
+    }
+
+    /// The scene keys of [`ReadOptions`] (a scene's `[terrain]` table).
+    pub fn scene_keys(self) -> &'static str {
+        match self {
+            Remedy::Crs => "epsg",
+            Remedy::Georeferencing => "cell_size and origin",
+            Remedy::VerticalScale => "z_scale and z_offset",
+        }
+    }
+}
+
+impl ReadWarning {
+    /// A warning with nothing to settle it.
+    pub fn note(text: impl Into<String>) -> Self {
+        ReadWarning {
+            text: text.into(),
+            remedy: None,
+        }
+    }
+
+    /// A warning the options named by `remedy` settle.
+    pub fn settled_by(text: impl Into<String>, remedy: Remedy) -> Self {
+        ReadWarning {
+            text: text.into(),
+            remedy: Some(remedy),
+        }
+    }
+
+    /// The warning with the command-line flags that settle it.
+    pub fn with_flags(&self) -> String {
+        match self.remedy {
+            Some(r) => format!("{}; give {} to set it", self.text, r.flags()),
+            None => self.text.clone(),
+        }
+    }
+
+    /// The warning with the scene's `[terrain]` keys that settle it.
+    pub fn with_scene_keys(&self) -> String {
+        match self.remedy {
+            Some(r) => format!(
+                "{}; set {} under [terrain] in the scene",
+                self.text,
+                r.scene_keys()
+            ),
+            None => self.text.clone(),
+        }
+    }
+}
+
+impl std::fmt::Display for ReadWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.text)
+    }
 }
 
 /// How a written file can be read back (for PNG, the vertical scale used).
@@ -89,6 +173,7 @@ pub fn read_dem(path: &Path, opts: &ReadOptions) -> Result<LoadedDem> {
         return Err(Error::format(path, "the file does not exist"));
     }
     let format = DemFormat::detect(path)?;
+    check_options_fit(path, format, opts)?;
     let (mut dem, warnings) = match format {
         DemFormat::GeoTiff => geotiff::read(path, opts)?,
         DemFormat::AsciiGrid => ascii_grid::read(path, opts)?,
@@ -104,6 +189,19 @@ pub fn read_dem(path: &Path, opts: &ReadOptions) -> Result<LoadedDem> {
     })
 }
 
+/// A vertical scale is a PNG heightmap's: every other format stores metres.
+fn check_options_fit(path: &Path, format: DemFormat, opts: &ReadOptions) -> Result<()> {
+    if format != DemFormat::Png && (opts.z_scale.is_some() || opts.z_offset.is_some()) {
+        return Err(Error::format(
+            path,
+            format!(
+                "a vertical scale (z scale, z offset) applies to PNG heightmaps only; {format} holds heights in metres: drop the scale and offset"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Reads a DEM from bytes already in memory, without sidecar files (`.prj`, world file,
 /// `.png.json`); `label` names it in messages. The fuzz targets use this.
 pub fn read_dem_bytes(
@@ -117,6 +215,7 @@ pub fn read_dem_bytes(
         DemFormat::AsciiGrid => ascii_grid::parse(label, bytes, opts, false)?,
         DemFormat::Png => png::decode(label, bytes, opts, false)?,
     };
+    check_options_fit(label, format, opts)?;
     Ok(LoadedDem {
         dem,
         warnings,

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 use image::{DynamicImage, ImageBuffer, Luma};
 
-use crate::dem::{CellSize, ReadOptions, WriteReport, atomic, check_size};
+use crate::dem::{CellSize, ReadOptions, ReadWarning, Remedy, WriteReport, atomic, check_size};
 use crate::error::{Error, Result};
 use crate::terrain::Heightfield;
 use crate::terrain::georef::{Crs, GeoTransform};
@@ -68,7 +68,7 @@ fn read_world_file(path: &Path) -> Result<GeoTransform> {
 }
 
 /// Reads a grayscale PNG heightmap and its sidecars.
-pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<String>)> {
+pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<ReadWarning>)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     decode(path, &bytes, opts, true)
 }
@@ -80,7 +80,7 @@ pub fn decode(
     bytes: &[u8],
     opts: &ReadOptions,
     sidecars: bool,
-) -> Result<(Heightfield, Vec<String>)> {
+) -> Result<(Heightfield, Vec<ReadWarning>)> {
     let reader =
         || image::ImageReader::with_format(std::io::Cursor::new(bytes), image::ImageFormat::Png);
     let (w, h) = reader()
@@ -132,8 +132,11 @@ pub fn decode(
         )));
     }
     if opts.z_scale.is_none() && sidecar.is_none() {
-        warnings.push(format!(
-            "PNG heights have no vertical scale: using grey level x {z_scale} + {z_offset} m; give --z-scale and --z-offset"
+        warnings.push(ReadWarning::settled_by(
+            format!(
+                "PNG heights have no vertical scale: using grey level x {z_scale} + {z_offset} m"
+            ),
+            Remedy::VerticalScale,
         ));
     }
     let nodata_level = sidecar.as_ref().and_then(|s| s.nodata_level);
@@ -153,8 +156,11 @@ pub fn decode(
             let cell = opts.cell_size.unwrap_or(CellSize::square(1.0));
             let (x0, y0) = opts.origin.unwrap_or((0.0, 0.0));
             if opts.cell_size.is_none() {
-                warnings.push(format!(
-                    "no world file (.pgw): using cell size {cell} m and lower-left corner ({x0}, {y0}); give --cell-size to set it"
+                warnings.push(ReadWarning::settled_by(
+                    format!(
+                        "no world file (.pgw): using cell size {cell} m and lower-left corner ({x0}, {y0})"
+                    ),
+                    Remedy::Georeferencing,
                 ));
             }
             GeoTransform::new(x0, y0 + h as f64 * cell.height, cell.width, cell.height)?
@@ -164,7 +170,7 @@ pub fn decode(
         Some(e) => Crs::from_epsg(e),
         None => {
             if opts.epsg.is_none() {
-                warnings.push("no CRS; give --epsg to set one".to_string());
+                warnings.push(ReadWarning::settled_by("no CRS", Remedy::Crs));
             }
             Crs::default()
         }

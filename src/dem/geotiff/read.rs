@@ -8,7 +8,7 @@ use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 use tiff::{ColorType, TiffError};
 
-use crate::dem::{CellSize, ReadOptions, check_size};
+use crate::dem::{CellSize, ReadOptions, ReadWarning, Remedy, check_size};
 use crate::error::{Error, Result};
 use crate::terrain::Heightfield;
 use crate::terrain::georef::{Crs, GeoKeys, GeoTransform};
@@ -41,7 +41,7 @@ fn compression_name(code: u16) -> &'static str {
 }
 
 /// Reads a single-band GeoTIFF DEM.
-pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<String>)> {
+pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<ReadWarning>)> {
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
     read_from(path, BufReader::new(file), opts)
 }
@@ -51,7 +51,7 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
     path: &Path,
     reader: R,
     opts: &ReadOptions,
-) -> Result<(Heightfield, Vec<String>)> {
+) -> Result<(Heightfield, Vec<ReadWarning>)> {
     let mut dec = Decoder::new(reader).map_err(|e| tiff_err(path, e))?;
     let mut warnings = Vec::new();
 
@@ -91,9 +91,9 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
         .find_tag_unsigned(Tag::PhotometricInterpretation)
         .map_err(|e| tiff_err(path, e))?;
     if photometric == Some(0) {
-        warnings.push(
-            "photometric interpretation is MINISWHITE; the stored values are used as heights unchanged (as GDAL does)".to_string(),
-        );
+        warnings.push(ReadWarning::note(
+            "photometric interpretation is MINISWHITE; the stored values are used as heights unchanged (as GDAL does)",
+        ));
     }
     let (cols, rows) = dec.dimensions().map_err(|e| tiff_err(path, e))?;
     check_size(path, cols as u64, rows as u64, opts)?;
@@ -151,14 +151,25 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
     let geokeys = read_geokeys(&mut dec, path)?;
     let pixel_is_point = geokeys.as_ref().is_some_and(GeoKeys::is_pixel_is_point);
     let transform = match read_transform(&mut dec, path, pixel_is_point)? {
-        Some(t) => t,
+        Some(t) => {
+            if opts.cell_size.is_some() || opts.origin.is_some() {
+                warnings.push(ReadWarning::note(
+                    "the file is georeferenced: the cell size and origin given are ignored",
+                ));
+            }
+            t
+        }
         None => {
             let cell = opts.cell_size.unwrap_or(CellSize::square(1.0));
             let (x0, y0) = opts.origin.unwrap_or((0.0, 0.0));
-            warnings.push(format!(
-                "no georeferencing tags: using cell size {cell} and lower-left corner ({x0}, {y0}){}",
-                if opts.cell_size.is_none() { "; give --cell-size to set it" } else { "" }
-            ));
+            let text = format!(
+                "no georeferencing tags: using cell size {cell} and lower-left corner ({x0}, {y0})"
+            );
+            warnings.push(if opts.cell_size.is_none() || opts.origin.is_none() {
+                ReadWarning::settled_by(text, Remedy::Georeferencing)
+            } else {
+                ReadWarning::note(text)
+            });
             GeoTransform::new(x0, y0 + rows as f64 * cell.height, cell.width, cell.height)
                 .map_err(|e| Error::format(path, e.to_string()))?
         }
@@ -167,7 +178,7 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
         Some(k) => Crs::from_geokeys(k),
         None => {
             if opts.epsg.is_none() {
-                warnings.push("no CRS (no GeoKeys); give --epsg to set one".to_string());
+                warnings.push(ReadWarning::settled_by("no CRS (no GeoKeys)", Remedy::Crs));
             }
             Crs::default()
         }

@@ -4,6 +4,9 @@
 //! [terrain]
 //! dem = "../terrains/paper_cone.tif"      # relative to the scene file; or
 //! # synthetic = "paper-cone" | "plane" | "incline", with size, cell, slope, elevation
+//! # For a file without georeferencing or vertical scale (a heightmap PNG, a plain TIFF):
+//! # cell_size = 90.0 (or [w, h]), origin = [x, y] (lower-left corner), epsg = 32610,
+//! # z_scale = 0.0577, z_offset = -7.8 (PNG: metres = grey level x z_scale + z_offset)
 //! [model]
 //! preset = "paper"                        # or "paper-fig6", "basalt"
 //! spacing_m = 1.0                         # particle spacing c in metres (default: DEM cell)
@@ -36,6 +39,9 @@ use serde::Deserialize;
 use crate::error::{Error, Result};
 use crate::particles::{ModelParams, PairKernel, SolidParams, TimeStep};
 
+mod terrain;
+pub use terrain::{CellSizeSpec, TerrainSpec};
+
 /// A parsed scene.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -60,43 +66,6 @@ pub struct Scene {
     /// The scene file's text (its digest ties checkpoints to it).
     #[serde(skip)]
     pub source: String,
-}
-
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TerrainSpec {
-    pub dem: Option<PathBuf>,
-    pub synthetic: Option<String>,
-    pub size: Option<usize>,
-    pub cell: Option<f64>,
-    pub slope: Option<f64>,
-    pub elevation: Option<f64>,
-    /// For a DEM without georeferencing: metres per cell, or `[width, height]`.
-    pub cell_size: Option<CellSizeSpec>,
-    pub epsg: Option<u32>,
-}
-
-/// `cell_size = 30.0` or `cell_size = [24.2, 30.9]` (east-west, north-south).
-#[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(
-    untagged,
-    expecting = "[terrain] cell_size: a cell size in metres (30.0) or [width, height] ([24.2, 30.8])"
-)]
-pub enum CellSizeSpec {
-    Square(f64),
-    Rect([f64; 2]),
-}
-
-impl CellSizeSpec {
-    pub fn cell_size(self) -> crate::dem::CellSize {
-        match self {
-            CellSizeSpec::Square(c) => crate::dem::CellSize::square(c),
-            CellSizeSpec::Rect([w, h]) => crate::dem::CellSize {
-                width: w,
-                height: h,
-            },
-        }
-    }
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -465,12 +434,7 @@ impl Scene {
                 "[output] frames need at least one view in views",
             ));
         }
-        if self.terrain.dem.is_some() == self.terrain.synthetic.is_some() {
-            return Err(Error::invalid(
-                "[terrain] needs exactly one of dem = \"path\" or synthetic = \"kind\"",
-            ));
-        }
-        Ok(())
+        self.terrain.validate()
     }
 
     /// The model parameters: the preset with the scene's overrides, checked.
