@@ -326,6 +326,15 @@ fn corpus() -> Vec<(Case, &'static str, Vec<u8>)> {
         ),
         (
             Case {
+                name: "resume: no checkpoint in the folder",
+                args: &["run", "{IN}", "--out", "{OUT_DIR}", "--resume"],
+                error: "nothing to resume: no checkpoint.bin here",
+            },
+            "toml",
+            scene(ERUPTION),
+        ),
+        (
+            Case {
                 name: "checkpoint: not a checkpoint",
                 args: &["run", "{SCENE}", "--out", "{OUT_DIR}", "--resume"],
                 error: "not a lavascape checkpoint",

@@ -409,3 +409,22 @@ fn every_example_scene_loads_and_passes_preflight() {
         scenes.len()
     );
 }
+
+/// `--resume` of a folder that holds no checkpoint says so and creates nothing.
+#[test]
+fn resuming_without_a_checkpoint_is_refused_and_creates_nothing() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("never_ran");
+    let o = lavascape(&[
+        "run",
+        PAPER_SCENE,
+        "--quick",
+        "--resume",
+        "--out",
+        out.to_str().expect("utf8"),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("nothing to resume"), "{err}");
+    assert!(!out.exists(), "the folder was created");
+}

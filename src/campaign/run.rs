@@ -481,8 +481,9 @@ fn report(sim: &Simulation, emitter: &Emitter, units: &Units, wall_s: f64) -> Er
 }
 
 /// The output folder: `--out`, else the scene's `[output] dir` (relative to the scene),
-/// else `out/`. Created when missing; an existing file there is an error.
-pub fn output_dir(scene: &Scene, out: Option<&Path>) -> Result<PathBuf> {
+/// else `out/`. Created when missing; an existing file there is an error, and so is a
+/// `resume` of a folder without a checkpoint (nothing is created then).
+pub fn output_dir(scene: &Scene, out: Option<&Path>, resume: bool) -> Result<PathBuf> {
     let dir = match (out, &scene.output.dir) {
         (Some(o), _) => o.to_path_buf(),
         (None, Some(d)) => scene.base_dir.join(d),
@@ -492,6 +493,12 @@ pub fn output_dir(scene: &Scene, out: Option<&Path>) -> Result<PathBuf> {
         return Err(Error::format(
             &dir,
             "the output folder is a file; choose another --out",
+        ));
+    }
+    if resume && !dir.join("checkpoint.bin").is_file() {
+        return Err(Error::format(
+            &dir,
+            "nothing to resume: no checkpoint.bin here (a run saves one after every eruption, every [output] checkpoint_every steps and on Ctrl-C); run without --resume to start, or give the --out of the run to resume",
         ));
     }
     std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;

@@ -59,8 +59,11 @@ pub fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
     } else {
         a.path.clone()
     };
+    // A checkpoint between eruptions holds no particles: the lava is in its terrain.
+    let mut between_eruptions = false;
     let (mut terrain, mut pos, mut temp, mut spacing, mut t_max) = if ckpt.is_file() {
         let c = Checkpoint::load(&ckpt)?;
+        between_eruptions = c.in_progress.is_none();
         let (pos, temp) = match &c.in_progress {
             Some(p) => {
                 let (x0, y0, _, _) = c.dem.bounds();
@@ -129,6 +132,12 @@ pub fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
             pos.len(),
             a.view.name()
         );
+        if between_eruptions && a.particles.is_none() {
+            println!(
+                "the saved state is between eruptions: its lava is part of the terrain drawn \
+                 (an eruption's last particles are in its eruption_K/particles.ply, for --particles)"
+            );
+        }
     }
     Ok(())
 }

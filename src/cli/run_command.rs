@@ -46,7 +46,7 @@ pub fn run(
             from(overrides.dt.is_some())
         );
     }
-    let dir = output_dir(&scene, out.map(PathBuf::as_path))?;
+    let dir = output_dir(&scene, out.map(PathBuf::as_path), resume)?;
     if !quiet
         && let (Some(from), Some(to)) = (scene.model.similar_to_spacing_m, scene.model.spacing_m)
     {
