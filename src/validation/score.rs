@@ -107,6 +107,9 @@ pub fn score_cells(
     }
     let same = same_grid(sim, real);
     let (mut tp, mut fp, mut fnn, mut tn) = (0u64, 0u64, 0u64, 0u64);
+    // Real cells whose centre lies on the simulated raster: none means the two do not
+    // overlap at all (another place, or another CRS), which no score describes.
+    let mut covered = 0u64;
     let mut cells = vec![Agreement::Unknown; real.rows() * real.cols()];
     for row in 0..real.rows() {
         for col in 0..real.cols() {
@@ -122,6 +125,7 @@ pub fn score_cells(
                 let (c, rr) = (gc.round(), gr.round());
                 if c >= 0.0 && rr >= 0.0 && (c as usize) < sim.cols() && (rr as usize) < sim.rows()
                 {
+                    covered += 1;
                     sim.get(c as usize, rr as usize)
                 } else {
                     None
@@ -148,6 +152,17 @@ pub fn score_cells(
                 }
             };
         }
+    }
+    if !same && covered == 0 && tp + fp + fnn + tn > 0 {
+        let b = |h: &Heightfield| {
+            let (x0, y0, x1, y1) = h.bounds();
+            format!("x {x0:.1}..{x1:.1}, y {y0:.1}..{y1:.1}")
+        };
+        return Err(Error::invalid(format!(
+            "the rasters do not overlap: the simulated one covers {}, the mapped one {}; score a run on the mapped flow's terrain, in the same CRS",
+            b(sim),
+            b(real)
+        )));
     }
     let cell = real.transform.cell_width.abs() * real.transform.cell_height.abs();
     let score = Score {
@@ -336,6 +351,18 @@ mod tests {
         assert_eq!(count(AGREEMENT_COLOURS[0]), 240);
         assert_eq!(count(AGREEMENT_COLOURS[1]), 120);
         assert_eq!(count(AGREEMENT_COLOURS[2]), 120);
+    }
+
+    #[test]
+    fn rasters_that_do_not_overlap_are_refused() {
+        let real = raster(4, 4, 0.0, 4.0, 1.0, |x, _| x < 2.0);
+        let far = raster(4, 4, 1000.0, 4.0, 1.0, |_, _| true);
+        let e = score(&far, &real, &ScoreOptions::default()).expect_err("refused");
+        assert!(e.to_string().contains("do not overlap"), "{e}");
+        // One real cell's centre on the simulated raster is enough to compare.
+        let edge = raster(4, 4, 3.0, 4.0, 1.0, |_, _| true);
+        let s = score(&edge, &real, &ScoreOptions::default()).expect("overlaps");
+        assert_eq!((s.true_positive, s.false_positive), (0, 4));
     }
 
     #[test]
