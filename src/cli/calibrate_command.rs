@@ -14,6 +14,7 @@ use crate::cli::run_command::QUICK_MODEL_TIME;
 
 #[derive(Args, Debug)]
 pub struct CalibrateArgs {
+    /// The scene to calibrate (TOML); the best parameters are written as DIR/best.toml.
     scene: PathBuf,
     /// The mapped flow (0/1 mask or thickness raster).
     #[arg(long)]

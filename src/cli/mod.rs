@@ -32,6 +32,7 @@ pub struct Cli {
 enum Command {
     /// Describe a DEM: size, cell size, origin, CRS, nodata, elevation range.
     Info {
+        /// The DEM file (.tif, .asc or .png).
         dem: PathBuf,
         /// Machine-readable output.
         #[arg(long)]
@@ -41,13 +42,16 @@ enum Command {
     },
     /// Convert a DEM between GeoTIFF (.tif), ESRI ASCII grid (.asc) and 16-bit PNG (.png).
     Convert {
+        /// The DEM to read (.tif, .asc or .png).
         input: PathBuf,
+        /// The file to write; its extension picks the format. Never the input.
         output: PathBuf,
         #[command(flatten)]
         read: dem_commands::ReadArgs,
     },
     /// Run a scene's eruptions and write DIR/report.json.
     Run {
+        /// The scene file (TOML; its keys: src/campaign/scene/, examples/*.toml).
         scene: PathBuf,
         /// Output folder (default: the scene's [output] dir, else out/).
         #[arg(long)]
@@ -99,6 +103,7 @@ enum Command {
     Terrain {
         #[arg(value_enum)]
         kind: dem_commands::TerrainKind,
+        /// The file to write (.tif, .asc or .png).
         output: PathBuf,
         #[command(flatten)]
         opts: dem_commands::TerrainArgs,

@@ -14,6 +14,7 @@ use crate::cli::run_command::QUICK_MODEL_TIME;
 
 #[derive(Args, Debug)]
 pub struct TradeoffArgs {
+    /// The scene to run at each setting (TOML).
     scene: PathBuf,
     /// Output folder (runs/, tradeoff.csv, tradeoff.png).
     #[arg(long)]
