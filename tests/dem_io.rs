@@ -362,3 +362,28 @@ fn png_and_ascii_outputs_round_trip_through_lavascape() {
     assert_eq!(a.values(), orig.values(), "ASCII keeps every f32 exactly");
     assert_eq!(a.crs.epsg, Some(32604), "from the .prj lavascape wrote");
 }
+
+/// A cell size or corner given for a file that carries its own georeferencing (GeoTIFF
+/// tags, an ASCII header, a PNG's world file) is ignored, and the reader says so.
+#[test]
+fn a_files_own_georeferencing_wins_over_a_given_cell_size() {
+    let Some(t) = terrains() else { return };
+    let given = ReadOptions {
+        cell_size: Some(lavascape::dem::CellSize::square(5.0)),
+        origin: Some((0.0, 0.0)),
+        ..Default::default()
+    };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let tif = t.join("st-helens-dome/msh_2.tif");
+    let png = dir.path().join("msh.png");
+    lavascape::dem::write_dem(&read_dem(&tif, &Default::default()).expect("tif").dem, &png)
+        .expect("png with a world file");
+    for p in [tif, t.join("kilauea/topo.asc"), png] {
+        let plain = read_dem(&p, &Default::default()).expect("loads");
+        let d = read_dem(&p, &given).expect("loads");
+        assert_eq!(d.dem.transform, plain.dem.transform, "{}", p.display());
+        let ignored = d.warnings.iter().filter(|w| w.text.contains("ignored"));
+        assert_eq!(ignored.count(), 1, "{}: {:?}", p.display(), d.warnings);
+        assert!(plain.warnings.iter().all(|w| !w.text.contains("ignored")));
+    }
+}

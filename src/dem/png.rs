@@ -151,11 +151,19 @@ pub fn decode(
         })
         .collect();
     let transform = match world_file(path).filter(|_| sidecars) {
-        Some(wf) if opts.cell_size.is_none() => read_world_file(&wf)?,
-        _ => {
+        Some(wf) => {
+            if opts.cell_size.is_some() || opts.origin.is_some() {
+                warnings.push(ReadWarning::note(format!(
+                    "{} georeferences the image: the cell size and origin given are ignored",
+                    wf.display()
+                )));
+            }
+            read_world_file(&wf)?
+        }
+        None => {
             let cell = opts.cell_size.unwrap_or(CellSize::square(1.0));
             let (x0, y0) = opts.origin.unwrap_or((0.0, 0.0));
-            if opts.cell_size.is_none() {
+            if opts.cell_size.is_none() || opts.origin.is_none() {
                 warnings.push(ReadWarning::settled_by(
                     format!(
                         "no world file (.pgw): using cell size {cell} m and lower-left corner ({x0}, {y0})"

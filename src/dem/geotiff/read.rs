@@ -162,14 +162,14 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
         None => {
             let cell = opts.cell_size.unwrap_or(CellSize::square(1.0));
             let (x0, y0) = opts.origin.unwrap_or((0.0, 0.0));
-            let text = format!(
-                "no georeferencing tags: using cell size {cell} and lower-left corner ({x0}, {y0})"
-            );
-            warnings.push(if opts.cell_size.is_none() || opts.origin.is_none() {
-                ReadWarning::settled_by(text, Remedy::Georeferencing)
-            } else {
-                ReadWarning::note(text)
-            });
+            if opts.cell_size.is_none() || opts.origin.is_none() {
+                warnings.push(ReadWarning::settled_by(
+                    format!(
+                        "no georeferencing tags: using cell size {cell} and lower-left corner ({x0}, {y0})"
+                    ),
+                    Remedy::Georeferencing,
+                ));
+            }
             GeoTransform::new(x0, y0 + rows as f64 * cell.height, cell.width, cell.height)
                 .map_err(|e| Error::format(path, e.to_string()))?
         }
