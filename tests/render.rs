@@ -230,4 +230,61 @@ fn the_render_command_draws_a_saved_run() {
         0,
         "the finished run's checkpoint holds the terrain only"
     );
+    // --dem with the reader's flags: the final terrain as a PNG without its sidecar, given
+    // the scale and offset the sidecar held, draws as the GeoTIFF does; without them its
+    // grey levels are heights and the picture differs.
+    let tif = out.join("dem_final.tif");
+    let png = dir.path().join("dem.png");
+    let o = common::lavascape(&[
+        "convert",
+        tif.to_str().expect("u"),
+        png.to_str().expect("u"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let side: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("dem.png.json")).expect("sidecar"),
+    )
+    .expect("json");
+    std::fs::remove_file(dir.path().join("dem.png.json")).expect("rm sidecar");
+    let draw = |dem: &std::path::Path, extra: &[&str], name: &str| -> image::RgbImage {
+        let path = dir.path().join(name);
+        let o = common::lavascape(
+            &[
+                &args[..],
+                &[
+                    "--dem",
+                    dem.to_str().expect("u"),
+                    "--out",
+                    path.to_str().expect("u"),
+                ],
+                extra,
+            ]
+            .concat(),
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        image::open(&path).expect("png").to_rgb8()
+    };
+    let (scale, offset) = (side["z_scale"].to_string(), side["z_offset"].to_string());
+    let from_tif = draw(&tif, &[], "tif.png");
+    let scaled = draw(
+        &png,
+        &["--z-scale", &scale, "--z-offset", &offset],
+        "scaled.png",
+    );
+    let raw = draw(&png, &[], "raw.png");
+    let differing = |a: &image::RgbImage, b: &image::RgbImage| {
+        a.pixels()
+            .zip(b.pixels())
+            .filter(|(p, q)| p.0.iter().zip(q.0).any(|(x, y)| x.abs_diff(y) > 8))
+            .count()
+    };
+    let n = (640 * 360) as usize;
+    assert!(
+        differing(&from_tif, &scaled) < n / 100,
+        "the scaled PNG draws as the GeoTIFF"
+    );
+    assert!(
+        differing(&from_tif, &raw) > n / 10,
+        "the unscaled PNG does not"
+    );
 }

@@ -19,9 +19,12 @@ pub struct RenderArgs {
     /// Particles to draw instead of the checkpoint's (a lavascape PLY).
     #[arg(long)]
     particles: Option<PathBuf>,
-    /// The terrain to draw instead of the saved one (any DEM lavascape reads).
+    /// The terrain to draw instead of the saved one (any DEM lavascape reads; the reader's
+    /// flags below tell it what the file does not say, e.g. a PNG's --z-scale).
     #[arg(long)]
     dem: Option<PathBuf>,
+    #[command(flatten)]
+    read: crate::cli::dem_commands::ReadArgs,
     /// Bird's-eye camera position "X,Y,Z" (map coordinates, metres).
     #[arg(long, value_parser = parse_xyz, requires = "target")]
     eye: Option<[f64; 3]>,
@@ -100,7 +103,7 @@ pub fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
         t_max = cloud.t_max;
     }
     if let Some(d) = &a.dem {
-        terrain = dem::read_dem(d, &ReadOptions::default())?.dem;
+        terrain = crate::cli::dem_commands::load(d, &a.read)?.dem;
     }
     let bird = match (a.eye, a.target) {
         (Some(eye), Some(target)) => Some(render::BirdCamera {
