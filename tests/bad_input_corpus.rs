@@ -245,6 +245,15 @@ fn corpus() -> Vec<(Case, &'static str, Vec<u8>)> {
         ),
         (
             Case {
+                name: "convert: --epsg that is no EPSG code",
+                args: &["convert", "{IN}", "{OUT}", "--epsg", "999999"],
+                error: "EPSG:999999 is not an EPSG code",
+            },
+            "tif",
+            t.clone(),
+        ),
+        (
+            Case {
                 name: "scene: a PNG's vertical scale on a synthetic terrain",
                 args: &["run", "{IN}", "--out", "{OUT_DIR}"],
                 error: "[terrain] z_scale describes a DEM file",

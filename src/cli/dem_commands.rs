@@ -159,6 +159,9 @@ pub fn convert(input: &Path, output: &Path, read: &ReadArgs, quiet: bool) -> Res
     dem::DemFormat::from_extension(output)?;
     let loaded = load(input, read)?;
     let report = dem::write_dem(&loaded.dem, output)?;
+    for w in &report.warnings {
+        tracing::warn!("{w}");
+    }
     if !quiet {
         let files: Vec<String> = report
             .files

@@ -233,13 +233,23 @@ pub fn write(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
         Ok(())
     })?;
     let mut files = vec![path.to_path_buf()];
-    if let Some(wkt) = dem.crs.wkt_for_output() {
-        let prj = prj_path(path);
-        atomic::write_bytes_atomic(&prj, wkt.as_bytes())?;
-        files.push(prj);
+    let mut warnings = Vec::new();
+    let prj = prj_path(path);
+    match (dem.crs.wkt_for_output(), dem.crs.epsg) {
+        (Some(wkt), _) => {
+            atomic::write_bytes_atomic(&prj, wkt.as_bytes())?;
+            files.push(prj);
+        }
+        (None, Some(epsg)) => warnings.push(format!(
+            "no {} written: lavascape has no WKT for EPSG:{epsg} (it knows WGS 84, NAD83 and their UTM zones); `gdalsrsinfo -o wkt_esri --single-line EPSG:{epsg} > {}` writes one",
+            prj.display(),
+            prj.display()
+        )),
+        (None, None) => {}
     }
     Ok(WriteReport {
         files,
+        warnings,
         ..Default::default()
     })
 }
@@ -265,6 +275,27 @@ mod tests {
         assert_eq!(h.get(0, 1), Some(4.0));
         assert_eq!(h.get(1, 1), None);
         assert_eq!(h.nodata_value, Some(-1.0));
+    }
+
+    /// A CRS lavascape can describe gets a `.prj`; one it cannot is reported, not dropped
+    /// silently.
+    #[test]
+    fn the_prj_is_written_or_its_absence_reported() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let mut h = read_str("ncols 2\nnrows 1\nxllcorner 0\nyllcorner 0\ncellsize 1\n5 6\n")
+            .expect("valid");
+        h.crs = Crs::from_epsg(32610);
+        let utm = dir.path().join("utm.asc");
+        let r = write(&h, &utm).expect("write");
+        assert_eq!(r.files, vec![utm.clone(), prj_path(&utm)]);
+        assert!(r.warnings.is_empty(), "{:?}", r.warnings);
+        h.crs = Crs::from_epsg(2193);
+        let nz = dir.path().join("nz.asc");
+        let r = write(&h, &nz).expect("write");
+        assert_eq!(r.files, vec![nz.clone()]);
+        assert!(!prj_path(&nz).exists());
+        assert_eq!(r.warnings.len(), 1);
+        assert!(r.warnings[0].contains("EPSG:2193") && r.warnings[0].contains("gdalsrsinfo"));
     }
 
     #[test]

@@ -165,6 +165,9 @@ pub struct WriteReport {
     /// PNG only: height = grey level x z_scale + z_offset.
     pub z_scale: Option<f64>,
     pub z_offset: Option<f64>,
+    /// What the written files could not carry, one sentence each (e.g. a CRS without a
+    /// WKT form for an ASCII grid's `.prj`).
+    pub warnings: Vec<String>,
 }
 
 /// Reads a DEM of any supported format.
@@ -189,8 +192,21 @@ pub fn read_dem(path: &Path, opts: &ReadOptions) -> Result<LoadedDem> {
     })
 }
 
+/// Why `epsg` cannot be a CRS's EPSG code, if it cannot: a GeoTIFF stores the code in a
+/// 16-bit GeoKey, and EPSG's codes lie in 1024..=32766 (32767 is GeoTIFF's "user-defined").
+pub fn epsg_problem(epsg: u32) -> Option<String> {
+    (!(1024..=32766).contains(&epsg)).then(|| {
+        format!(
+            "EPSG:{epsg} is not an EPSG code (they run from 1024 to 32766; e.g. 32610 for UTM zone 10N, 4326 for WGS 84)"
+        )
+    })
+}
+
 /// A vertical scale is a PNG heightmap's: every other format stores metres.
 fn check_options_fit(path: &Path, format: DemFormat, opts: &ReadOptions) -> Result<()> {
+    if let Some(e) = opts.epsg.and_then(epsg_problem) {
+        return Err(Error::format(path, e));
+    }
     if format != DemFormat::Png && (opts.z_scale.is_some() || opts.z_offset.is_some()) {
         return Err(Error::format(
             path,

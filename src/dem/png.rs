@@ -246,7 +246,17 @@ pub fn write(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
     let json = serde_json::to_string_pretty(&side)
         .map_err(|e| Error::format(&side_path, e.to_string()))?;
     atomic::write_bytes_atomic(&side_path, json.as_bytes())?;
+    let lost_crs = dem.crs.epsg.is_none() && (dem.crs.wkt.is_some() || dem.crs.geokeys.is_some());
     Ok(WriteReport {
+        warnings: lost_crs
+            .then(|| {
+                format!(
+                    "{}: the CRS has no EPSG code and the sidecar keeps only one: the PNG carries no CRS (write a GeoTIFF to keep it)",
+                    side_path.display()
+                )
+            })
+            .into_iter()
+            .collect(),
         files: vec![path.to_path_buf(), pgw, side_path],
         z_scale: Some(z_scale),
         z_offset: Some(z_offset),

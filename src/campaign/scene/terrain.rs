@@ -85,6 +85,9 @@ impl TerrainSpec {
                 "[terrain] {key} describes a DEM file; a synthetic terrain takes size, cell, slope and elevation"
             )));
         }
+        if let Some(e) = self.epsg.and_then(crate::dem::epsg_problem) {
+            return Err(Error::invalid(format!("[terrain] epsg: {e}")));
+        }
         if let Some(c) = self.cell_size {
             let s = c.cell_size();
             if !(s.width.is_finite() && s.width > 0.0 && s.height.is_finite() && s.height > 0.0) {
