@@ -177,3 +177,43 @@ fn the_marcath_scene_runs_and_the_basalt_preset_runs_farther() {
         runouts[0]
     );
 }
+
+/// A mapped flow without georeferencing (the shared Marcath outline, a MATLAB TIFF) is
+/// placed by the reader's flags: against the project's georeferenced copy of the same
+/// outline it scores 1 once placed, and unplaced it is refused with the flags to use.
+#[test]
+fn an_unplaced_mask_is_placed_by_the_readers_flags() {
+    let Some(t) = common::terrains() else { return };
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let placed = root.join("terrains/marcath/lavafield.tif");
+    let raw = t.join("marcath/lavafield.tif");
+    let (p, r) = (placed.to_str().expect("u"), raw.to_str().expect("u"));
+    let o = lavascape(&["score", p, r]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("do not overlap") && err.contains("--cell-size and --origin"),
+        "{err}"
+    );
+    let info = lavascape::dem::read_dem(&placed, &Default::default()).expect("placed mask");
+    let (x0, y0, _, _) = info.dem.bounds();
+    let tr = info.dem.transform;
+    let o = lavascape(&[
+        "score",
+        p,
+        r,
+        "--cell-size",
+        &format!("{},{}", tr.cell_width, tr.cell_height),
+        "--origin",
+        &format!("{x0},{y0}"),
+        "--epsg",
+        "32611",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["jaccard"].as_f64(), Some(1.0), "{v}");
+    let lava = info.dem.values().iter().filter(|&&z| z > 0.0).count();
+    assert!(lava > 1000, "{lava} lava cells");
+    assert_eq!(v["true_positive"].as_u64(), Some(lava as u64));
+}

@@ -16,9 +16,12 @@ use crate::cli::run_command::QUICK_MODEL_TIME;
 pub struct CalibrateArgs {
     /// The scene to calibrate (TOML); the best parameters are written as DIR/best.toml.
     scene: PathBuf,
-    /// The mapped flow (0/1 mask or thickness raster).
+    /// The mapped flow (0/1 mask or thickness raster). The reader's flags (--cell-size,
+    /// --origin, --epsg, ...) apply to it, for a mask without georeferencing.
     #[arg(long)]
     real: PathBuf,
+    #[command(flatten)]
+    real_read: crate::cli::dem_commands::ReadArgs,
     /// Parameters to search, by the paper's symbols: e.g. b_v,b_d,k_ha or ground.b_v.
     #[arg(long, value_delimiter = ',', required = true)]
     params: Vec<String>,
@@ -41,7 +44,7 @@ pub struct CalibrateArgs {
 
 pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
     let scene = Scene::load(&a.scene)?;
-    let real = load(&a.real, &Default::default())?.dem;
+    let real = load(&a.real, &a.real_read)?.dem;
     if a.out.is_file() {
         anyhow::bail!(
             "{}: the output folder is a file; choose another --out",

@@ -82,6 +82,16 @@ pub fn load(path: &Path, read: &ReadArgs) -> Result<LoadedDem> {
     Ok(loaded)
 }
 
+/// Reads a DEM lavascape wrote (a run's raster) and logs its warnings without a remedy:
+/// no flag of the command applies to it.
+pub fn load_as_written(path: &Path) -> Result<LoadedDem> {
+    let loaded = dem::read_dem(path, &ReadOptions::default())?;
+    for w in &loaded.warnings {
+        tracing::warn!("{}: {w}", path.display());
+    }
+    Ok(loaded)
+}
+
 #[derive(serde::Serialize)]
 struct InfoJson {
     cols: usize,

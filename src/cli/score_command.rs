@@ -7,14 +7,18 @@ use anyhow::Result;
 use clap::Args;
 use lavascape::validation::{ScoreOptions, agreement_map, score_cells};
 
-use crate::cli::dem_commands::load;
+use crate::cli::dem_commands::{ReadArgs, load, load_as_written};
 
 #[derive(Args, Debug)]
 pub struct ScoreArgs {
     /// The simulated raster (e.g. a run's thickness.tif or eruption_K/footprint.tif).
     sim: PathBuf,
-    /// The mapped flow: a 0/1 mask (e.g. lavaflow_mask.asc) or a thickness raster.
+    /// The mapped flow: a 0/1 mask (e.g. lavaflow_mask.asc) or a thickness raster. The
+    /// reader's flags below (--cell-size, --origin, --epsg, ...) apply to it, for a mask
+    /// without georeferencing.
     real: PathBuf,
+    #[command(flatten)]
+    real_read: ReadArgs,
     /// A simulated cell is lava where its value exceeds this (metres for a thickness).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     sim_threshold: f64,
@@ -31,8 +35,13 @@ pub struct ScoreArgs {
 }
 
 pub fn run(a: &ScoreArgs) -> Result<()> {
-    let sim = load(&a.sim, &Default::default())?.dem;
-    let real = load(&a.real, &Default::default())?.dem;
+    let sim = load_as_written(&a.sim)?.dem;
+    let loaded = load(&a.real, &a.real_read)?;
+    let unplaced = loaded
+        .warnings
+        .iter()
+        .any(|w| w.remedy == Some(lavascape::dem::Remedy::Georeferencing));
+    let real = loaded.dem;
     let (s, cells) = score_cells(
         &sim,
         &real,
@@ -41,7 +50,14 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
             real_threshold: a.real_threshold,
         },
     )
-    .map_err(|e| anyhow::anyhow!("{} vs {}: {e}", a.sim.display(), a.real.display()))?;
+    .map_err(|e| {
+        let hint = if unplaced {
+            "; the mapped raster has no georeferencing: place it with --cell-size and --origin"
+        } else {
+            ""
+        };
+        anyhow::anyhow!("{} vs {}: {e}{hint}", a.sim.display(), a.real.display())
+    })?;
     if let Some(path) = &a.map {
         let img = agreement_map(&cells, real.cols(), 900);
         lavascape::campaign::outputs::write_png(path, &img)?;
