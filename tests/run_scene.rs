@@ -428,3 +428,29 @@ fn resuming_without_a_checkpoint_is_refused_and_creates_nothing() {
     assert!(err.contains("nothing to resume"), "{err}");
     assert!(!out.exists(), "the folder was created");
 }
+
+/// A folder that holds an earlier run of more eruptions: the run says which `eruption_K/`
+/// folders it leaves as they were, and deletes nothing.
+#[test]
+fn stale_eruption_folders_are_named_and_kept() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("run");
+    let stale = out.join("eruption_7");
+    std::fs::create_dir_all(&stale).expect("mkdir");
+    std::fs::write(stale.join("dem.tif"), b"earlier").expect("write");
+    let o = lavascape(&[
+        "run",
+        PAPER_SCENE,
+        "--quick",
+        "--out",
+        out.to_str().expect("utf8"),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("eruption_7/ is from an earlier run"), "{err}");
+    assert!(!err.contains("eruption_1/ is"), "{err}");
+    assert_eq!(
+        std::fs::read(stale.join("dem.tif")).expect("kept"),
+        b"earlier"
+    );
+}

@@ -24,6 +24,37 @@ fn interrupt_flag() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
     flag
 }
 
+/// An earlier run of more eruptions into the same folder left `eruption_K/` folders this
+/// run will not write: say so (they are the user's files; nothing is deleted).
+fn warn_of_stale_eruptions(dir: &Path, eruptions: usize) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    let mut stale: Vec<usize> = entries
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_dir())
+        .filter_map(|e| {
+            e.file_name()
+                .to_str()
+                .and_then(|n| n.strip_prefix("eruption_"))
+                .and_then(|k| k.parse::<usize>().ok())
+        })
+        .filter(|&k| k > eruptions)
+        .collect();
+    stale.sort_unstable();
+    if let (Some(first), Some(last)) = (stale.first(), stale.last()) {
+        let which = if first == last {
+            format!("eruption_{first}/ is")
+        } else {
+            format!("eruption_{first}/ .. eruption_{last}/ are")
+        };
+        tracing::warn!(
+            "{}: {which} from an earlier run of more eruptions; this scene has {eruptions} and leaves them as they are",
+            dir.display()
+        );
+    }
+}
+
 pub fn run(
     scene_path: &Path,
     out: Option<&PathBuf>,
@@ -47,6 +78,7 @@ pub fn run(
         );
     }
     let dir = output_dir(&scene, out.map(PathBuf::as_path), resume)?;
+    warn_of_stale_eruptions(&dir, scene.eruption.len());
     if !quiet
         && let (Some(from), Some(to)) = (scene.model.similar_to_spacing_m, scene.model.spacing_m)
     {
