@@ -344,6 +344,26 @@ fn corpus() -> Vec<(Case, &'static str, Vec<u8>)> {
         ),
         (
             Case {
+                name: "calibrate: a budget below the first simplex",
+                args: &[
+                    "calibrate",
+                    "{SCENE}",
+                    "--real",
+                    "{IN}",
+                    "--params",
+                    "b_v",
+                    "--budget",
+                    "1",
+                    "--out",
+                    "{OUT_DIR}",
+                ],
+                error: "--budget 1 is less than the 2 trials of the first simplex",
+            },
+            "tif",
+            t.clone(),
+        ),
+        (
+            Case {
                 name: "checkpoint: not a checkpoint",
                 args: &["run", "{SCENE}", "--out", "{OUT_DIR}", "--resume"],
                 error: "not a lavascape checkpoint",
@@ -437,6 +457,12 @@ fn every_bad_input_gets_its_error() {
         assert!(
             !out_dir.join("report.json").exists(),
             "{}: report written",
+            case.name
+        );
+        // A refused command leaves no folder behind either (the checkpoint cases made theirs).
+        assert!(
+            ext == "bin" || !out_dir.exists(),
+            "{}: the output folder was created",
             case.name
         );
         let untouched: Vec<u8> = std::fs::read(&input).unwrap_or_default();

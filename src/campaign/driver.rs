@@ -61,6 +61,7 @@ pub fn run_campaign(
         (dem, vec![0.0f32; n], Vec::new(), 0, None)
     };
     crate::campaign::run::preflight(scene, &dem)?;
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let units = units(scene, &dem)?;
     let model = Some(scene.model_params()?);
     let kernel = Some(scene.pair_kernel()?.name().to_string());

@@ -481,8 +481,9 @@ fn report(sim: &Simulation, emitter: &Emitter, units: &Units, wall_s: f64) -> Er
 }
 
 /// The output folder: `--out`, else the scene's `[output] dir` (relative to the scene),
-/// else `out/`. Created when missing; an existing file there is an error, and so is a
-/// `resume` of a folder without a checkpoint (nothing is created then).
+/// else `out/`; an existing file there is an error, and so is a `resume` of a folder
+/// without a checkpoint. Not created here: [`crate::campaign::run_campaign`] creates it once
+/// the scene has passed its checks, so a refused scene leaves nothing behind.
 pub fn output_dir(scene: &Scene, out: Option<&Path>, resume: bool) -> Result<PathBuf> {
     let dir = match (out, &scene.output.dir) {
         (Some(o), _) => o.to_path_buf(),
@@ -501,6 +502,5 @@ pub fn output_dir(scene: &Scene, out: Option<&Path>, resume: bool) -> Result<Pat
             "nothing to resume: no checkpoint.bin here (a run saves one after every eruption, every [output] checkpoint_every steps and on Ctrl-C); run without --resume to start, or give the --out of the run to resume",
         ));
     }
-    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
     Ok(dir)
 }

@@ -51,7 +51,6 @@ pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
             a.out.display()
         );
     }
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let plan = CalibrationPlan {
         params: a.params.clone(),
         budget: a.budget,

@@ -163,6 +163,8 @@ pub fn calibrate(
     // The terrain once, before any trial: a bad DEM fails here, and what the reader had to
     // assume is logged once rather than once per trial.
     crate::campaign::run::load_terrain(scene)?;
+    // The output folder only once everything above holds: a refused plan leaves nothing.
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let x0: Vec<f64> = originals.iter().map(|v| v.ln()).collect();
     let step = 3f64.ln();
     let mut simplex: Vec<Vec<f64>> = vec![x0.clone()];
