@@ -364,6 +364,24 @@ fn corpus() -> Vec<(Case, &'static str, Vec<u8>)> {
         ),
         (
             Case {
+                name: "score: --map over the mapped flow",
+                args: &["score", "{IN}", "{IN}", "--map", "{IN}"],
+                error: "the output would overwrite the input",
+            },
+            "tif",
+            t.clone(),
+        ),
+        (
+            Case {
+                name: "render: an image named .jpg",
+                args: &["render", "{IN}", "--out", "{IN}.jpg"],
+                error: "lavascape writes images as PNG; name the output .png",
+            },
+            "tif",
+            t.clone(),
+        ),
+        (
+            Case {
                 name: "checkpoint: not a checkpoint",
                 args: &["run", "{SCENE}", "--out", "{OUT_DIR}", "--resume"],
                 error: "not a lavascape checkpoint",

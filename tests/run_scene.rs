@@ -454,3 +454,57 @@ fn stale_eruption_folders_are_named_and_kept() {
         b"earlier"
     );
 }
+
+/// A scene whose DEM lies where its run would write (a campaign continued from an earlier
+/// run's `dem_final.tif` or `eruption_K/dem.tif`, into the same folder) is refused before
+/// anything is written: the input stays as it was.
+#[test]
+fn a_run_never_writes_over_its_own_terrain() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cone = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/paper_cone.tif");
+    let bytes = std::fs::read(&cone).expect("cone");
+    let out = dir.path().join("out");
+    // A scene on a copy of the cone at `rel` inside the output folder, run into it.
+    let run_on = |rel: &str| {
+        let dem = out.join(rel);
+        std::fs::create_dir_all(dem.parent().expect("parent")).expect("mkdir");
+        std::fs::write(&dem, &bytes).expect("copy");
+        let scene = dir.path().join("scene.toml");
+        std::fs::write(
+            &scene,
+            format!(
+                "[terrain]\ndem = {:?}\n[[eruption]]\nvent = [100.0, 100.0]\n\
+                 particles_per_burst = 5\nburst_interval_steps = 100\nsteps = 300\n",
+                dem.to_str().expect("utf8")
+            ),
+        )
+        .expect("scene");
+        let o = lavascape(&[
+            "run",
+            scene.to_str().expect("utf8"),
+            "--out",
+            out.to_str().expect("utf8"),
+        ]);
+        assert_eq!(
+            std::fs::read(&dem).expect("kept"),
+            bytes,
+            "{rel} was modified"
+        );
+        o
+    };
+    for rel in ["dem_final.tif", "eruption_1/dem.tif"] {
+        let o = run_on(rel);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{rel}: {err}");
+        assert!(
+            err.contains("would write over its own terrain"),
+            "{rel}: {err}"
+        );
+        assert!(!out.join("report.json").exists());
+        std::fs::remove_file(out.join(rel)).expect("rm");
+    }
+    // Where the run does not write (an eruption this scene does not have), it runs.
+    let o = run_on("eruption_9/dem.tif");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("report.json").exists());
+}

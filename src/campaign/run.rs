@@ -480,6 +480,39 @@ fn report(sim: &Simulation, emitter: &Emitter, units: &Units, wall_s: f64) -> Er
     }
 }
 
+/// What a run of `eruptions` eruptions into `dir` writes at `path`, if it writes there: the
+/// files of [`crate::campaign::run_campaign`] (and `campaign::outputs`) at the folder's top,
+/// and everything under `eruption_1/` to `eruption_N/`, `maps/` and `frames/`.
+fn written_by_a_run(dir: &Path, path: &Path, eruptions: usize) -> Option<String> {
+    const TOP: [&str; 7] = [
+        "report.json",
+        "checkpoint.bin",
+        "dem_final.tif",
+        "thickness.tif",
+        "deposits.png",
+        "particles_final.ply",
+        "terrain_final.ply",
+    ];
+    let (dir, path) = (
+        std::fs::canonicalize(dir).ok()?,
+        std::fs::canonicalize(path).ok()?,
+    );
+    let rel = path.strip_prefix(&dir).ok()?;
+    let first = rel.components().next()?.as_os_str().to_str()?.to_string();
+    let nested = rel.components().count() > 1;
+    let written = if nested {
+        let eruption = first
+            .strip_prefix("eruption_")
+            .and_then(|k| k.parse::<usize>().ok());
+        eruption.is_some_and(|k| (1..=eruptions).contains(&k))
+            || first == "maps"
+            || first == "frames"
+    } else {
+        TOP.contains(&first.as_str()) || first.starts_with("animation_")
+    };
+    written.then(|| rel.display().to_string())
+}
+
 /// The output folder: `--out`, else the scene's `[output] dir` (relative to the scene),
 /// else `out/`; an existing file there is an error, and so is a `resume` of a folder
 /// without a checkpoint. Not created here: [`crate::campaign::run_campaign`] creates it once
@@ -495,6 +528,18 @@ pub fn output_dir(scene: &Scene, out: Option<&Path>, resume: bool) -> Result<Pat
             &dir,
             "the output folder is a file; choose another --out",
         ));
+    }
+    if let Some(dem) = &scene.terrain.dem {
+        let input = scene.base_dir.join(dem);
+        if let Some(written) = written_by_a_run(&dir, &input, scene.eruption.len()) {
+            return Err(Error::format(
+                &dir,
+                format!(
+                    "the run would write over its own terrain, {}, with its {written}; copy the DEM out of the folder or choose another --out",
+                    input.display()
+                ),
+            ));
+        }
     }
     if resume && !dir.join("checkpoint.bin").is_file() {
         return Err(Error::format(

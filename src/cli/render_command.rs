@@ -40,6 +40,23 @@ pub struct RenderArgs {
     height: u32,
 }
 
+/// An image the user names: its folder exists, it is none of `inputs`, and it is called
+/// `.png`, which is what lavascape writes (a `.jpg` name would hold PNG bytes).
+pub fn check_png_output(out: &std::path::Path, inputs: &[&std::path::Path]) -> Result<()> {
+    dem::atomic::check_output_path(out, inputs)?;
+    let png = out
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if !png {
+        bail!(
+            "{}: lavascape writes images as PNG; name the output .png",
+            out.display()
+        );
+    }
+    Ok(())
+}
+
 fn parse_xyz(s: &str) -> std::result::Result<[f64; 3], String> {
     let v: Vec<f64> = s
         .split(',')
@@ -56,7 +73,7 @@ pub fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
     if !(16..=8192).contains(&a.width) || !(16..=8192).contains(&a.height) {
         bail!("--width and --height must be 16..=8192 pixels");
     }
-    dem::atomic::check_output_path(&a.out, &[&a.path])?;
+    check_png_output(&a.out, &[&a.path])?;
     let ckpt = if a.path.is_dir() {
         a.path.join("checkpoint.bin")
     } else {

@@ -35,6 +35,9 @@ pub struct ScoreArgs {
 }
 
 pub fn run(a: &ScoreArgs) -> Result<()> {
+    if let Some(map) = &a.map {
+        crate::cli::render_command::check_png_output(map, &[&a.sim, &a.real])?;
+    }
     let sim = load_as_written(&a.sim)?.dem;
     let loaded = load(&a.real, &a.real_read)?;
     let unplaced = loaded
