@@ -63,3 +63,35 @@ fn calibrate_finds_the_viscosity_that_made_the_flow() {
     let best_toml = std::fs::read_to_string(out.join("best.toml")).expect("best");
     assert!(best_toml.contains("b_v = 1.5"), "{best_toml}");
 }
+
+/// Calibrating again from an earlier `best.toml` into the same folder would replace the
+/// scene it reads: refused, the scene unchanged.
+#[test]
+fn calibrate_never_writes_over_its_scene() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cone = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/paper_cone.tif");
+    let scene = dir.path().join("best.toml");
+    let text = format!(
+        "[terrain]\ndem = {:?}\n[[eruption]]\nvent = [100.0, 100.0]\n\
+         particles_per_burst = 5\nburst_interval_steps = 100\nsteps = 300\n",
+        cone.to_str().expect("utf8")
+    );
+    std::fs::write(&scene, &text).expect("scene");
+    let o = lavascape(&[
+        "calibrate",
+        scene.to_str().expect("utf8"),
+        "--real",
+        cone.to_str().expect("utf8"),
+        "--params",
+        "b_v",
+        "--budget",
+        "2",
+        "--out",
+        dir.path().to_str().expect("utf8"),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("which is its input"), "{err}");
+    assert_eq!(std::fs::read_to_string(&scene).expect("kept"), text);
+    assert!(!dir.path().join("trials").exists());
+}
