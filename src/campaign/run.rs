@@ -482,7 +482,7 @@ fn report(sim: &Simulation, emitter: &Emitter, units: &Units, wall_s: f64) -> Er
 
 /// What a run of `eruptions` eruptions into `dir` writes at `path`, if it writes there: the
 /// files of [`crate::campaign::run_campaign`] (and `campaign::outputs`) at the folder's top,
-/// and everything under `eruption_1/` to `eruption_N/`, `maps/` and `frames/`.
+/// and everything under `eruption_1/` to `eruption_N/`, `maps/`, `frames/` and `particles/`.
 fn written_by_a_run(dir: &Path, path: &Path, eruptions: usize) -> Option<String> {
     const TOP: [&str; 7] = [
         "report.json",
@@ -505,8 +505,7 @@ fn written_by_a_run(dir: &Path, path: &Path, eruptions: usize) -> Option<String>
             .strip_prefix("eruption_")
             .and_then(|k| k.parse::<usize>().ok());
         eruption.is_some_and(|k| (1..=eruptions).contains(&k))
-            || first == "maps"
-            || first == "frames"
+            || ["maps", "frames", "particles"].contains(&first.as_str())
     } else {
         TOP.contains(&first.as_str()) || first.starts_with("animation_")
     };
