@@ -508,3 +508,53 @@ fn a_run_never_writes_over_its_own_terrain() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(out.join("report.json").exists());
 }
+
+/// The heightmap path end to end: `examples/fuji_heightmap.toml` (a 16-bit PNG with no
+/// georeferencing, placed and scaled by its `[terrain]` keys), its first 5,000 units. The
+/// evolved DEM is GeoTIFF in metres on the scene's 120 m grid; the summit stays at 3,776 m,
+/// the lava lands on the north-west flank, and the deposit holds the erupted volume.
+#[test]
+fn the_fuji_heightmap_scene_runs_in_metres() {
+    if common::terrains().is_none() {
+        return;
+    }
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/fuji_heightmap.toml");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("fuji");
+    let report = run_with(scene, "2", &out, &[]);
+    let e = &report["eruptions"][0];
+    let erupted = e["erupted_volume_m3"].as_f64().expect("erupted");
+    let deposited = e["deposited_volume_m3"].as_f64().expect("deposited");
+    assert!(erupted > 9.9e6, "{erupted}");
+    assert!(
+        (deposited - erupted).abs() < 1e-4 * erupted,
+        "{deposited} vs {erupted}"
+    );
+    let dem = lavascape::dem::read_dem(&out.join("dem_final.tif"), &Default::default())
+        .expect("dem_final.tif")
+        .dem;
+    assert_eq!((dem.cols(), dem.rows()), (400, 400));
+    assert_eq!(dem.transform.cell_width, 120.0);
+    let (_, hi) = dem.min_max().expect("data");
+    assert!((hi - 3776.0).abs() < 0.01, "summit {hi}");
+    let t = lavascape::dem::read_dem(&out.join("thickness.tif"), &Default::default())
+        .expect("thickness.tif")
+        .dem;
+    // The deposit's centre of mass: west and north of the summit (col 196, row 202).
+    let (mut w, mut cx, mut cy) = (0.0, 0.0, 0.0);
+    for r in 0..t.rows() {
+        for c in 0..t.cols() {
+            let z = t.get(c, r).unwrap_or(0.0) as f64;
+            if z > 0.0 {
+                w += z;
+                cx += z * c as f64;
+                cy += z * r as f64;
+            }
+        }
+    }
+    let (cx, cy) = (cx / w, cy / w);
+    assert!(
+        cx < 190.0 && cy < 195.0,
+        "deposit centred at col {cx:.1}, row {cy:.1}"
+    );
+}
