@@ -449,3 +449,35 @@ fn bench_times_a_saved_eruption() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("cannot be used with"));
 }
+
+/// A scene whose DEM lies in a run folder of the trade-off's --out is refused before any
+/// run, the DEM unchanged.
+#[test]
+fn tradeoff_never_writes_over_its_terrain() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cone = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/paper_cone.tif");
+    let bytes = std::fs::read(&cone).expect("cone");
+    let dem = dir.path().join("runs/earlier/cone.tif");
+    std::fs::create_dir_all(dem.parent().expect("parent")).expect("mkdir");
+    std::fs::write(&dem, &bytes).expect("copy");
+    let scene = dir.path().join("scene.toml");
+    std::fs::write(
+        &scene,
+        "[terrain]\ndem = \"runs/earlier/cone.tif\"\n[[eruption]]\nvent = [100.0, 100.0]\n\
+         particles_per_burst = 5\nburst_interval_steps = 100\nsteps = 300\n",
+    )
+    .expect("scene");
+    let o = lavascape(&[
+        "tradeoff",
+        scene.to_str().expect("utf8"),
+        "--out",
+        dir.path().to_str().expect("utf8"),
+        "--levels",
+        "1",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("over its input"), "{err}");
+    assert_eq!(std::fs::read(&dem).expect("kept"), bytes);
+    assert!(!dir.path().join("tradeoff.csv").exists());
+}
