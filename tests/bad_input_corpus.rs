@@ -373,6 +373,15 @@ fn corpus() -> Vec<(Case, &'static str, Vec<u8>)> {
         ),
         (
             Case {
+                name: "render: --out over its --dem",
+                args: &["render", "{OUT_DIR}", "--dem", "{IN}", "--out", "{IN}"],
+                error: "the output would overwrite the input",
+            },
+            "tif",
+            t.clone(),
+        ),
+        (
+            Case {
                 name: "render: an image named .jpg",
                 args: &["render", "{IN}", "--out", "{IN}.jpg"],
                 error: "lavascape writes images as PNG; name the output .png",

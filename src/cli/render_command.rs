@@ -73,7 +73,10 @@ pub fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
     if !(16..=8192).contains(&a.width) || !(16..=8192).contains(&a.height) {
         bail!("--width and --height must be 16..=8192 pixels");
     }
-    check_png_output(&a.out, &[&a.path])?;
+    let mut inputs = vec![a.path.as_path()];
+    inputs.extend(a.particles.as_deref());
+    inputs.extend(a.dem.as_deref());
+    check_png_output(&a.out, &inputs)?;
     let ckpt = if a.path.is_dir() {
         a.path.join("checkpoint.bin")
     } else {
