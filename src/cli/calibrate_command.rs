@@ -45,10 +45,13 @@ pub struct CalibrateArgs {
 pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
     // Its own files are written at the end: none may be an input (calibrating again from
     // an earlier best.toml into the same folder would replace it).
-    let same = |p: &std::path::Path, q: &std::path::Path| matches!((std::fs::canonicalize(p), std::fs::canonicalize(q)), (Ok(x), Ok(y)) if x == y);
     for name in ["best.toml", "trials.csv"] {
         let written = a.out.join(name);
-        if let Some(input) = [&a.scene, &a.real].into_iter().find(|i| same(&written, i)) {
+        let inputs = [&a.scene, &a.real];
+        if let Some(input) = inputs
+            .into_iter()
+            .find(|i| lavascape::dem::atomic::would_overwrite(&written, i))
+        {
             anyhow::bail!(
                 "{}: calibrate writes its {name} there, which is its input {}; choose another --out",
                 a.out.display(),

@@ -26,19 +26,23 @@ pub fn check_output_path(out: &Path, inputs: &[&Path]) -> Result<()> {
             "the output path is a folder, not a file",
         ));
     }
-    let out_canon = std::fs::canonicalize(parent)
-        .ok()
-        .and_then(|p| out.file_name().map(|n| p.join(n)));
-    for input in inputs {
-        let in_canon = std::fs::canonicalize(input).ok();
-        if in_canon.is_some() && in_canon == out_canon {
-            return Err(Error::format(
-                out,
-                "the output would overwrite the input; choose another output path",
-            ));
-        }
+    if inputs.iter().any(|input| would_overwrite(out, input)) {
+        return Err(Error::format(
+            out,
+            "the output would overwrite the input; choose another output path",
+        ));
     }
     Ok(())
+}
+
+/// True when writing `out` (which need not exist yet) would replace the existing file
+/// `input`, by whatever path either is named.
+pub fn would_overwrite(out: &Path, input: &Path) -> bool {
+    let out_canon = std::fs::canonicalize(parent_dir(out))
+        .ok()
+        .and_then(|p| out.file_name().map(|n| p.join(n)));
+    let in_canon = std::fs::canonicalize(input).ok();
+    in_canon.is_some() && in_canon == out_canon
 }
 
 fn parent_dir(path: &Path) -> PathBuf {
