@@ -235,6 +235,36 @@ impl GroundModel {
         Tile { h, max, block_max }
     }
 
+    /// The lowest height z >= `z0` (model units) at which no ground particle lies within
+    /// `clearance` of (x, y, z): where new lava can start outside the ground's repulsive
+    /// core. Above a lattice point on flat ground that is `z0` itself when `z0` is the
+    /// surface plus `clearance`; on a slope steeper than about 17 degrees the lattice points
+    /// upslope are nearer than the one below, and a particle placed `clearance` above the
+    /// surface would start inside them and be shot out. Builds the tiles it needs.
+    pub fn clear_height(&mut self, x: f64, y: f64, z0: f64, clearance: f64) -> f64 {
+        let c2 = clearance * clearance;
+        let mut z = z0;
+        // Each pass lifts z above every point it found; a lift can bring in higher points
+        // only, so this settles in a pass or two (the cap is a guard).
+        for _ in 0..16 {
+            let p = [x, y, z];
+            self.ensure_tiles(std::iter::once(&p), clearance);
+            let mut need = z;
+            self.for_each_within(&p, clearance, |d, _| {
+                let top = (z - d[2]) + (c2 - (d[0] * d[0] + d[1] * d[1])).max(0.0).sqrt();
+                need = need.max(top);
+            });
+            // The lattice heights are f32: a point `clearance` straight below z may round
+            // a little nearer; that is not a point to clear.
+            let tolerance = 1e-6 * (1.0 + z.abs());
+            if need <= z + tolerance {
+                break;
+            }
+            z = need + tolerance;
+        }
+        z
+    }
+
     /// Drops every cached tile (after the DEM changed).
     pub fn replace_dem(&mut self, dem: Heightfield) {
         *self = GroundModel::new(dem, self.length_m, self.spacing);
@@ -420,6 +450,39 @@ mod tests {
         assert_eq!(g.tiles_built(), 1);
         let one = g.cache_bytes() - empty;
         assert!((4096..4096 + 512).contains(&one), "one tile: {one} B");
+    }
+
+    /// The nearest ground particle within `r` of `p` (infinity if none), by a scan.
+    fn nearest(g: &GroundModel, p: &[f64; 3], r: f64) -> f64 {
+        let mut best = f64::INFINITY;
+        g.for_each_within(p, r, |_, r2| best = best.min(r2.sqrt()));
+        best
+    }
+
+    /// On flat ground the clear height is the surface plus the clearance, bit for bit (where
+    /// emission always put new lava); on a 45-degree slope that height is inside the ground
+    /// particles upslope, and the clear height lies just outside all of them.
+    #[test]
+    fn clear_height_keeps_new_lava_outside_the_ground_particles() {
+        let clearance = 0.9;
+        let mut flat = GroundModel::new(synthetic::plane(40, 1.0, 12.0).expect("dem"), 1.0, 0.5);
+        for (x, y) in [(20.0, 20.0), (20.25, 19.7), (7.3, 30.1)] {
+            let z0 = flat.surface(x, y).expect("inside") + clearance;
+            assert_eq!(flat.clear_height(x, y, z0, clearance), z0, "({x}, {y})");
+        }
+        let mut steep = GroundModel::new(synthetic::incline(40, 1.0, 45.0).expect("dem"), 1.0, 0.5);
+        for (x, y) in [(20.0, 20.0), (20.25, 19.7), (7.3, 30.1)] {
+            let z0 = steep.surface(x, y).expect("inside") + clearance;
+            steep.ensure_tiles(std::iter::once(&[x, y, z0]), 2.0);
+            let before = nearest(&steep, &[x, y, z0], 2.0);
+            assert!(before < 0.75, "({x}, {y}): {before} from the ground at z0");
+            let z = steep.clear_height(x, y, z0, clearance);
+            let after = nearest(&steep, &[x, y, z], 2.0);
+            assert!(
+                (clearance..clearance + 1e-3).contains(&after),
+                "({x}, {y}): {after} from the ground at z = {z}"
+            );
+        }
     }
 
     #[test]

@@ -184,8 +184,10 @@ impl Emitter {
             let Some(h) = sim.ground.surface(s[0], s[1]) else {
                 continue;
             };
+            // Clear of the ground particles too, not only of the surface straight below.
+            let base = sim.ground.clear_height(s[0], s[1], h + 0.9 * c, 0.9 * c);
             let spot = (0..MAX_LEVELS)
-                .map(|level| [s[0], s[1], h + 0.9 * c + level as f64 * c])
+                .map(|level| [s[0], s[1], base + level as f64 * c])
                 .find(|&q| free(&near, q));
             if let Some(q) = spot {
                 sim.add_particle(q, self.temperature, self.next_id);
@@ -294,6 +296,63 @@ mod tests {
         );
         assert_eq!(xs.iter().cloned().fold(f64::INFINITY, f64::min), 10.0);
         assert_eq!(xs.iter().cloned().fold(0.0, f64::max), 30.0);
+    }
+
+    /// A burst on a 45-degree slope: every particle starts at least 0.9 c from every ground
+    /// particle (0.9 c above the surface straight below starts it 0.64 c from the slope), so
+    /// none is shot off. The same 25 sites at 0.9 c above the surface, as emission placed
+    /// them before, launch lava at several times the speed.
+    #[test]
+    fn lava_emitted_on_a_steep_slope_starts_outside_the_ground() {
+        let new_sim = || {
+            let p = ModelParams::paper();
+            let dem = synthetic::incline(60, 1.0, 45.0).expect("dem");
+            let g = GroundModel::new(dem, 1.0, p.ground.spacing);
+            Simulation::new(p, SolidParams::default(), g, TimeStep::Fixed(0.1))
+        };
+        let run = |s: &mut Simulation| {
+            let mut fastest: f64 = 0.0;
+            for _ in 0..100 {
+                s.step();
+                for v in &s.particles().vel {
+                    fastest = fastest.max((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt());
+                }
+            }
+            fastest
+        };
+        let mut s = new_sim();
+        let mut e = Emitter::new(
+            VentShape::Points(vec![[30.0, 30.0]]),
+            Schedule::Bursts {
+                per_burst: 25,
+                interval: 1000.0,
+            },
+            1000.0,
+            1000.0,
+            0,
+        );
+        assert_eq!(e.emit(&mut s, 0.1), 25);
+        let starts = s.particles().pos.clone();
+        for q in &starts {
+            s.ground.ensure_tiles(std::iter::once(q), 1.0);
+            let mut nearest = f64::INFINITY;
+            s.ground
+                .for_each_within(q, 1.0, |_, r2| nearest = nearest.min(r2.sqrt()));
+            assert!(nearest >= 0.9 - 1e-6, "{q:?}: {nearest} from the ground");
+        }
+        let clear = run(&mut s);
+
+        let mut old = new_sim();
+        for (k, q) in starts.iter().enumerate() {
+            let h = old.ground.surface(q[0], q[1]).expect("on the DEM");
+            old.add_particle([q[0], q[1], h + 0.9], 1000.0, k as u64);
+        }
+        let inside = run(&mut old);
+        eprintln!("fastest in 10 time units: {clear:.4} clear of the ground, {inside:.4} inside");
+        assert!(
+            inside > 3.0 * clear,
+            "{inside} from inside the ground, {clear} from clear of it"
+        );
     }
 
     #[test]

@@ -24,8 +24,9 @@ fn check_carry(s: &Simulation) -> bool {
     s.lists.valid_given(p.len(), c.escaped.as_deref())
 }
 
-/// A solid crust that hot lava breaks (wakes), on a DEM it flows off (losses), with the
-/// fast kernel: after every step, the f32 copy and the particles past half the skin that
+/// A solid crust that hot lava breaks (wakes), on a DEM it flows off (losses), and a block
+/// of lava falling onto it (more particles past half the skin than the lists can patch),
+/// with the fast kernel: after every step, the f32 copy and the particles past half the skin that
 /// the step's pass carried over are those a separate pass over the new state finds.
 #[test]
 fn what_a_step_carries_over_matches_a_fresh_pass() {
@@ -57,9 +58,20 @@ fn what_a_step_carries_over_matches_a_fresh_pass() {
         0,
     );
     let (mut held, mut patched, mut broke) = (0, 0, 0);
+    let mut dropped = false;
     while s.time < 1500.0 {
         let dt = s.next_dt();
         e.emit(&mut s, dt);
+        if !dropped && s.time >= 700.0 {
+            // A block of 75 hot particles dropped from 4 above the slope: more than
+            // MAX_ESCAPED of them move half the skin between two rebuilds as they fall.
+            for k in 0..75u64 {
+                let (x, y) = (20.0 + (k % 5) as f64, 10.0 + ((k / 5) % 5) as f64);
+                let h = s.ground.surface(x, y).expect("on the DEM");
+                s.add_particle([x, y, h + 4.0 + (k / 25) as f64], 1000.0, 2_000_000 + k);
+            }
+            dropped = true;
+        }
         let dirty = s.lists_dirty;
         s.step();
         if check_carry(&s) {
