@@ -391,6 +391,9 @@ pub fn run_eruption(
     }
     let t_end = opts.max_model_time.map_or(e.steps, |m| e.steps.min(m));
     let sample_every = t_end / TIMELINE_SAMPLES as f64;
+    // Where the eruption starts (0, or where a resumed one stands): the first progress
+    // line, and the start of the first estimate of the time left.
+    progress(sim.time / t_end);
     while sim.time < t_end {
         let dt = sim.next_dt();
         emitter.emit(&mut sim, dt);

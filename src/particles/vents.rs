@@ -1,6 +1,9 @@
 //! Vents and emission: a point vent, several vents, or a fissure (a line); the paper's
 //! emission (N particles every K steps) or a steady particle rate. New particles are never
-//! placed inside existing ones: a covered vent emits on top of the pile, or waits.
+//! placed inside existing ones or inside the ground particles: a point vent fills its disc
+//! of lattice nodes from below, a covered vent emits on top of the pile, or waits.
+//!
+//! Reads the simulation's particles and ground; writes new fluid particles (model units).
 
 use crate::particles::stepper::Simulation;
 
@@ -44,6 +47,10 @@ pub struct Emitter {
 /// The highest level above the surface (in spacings) at which a covered vent still emits.
 const MAX_LEVELS: usize = 40;
 
+/// The lattice nodes of a point vent (a disc of radius about 2.8 c), unless one call owes
+/// more particles.
+pub const VENT_NODES: usize = 25;
+
 impl Emitter {
     pub fn new(
         shape: VentShape,
@@ -76,42 +83,35 @@ impl Emitter {
         time >= self.until && self.pending == 0
     }
 
-    /// The vent sites, one per particle slot, in a fixed order: for a point vent the nodes of
-    /// a square lattice at spacing `c` around it, nearest first; for a fissure the points
-    /// along it at spacing `c`.
-    fn sites(&self, c: f64, wanted: usize) -> Vec<[f64; 2]> {
-        match &self.shape {
-            VentShape::Points(points) => {
-                let rings =
-                    ((wanted as f64 / points.len().max(1) as f64).sqrt().ceil() as i64 + 1).max(1);
-                let mut offsets: Vec<(i64, i64)> = (-rings..=rings)
-                    .flat_map(|a| (-rings..=rings).map(move |b| (a, b)))
-                    .collect();
-                offsets.sort_by_key(|&(a, b)| (a * a + b * b, a, b));
-                // Round-robin over vents: slot k goes to vent k % n, ring k / n.
-                let mut out = Vec::new();
-                for (a, b) in offsets {
-                    for p in points {
-                        out.push([p[0] + a as f64 * c, p[1] + b as f64 * c]);
-                    }
-                }
-                out
-            }
-            VentShape::Fissure(a, b) => {
-                let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
-                let n = (len / c).floor() as usize + 1;
-                (0..n)
-                    .map(|k| {
-                        let f = if n > 1 {
-                            k as f64 / (n - 1) as f64
-                        } else {
-                            0.5
-                        };
-                        [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])]
-                    })
-                    .collect()
-            }
-        }
+    /// The nodes of a point vent: the `n` nodes of a square lattice at spacing `c` nearest
+    /// to `p`, nearest first (ties in a fixed order): a disc of radius about 0.56 sqrt(n) c.
+    fn vent_nodes(p: [f64; 2], c: f64, n: usize) -> Vec<[f64; 2]> {
+        let rings = (n as f64).sqrt().ceil() as i64 + 1;
+        let mut offsets: Vec<(i64, i64)> = (-rings..=rings)
+            .flat_map(|a| (-rings..=rings).map(move |b| (a, b)))
+            .collect();
+        offsets.sort_by_key(|&(a, b)| (a * a + b * b, a, b));
+        offsets
+            .into_iter()
+            .take(n)
+            .map(|(a, b)| [p[0] + a as f64 * c, p[1] + b as f64 * c])
+            .collect()
+    }
+
+    /// The points along a fissure at spacing `c`, from one end to the other.
+    fn fissure_sites(a: [f64; 2], b: [f64; 2], c: f64) -> Vec<[f64; 2]> {
+        let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+        let n = (len / c).floor() as usize + 1;
+        (0..n)
+            .map(|k| {
+                let f = if n > 1 {
+                    k as f64 / (n - 1) as f64
+                } else {
+                    0.5
+                };
+                [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])]
+            })
+            .collect()
     }
 
     /// Adds what the schedule owes up to `sim.time + dt` and places as much of it as fits.
@@ -159,47 +159,169 @@ impl Emitter {
             return 0;
         }
         let c = sim.params.c;
-        let sites = self.sites(c, self.pending as usize);
-        // Existing particles near the vent, once per call.
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for s in &sites {
-            for k in 0..2 {
-                lo[k] = lo[k].min(s[k] - c);
-                hi[k] = hi[k].max(s[k] + c);
-            }
-        }
-        let mut near = sim.positions_in_box(lo, hi);
-        let min_d2 = (0.9 * c) * (0.9 * c);
-        let free = |near: &[[f64; 3]], q: [f64; 3]| {
-            near.iter()
-                .all(|p| (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f64>() >= min_d2)
+        let placed = match self.shape.clone() {
+            VentShape::Points(points) => self.place_at_vents(sim, &points, c),
+            VentShape::Fissure(a, b) => self.place_along(sim, &Self::fissure_sites(a, b, c), c),
         };
+        self.pending -= placed;
+        self.emitted += placed;
+        placed
+    }
+
+    /// Point vents, in turn (particle k to vent k mod n, or the next one with room): each
+    /// particle takes the lowest free spot over its vent's nodes (the nearest first among
+    /// equals), so the lava wells up and fills the vent from below. A vent's nodes are the
+    /// [`VENT_NODES`] lattice nodes nearest it, or as many as one call owes.
+    fn place_at_vents(&mut self, sim: &mut Simulation, points: &[[f64; 2]], c: f64) -> u64 {
+        let n_nodes = (self.pending as usize).max(VENT_NODES);
+        let mut vents: Vec<VentColumns> = points
+            .iter()
+            .map(|&p| VentColumns::new(sim, &Self::vent_nodes(p, c, n_nodes), c))
+            .collect();
         let mut placed = 0;
+        let n = vents.len().max(1) as u64;
+        'particles: while placed < self.pending {
+            for turn in 0..n {
+                let v = &mut vents[((self.cursor + turn) % n) as usize];
+                if let Some(q) = v.take_lowest(c) {
+                    // Vents closer than a few c share nodes.
+                    for (w, other) in vents.iter_mut().enumerate() {
+                        if w as u64 != (self.cursor + turn) % n {
+                            other.note(q, c);
+                        }
+                    }
+                    sim.add_particle(q, self.temperature, self.next_id);
+                    self.next_id += 1;
+                    self.cursor += turn + 1;
+                    placed += 1;
+                    continue 'particles;
+                }
+            }
+            break;
+        }
+        placed
+    }
+
+    /// A fissure: its sites in turn, each particle at the lowest free spot of the next site
+    /// with room, so that lava comes out all along the line.
+    fn place_along(&mut self, sim: &mut Simulation, sites: &[[f64; 2]], c: f64) -> u64 {
+        let mut columns = VentColumns::new(sim, sites, c);
         let n_sites = sites.len() as u64;
-        let mut tried = 0;
-        while self.pending > 0 && tried < n_sites {
-            let s = sites[(self.cursor % n_sites) as usize];
+        let (mut placed, mut tried) = (0, 0);
+        while placed < self.pending && tried < n_sites {
+            let k = (self.cursor % n_sites) as usize;
             self.cursor += 1;
             tried += 1;
-            let Some(h) = sim.ground.surface(s[0], s[1]) else {
-                continue;
-            };
-            // Clear of the ground particles too, not only of the surface straight below.
-            let base = sim.ground.clear_height(s[0], s[1], h + 0.9 * c, 0.9 * c);
-            let spot = (0..MAX_LEVELS)
-                .map(|level| [s[0], s[1], base + level as f64 * c])
-                .find(|&q| free(&near, q));
-            if let Some(q) = spot {
+            if let Some(q) = columns.take(k, c) {
                 sim.add_particle(q, self.temperature, self.next_id);
-                near.push(q);
                 self.next_id += 1;
-                self.pending -= 1;
-                self.emitted += 1;
                 placed += 1;
                 tried = 0;
             }
         }
         placed
+    }
+}
+
+/// The free spots over a vent's sites: per site the lowest height clear of the ground
+/// particles (0.9 c, [`GroundModel::clear_height`](crate::particles::ground::GroundModel::clear_height)),
+/// the lava particles whose horizontal distance to it is under 0.9 c (the only ones that
+/// can be within 0.9 c of a spot over it), and the lowest spot 0, 1, .. [`MAX_LEVELS`] - 1
+/// spacings above the base that is 0.9 c from all of them.
+struct VentColumns {
+    sites: Vec<[f64; 2]>,
+    /// None where the site is off the DEM or over nodata.
+    base: Vec<Option<f64>>,
+    column: Vec<Vec<[f64; 3]>>,
+    spot: Vec<Option<f64>>,
+}
+
+impl VentColumns {
+    fn new(sim: &mut Simulation, sites: &[[f64; 2]], c: f64) -> Self {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for s in sites {
+            for k in 0..2 {
+                lo[k] = lo[k].min(s[k] - c);
+                hi[k] = hi[k].max(s[k] + c);
+            }
+        }
+        let near = sim.positions_in_box(lo, hi);
+        let reach2 = (0.9 * c) * (0.9 * c);
+        let column: Vec<Vec<[f64; 3]>> = sites
+            .iter()
+            .map(|s| {
+                near.iter()
+                    .filter(|p| (p[0] - s[0]).powi(2) + (p[1] - s[1]).powi(2) < reach2)
+                    .copied()
+                    .collect()
+            })
+            .collect();
+        let base: Vec<Option<f64>> = sites
+            .iter()
+            .map(|s| {
+                let h = sim.ground.surface(s[0], s[1])?;
+                // Clear of the ground particles too, not only of the surface straight below.
+                Some(sim.ground.clear_height(s[0], s[1], h + 0.9 * c, 0.9 * c))
+            })
+            .collect();
+        let mut v = VentColumns {
+            sites: sites.to_vec(),
+            base,
+            column,
+            spot: vec![None; sites.len()],
+        };
+        for k in 0..sites.len() {
+            v.spot[k] = v.lowest_spot(k, c);
+        }
+        v
+    }
+
+    fn lowest_spot(&self, k: usize, c: f64) -> Option<f64> {
+        let base = self.base[k]?;
+        let s = self.sites[k];
+        let min_d2 = (0.9 * c) * (0.9 * c);
+        (0..MAX_LEVELS)
+            .map(|level| base + level as f64 * c)
+            .find(|&z| {
+                self.column[k].iter().all(|p| {
+                    (p[0] - s[0]).powi(2) + (p[1] - s[1]).powi(2) + (p[2] - z).powi(2) >= min_d2
+                })
+            })
+    }
+
+    /// Takes the free spot over site `k`, if it has one.
+    fn take(&mut self, k: usize, c: f64) -> Option<[f64; 3]> {
+        let z = self.spot[k]?;
+        let q = [self.sites[k][0], self.sites[k][1], z];
+        // Sites are c apart: a particle over one is 0.9 c or more from the others' columns.
+        self.column[k].push(q);
+        self.spot[k] = self.lowest_spot(k, c);
+        Some(q)
+    }
+
+    /// Takes account of a particle placed by another vent.
+    fn note(&mut self, q: [f64; 3], c: f64) {
+        let reach2 = (0.9 * c) * (0.9 * c);
+        for k in 0..self.sites.len() {
+            let s = self.sites[k];
+            if (q[0] - s[0]).powi(2) + (q[1] - s[1]).powi(2) < reach2 {
+                self.column[k].push(q);
+                self.spot[k] = self.lowest_spot(k, c);
+            }
+        }
+    }
+
+    /// Takes the lowest free spot over all sites (the first site among equals).
+    fn take_lowest(&mut self, c: f64) -> Option<[f64; 3]> {
+        let mut best: Option<(usize, f64)> = None;
+        for (k, z) in self.spot.iter().enumerate() {
+            if let Some(z) = *z
+                && best.is_none_or(|(_, b)| z < b)
+            {
+                best = Some((k, z));
+            }
+        }
+        self.take(best?.0, c)
     }
 }
 
@@ -296,6 +418,50 @@ mod tests {
         );
         assert_eq!(xs.iter().cloned().fold(f64::INFINITY, f64::min), 10.0);
         assert_eq!(xs.iter().cloned().fold(0.0, f64::max), 30.0);
+    }
+
+    /// Seven bursts of 25 into a point vent on flat ground, with no time for the lava to
+    /// move: every particle is over one of the 25 nodes nearest the vent (within 2 sqrt 2 c),
+    /// seven deep, each layer full before the next starts. (Until 2026-12-20 a persistent
+    /// cursor spread the bursts over all 169 nodes of a 13 x 13 square, 8.5 c to its corners:
+    /// square deposits on flat ground.)
+    #[test]
+    fn a_point_vent_fills_its_disc_from_below() {
+        let mut s = sim();
+        let mut e = Emitter::new(
+            VentShape::Points(vec![[30.0, 30.0]]),
+            Schedule::Bursts {
+                per_burst: 25,
+                interval: 10.0,
+            },
+            1000.0,
+            1000.0,
+            0,
+        );
+        for burst in 0..7 {
+            s.time = burst as f64 * 10.0;
+            assert_eq!(e.emit(&mut s, 0.1), 25, "burst {burst}");
+            let levels: Vec<i64> = s
+                .particles()
+                .pos
+                .iter()
+                .map(|p| ((p[2] - 0.9) / 1.0).round() as i64)
+                .collect();
+            for level in 0..=burst {
+                let n = levels.iter().filter(|&&l| l == level).count();
+                assert_eq!(n, 25, "burst {burst}: {n} particles at level {level}");
+            }
+        }
+        let farthest = s
+            .particles()
+            .pos
+            .iter()
+            .map(|p| ((p[0] - 30.0).powi(2) + (p[1] - 30.0).powi(2)).sqrt())
+            .fold(0.0, f64::max);
+        assert!(
+            (farthest - 8f64.sqrt()).abs() < 1e-9,
+            "farthest {farthest} from the vent"
+        );
     }
 
     /// A burst on a 45-degree slope: every particle starts at least 0.9 c from every ground
