@@ -225,6 +225,33 @@ fn bad_scenes_fail_before_any_work() {
             ),
             "step",
         ),
+        (
+            write(
+                "vr.toml",
+                &format!(
+                    "{base}[[eruption]]\nfissure = [[2.0, 5.0], [12.0, 5.0]]\nvent_radius_m = 3.0\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 100\n"
+                ),
+            ),
+            "vent_radius_m is for point vents",
+        ),
+        (
+            write(
+                "vn.toml",
+                &format!(
+                    "{base}[[eruption]]\nvent_cell = [5, 5]\nvent_radius_m = -1.0\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 100\n"
+                ),
+            ),
+            "vent_radius_m must be positive",
+        ),
+        (
+            write(
+                "vb.toml",
+                &format!(
+                    "{base}[[eruption]]\nvent_cell = [5, 5]\nvent_radius_m = 500.0\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 100\n"
+                ),
+            ),
+            "at most 100",
+        ),
     ];
     for (path, what) in cases {
         let out = dir.path().join("out");

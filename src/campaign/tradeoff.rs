@@ -8,7 +8,9 @@
 //! the same cubic metres over the same seconds:
 //! - bursts: `particles_per_burst` x (L0 / L)^3 particles every
 //!   `burst_interval_steps` x sqrt(L0 / L) units; a rate in m^3/s is already physical;
-//! - `steps` and `emission_steps` x sqrt(L0 / L).
+//! - `steps` and `emission_steps` x sqrt(L0 / L);
+//! - point vents keep their radius in metres (`vent_radius_m`, by default that of the
+//!   scene's own spacing L0): a finer run fills the same vent in more layers.
 //!
 //! Level k has spacing L0 2^(-k/3): twice the particles of level k - 1. With
 //! [`Similarity::Physical`] the coarser levels also rescale the cohesion, viscosity and heat
@@ -150,6 +152,13 @@ pub fn variant(scene: &Scene, base_spacing: f64, setting: &Setting, cap: Option<
         if let (Some(n), Some(k)) = (e.particles_per_burst, e.burst_interval_steps) {
             e.particles_per_burst = Some((n as f64 * ratio.powi(3)).round().max(1.0) as u32);
             e.burst_interval_steps = Some(k * time);
+        }
+        // The vents keep their size in metres (by default a number of spacings).
+        if e.fissure.is_none() {
+            e.vent_radius_m = Some(
+                e.vent_radius_m
+                    .unwrap_or(crate::particles::vents::DEFAULT_VENT_RADIUS * base_spacing),
+            );
         }
     }
     s.output.rasters_only();
@@ -462,6 +471,11 @@ mod tests {
         assert!((e.steps - 5000.0 * t).abs() < 1e-9, "capped, then rescaled");
         assert!((e.emission_steps.expect("emission") - 4000.0 * t).abs() < 1e-9);
         assert_eq!(half.model.spacing_m, Some(0.5));
+        assert_eq!(
+            e.vent_radius_m,
+            Some(2.0 * 2f64.sqrt()),
+            "the vent of the scene's own spacing, in metres"
+        );
         assert_eq!(half.time.dt, DtSpec::Fixed(0.25));
         assert_eq!(half.pair_kernel().expect("kernel"), PairKernel::Fast);
         // Same volume per second: particles x L^3 per (interval x time unit).

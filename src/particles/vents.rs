@@ -42,14 +42,16 @@ pub struct Emitter {
     pub emitted: u64,
     next_id: u64,
     cursor: u64,
+    /// A point vent's radius, model lengths (default: [`DEFAULT_VENT_RADIUS`] c).
+    pub radius: Option<f64>,
 }
 
 /// The highest level above the surface (in spacings) at which a covered vent still emits.
 const MAX_LEVELS: usize = 40;
 
-/// The lattice nodes of a point vent (a disc of radius about 2.8 c), unless one call owes
-/// more particles.
-pub const VENT_NODES: usize = 25;
+/// A point vent's default radius, in particle spacings: 2 sqrt 2, the disc of the 25
+/// lattice nodes nearest the vent (one burst of the paper's 25 particles in one layer).
+pub const DEFAULT_VENT_RADIUS: f64 = 2.0 * std::f64::consts::SQRT_2;
 
 impl Emitter {
     pub fn new(
@@ -70,7 +72,15 @@ impl Emitter {
             emitted: 0,
             next_id: first_id,
             cursor: 0,
+            radius: None,
         }
+    }
+
+    /// The emitter with point vents of radius `r` model lengths: the lattice nodes within
+    /// `r` of each (at least the vent's own).
+    pub fn with_radius(mut self, r: f64) -> Self {
+        self.radius = Some(r);
+        self
     }
 
     /// Particles waiting for room at the vent.
@@ -83,17 +93,19 @@ impl Emitter {
         time >= self.until && self.pending == 0
     }
 
-    /// The nodes of a point vent: the `n` nodes of a square lattice at spacing `c` nearest
-    /// to `p`, nearest first (ties in a fixed order): a disc of radius about 0.56 sqrt(n) c.
-    fn vent_nodes(p: [f64; 2], c: f64, n: usize) -> Vec<[f64; 2]> {
-        let rings = (n as f64).sqrt().ceil() as i64 + 1;
+    /// The nodes of a point vent: the nodes of a square lattice at spacing `c` within
+    /// `radius` of `p` (the vent's own at least), nearest first, ties in a fixed order.
+    fn vent_nodes(p: [f64; 2], c: f64, radius: f64) -> Vec<[f64; 2]> {
+        // In spacings, with a margin far above rounding: 2 sqrt 2 takes the node (2, 2).
+        let r = radius / c * (1.0 + 1e-9);
+        let rings = r.floor().clamp(0.0, 1e4) as i64;
         let mut offsets: Vec<(i64, i64)> = (-rings..=rings)
             .flat_map(|a| (-rings..=rings).map(move |b| (a, b)))
+            .filter(|&(a, b)| ((a * a + b * b) as f64) <= r * r)
             .collect();
         offsets.sort_by_key(|&(a, b)| (a * a + b * b, a, b));
         offsets
             .into_iter()
-            .take(n)
             .map(|(a, b)| [p[0] + a as f64 * c, p[1] + b as f64 * c])
             .collect()
     }
@@ -170,13 +182,12 @@ impl Emitter {
 
     /// Point vents, in turn (particle k to vent k mod n, or the next one with room): each
     /// particle takes the lowest free spot over its vent's nodes (the nearest first among
-    /// equals), so the lava wells up and fills the vent from below. A vent's nodes are the
-    /// [`VENT_NODES`] lattice nodes nearest it, or as many as one call owes.
+    /// equals), so the lava wells up and fills the vent from below, layer by layer.
     fn place_at_vents(&mut self, sim: &mut Simulation, points: &[[f64; 2]], c: f64) -> u64 {
-        let n_nodes = (self.pending as usize).max(VENT_NODES);
+        let radius = self.radius.unwrap_or(DEFAULT_VENT_RADIUS * c);
         let mut vents: Vec<VentColumns> = points
             .iter()
-            .map(|&p| VentColumns::new(sim, &Self::vent_nodes(p, c, n_nodes), c))
+            .map(|&p| VentColumns::new(sim, &Self::vent_nodes(p, c, radius), c))
             .collect();
         let mut placed = 0;
         let n = vents.len().max(1) as u64;
@@ -462,6 +473,53 @@ mod tests {
             (farthest - 8f64.sqrt()).abs() < 1e-9,
             "farthest {farthest} from the vent"
         );
+    }
+
+    /// A vent of radius 4.5 c takes the 69 nodes within 4.5 c (a 21-particle burst, one
+    /// layer, lies on the 21 nearest: within sqrt 5 c), and a radius under c the vent's own node
+    /// only (each particle on top of the last).
+    #[test]
+    fn a_vent_radius_sets_its_nodes() {
+        let nodes = Emitter::vent_nodes([10.0, 20.0], 1.0, 4.5);
+        assert_eq!(nodes.len(), 69);
+        assert!(
+            nodes
+                .iter()
+                .all(|p| (p[0] - 10.0).hypot(p[1] - 20.0) <= 4.5)
+        );
+        assert_eq!(
+            Emitter::vent_nodes([10.0, 20.0], 2.0, 1.5),
+            vec![[10.0, 20.0]]
+        );
+        let emit = |radius: f64| {
+            let mut s = sim();
+            let mut e = Emitter::new(
+                VentShape::Points(vec![[30.0, 30.0]]),
+                Schedule::Bursts {
+                    per_burst: 21,
+                    interval: 10.0,
+                },
+                1000.0,
+                1000.0,
+                0,
+            )
+            .with_radius(radius);
+            assert_eq!(e.emit(&mut s, 0.1), 21);
+            s.particles().pos.clone()
+        };
+        let wide = emit(4.5);
+        let far = |pos: &[[f64; 3]]| {
+            pos.iter()
+                .map(|p| (p[0] - 30.0).hypot(p[1] - 30.0))
+                .fold(0.0, f64::max)
+        };
+        assert_eq!(far(&wide), 5f64.sqrt());
+        assert!(wide.iter().all(|p| (p[2] - 0.9).abs() < 1e-12), "one layer");
+        let narrow = emit(0.5);
+        assert_eq!(far(&narrow), 0.0);
+        let mut z: Vec<f64> = narrow.iter().map(|p| p[2]).collect();
+        z.sort_by(f64::total_cmp);
+        assert!((z[20] - (0.9 + 20.0)).abs() < 1e-9, "a column of 21: {z:?}");
     }
 
     /// A burst on a 45-degree slope: every particle starts at least 0.9 c from every ground

@@ -28,6 +28,7 @@
 //!                                         #   volume_m3 = 1e5 with duration_s = 7200
 //! steps = 1006000                         # model time units (the paper's steps at dt = 1)
 //! temperature = 1000
+//! # vent_radius_m = 3.0                   # a point vent's radius (default: 2 sqrt 2 spacings)
 //! [output]
 //! dir = "out/paper"
 //! ```
@@ -164,6 +165,9 @@ pub struct EruptionSpec {
     pub emission_steps: Option<f64>,
     /// Vent temperature (default: the model's t_max).
     pub temperature: Option<f64>,
+    /// Radius of each point vent, metres (default: 2 sqrt 2 particle spacings, the 25
+    /// lattice nodes nearest the vent); new lava fills the lattice nodes within it from below.
+    pub vent_radius_m: Option<f64>,
 }
 
 /// `rate_m3_s = 5.0` or `rate_m3_s = [5.0, 12.0, 3.0]`.
@@ -414,6 +418,19 @@ impl Scene {
                 )));
             }
             e.check_schedule(n)?;
+            if let Some(r) = e.vent_radius_m {
+                if !(r.is_finite() && r > 0.0) {
+                    return Err(Error::invalid(format!(
+                        "eruption {n}: vent_radius_m must be positive (metres), got {r}"
+                    )));
+                }
+                if e.fissure.is_some() {
+                    return Err(Error::invalid(format!(
+                        "eruption {n}: vent_radius_m is for point vents (vent, vent_cell, \
+                         vents); a fissure emits along its line"
+                    )));
+                }
+            }
             if let Some(t) = e.temperature
                 && !(t.is_finite() && t >= 0.0)
             {
