@@ -49,8 +49,8 @@ pub struct Emitter {
 /// The highest level above the surface (in spacings) at which a covered vent still emits.
 const MAX_LEVELS: usize = 40;
 
-/// A point vent's default radius, in particle spacings: 2 sqrt 2, the disc of the 25
-/// lattice nodes nearest the vent (one burst of the paper's 25 particles in one layer).
+/// A point vent's default radius, in particle spacings: 2 sqrt 2, the 5 x 5 lattice nodes
+/// around the vent (one burst of the paper's 25 particles in one layer).
 pub const DEFAULT_VENT_RADIUS: f64 = 2.0 * std::f64::consts::SQRT_2;
 
 impl Emitter {
@@ -432,7 +432,7 @@ mod tests {
     }
 
     /// Seven bursts of 25 into a point vent on flat ground, with no time for the lava to
-    /// move: every particle is over one of the 25 nodes nearest the vent (within 2 sqrt 2 c),
+    /// move: every particle is over one of the 5 x 5 nodes around the vent (within 2 sqrt 2 c),
     /// seven deep, each layer full before the next starts. (Until 2026-12-20 a persistent
     /// cursor spread the bursts over all 169 nodes of a 13 x 13 square, 8.5 c to its corners:
     /// square deposits on flat ground.)

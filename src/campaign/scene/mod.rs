@@ -165,8 +165,8 @@ pub struct EruptionSpec {
     pub emission_steps: Option<f64>,
     /// Vent temperature (default: the model's t_max).
     pub temperature: Option<f64>,
-    /// Radius of each point vent, metres (default: 2 sqrt 2 particle spacings, the 25
-    /// lattice nodes nearest the vent); new lava fills the lattice nodes within it from below.
+    /// Radius of each point vent, metres (default: 2 sqrt 2 particle spacings, the 5 x 5
+    /// lattice nodes around the vent); new lava fills the lattice nodes within it from below.
     pub vent_radius_m: Option<f64>,
 }
 
