@@ -220,17 +220,16 @@ pub fn emitter(
     let schedule = schedule(e, units, vents, index)?;
     let until = e.emission_steps.unwrap_or(e.steps).min(e.steps);
     let emitter = Emitter::new(shape, schedule, e.temperature.unwrap_or(t_max), until, 0);
-    let Some(r) = e.vent_radius_m else {
+    let Some(radius_m) = e.vent_radius_m else {
         return Ok(emitter);
     };
-    let r = r / units.length_m;
+    let r = radius_m / units.length_m;
     if r > MAX_VENT_RADIUS {
         return Err(Error::invalid(format!(
-            "eruption {}: vent_radius_m = {} is {r:.0} particle spacings of {} m; at most \
-             {MAX_VENT_RADIUS} (a vent of more nodes is a lava lake: give several vents or a \
-             coarser spacing_m)",
+            "eruption {}: vent_radius_m = {radius_m} is {r:.0} particle spacings of {} m; at \
+             most {MAX_VENT_RADIUS} (a vent of more nodes is a lava lake: give several vents \
+             or a coarser spacing_m)",
             index + 1,
-            e.vent_radius_m.unwrap_or_default(),
             units.length_m
         )));
     }

@@ -193,11 +193,11 @@ impl Emitter {
         let n = vents.len().max(1) as u64;
         'particles: while placed < self.pending {
             for turn in 0..n {
-                let v = &mut vents[((self.cursor + turn) % n) as usize];
-                if let Some(q) = v.take_lowest(c) {
+                let k = ((self.cursor + turn) % n) as usize;
+                if let Some(q) = vents[k].take_lowest(c) {
                     // Vents closer than a few c share nodes.
                     for (w, other) in vents.iter_mut().enumerate() {
-                        if w as u64 != (self.cursor + turn) % n {
+                        if w != k {
                             other.note(q, c);
                         }
                     }
@@ -343,6 +343,20 @@ mod tests {
     use crate::particles::{ModelParams, SolidParams, TimeStep};
     use crate::terrain::synthetic;
 
+    /// A point vent at `v` erupting `per_burst` particles at 1000 every `interval` units.
+    fn bursts_at(v: [f64; 2], per_burst: u32, interval: f64) -> Emitter {
+        Emitter::new(
+            VentShape::Points(vec![v]),
+            Schedule::Bursts {
+                per_burst,
+                interval,
+            },
+            1000.0,
+            1000.0,
+            0,
+        )
+    }
+
     fn sim() -> Simulation {
         let p = ModelParams::paper();
         let g = GroundModel::new(
@@ -439,16 +453,7 @@ mod tests {
     #[test]
     fn a_point_vent_fills_its_disc_from_below() {
         let mut s = sim();
-        let mut e = Emitter::new(
-            VentShape::Points(vec![[30.0, 30.0]]),
-            Schedule::Bursts {
-                per_burst: 25,
-                interval: 10.0,
-            },
-            1000.0,
-            1000.0,
-            0,
-        );
+        let mut e = bursts_at([30.0, 30.0], 25, 10.0);
         for burst in 0..7 {
             s.time = burst as f64 * 10.0;
             assert_eq!(e.emit(&mut s, 0.1), 25, "burst {burst}");
@@ -493,17 +498,7 @@ mod tests {
         );
         let emit = |radius: f64| {
             let mut s = sim();
-            let mut e = Emitter::new(
-                VentShape::Points(vec![[30.0, 30.0]]),
-                Schedule::Bursts {
-                    per_burst: 21,
-                    interval: 10.0,
-                },
-                1000.0,
-                1000.0,
-                0,
-            )
-            .with_radius(radius);
+            let mut e = bursts_at([30.0, 30.0], 21, 10.0).with_radius(radius);
             assert_eq!(e.emit(&mut s, 0.1), 21);
             s.particles().pos.clone()
         };
@@ -545,16 +540,7 @@ mod tests {
             fastest
         };
         let mut s = new_sim();
-        let mut e = Emitter::new(
-            VentShape::Points(vec![[30.0, 30.0]]),
-            Schedule::Bursts {
-                per_burst: 25,
-                interval: 1000.0,
-            },
-            1000.0,
-            1000.0,
-            0,
-        );
+        let mut e = bursts_at([30.0, 30.0], 25, 1000.0);
         assert_eq!(e.emit(&mut s, 0.1), 25);
         let starts = s.particles().pos.clone();
         for q in &starts {
