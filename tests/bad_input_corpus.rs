@@ -227,6 +227,24 @@ fn corpus() -> Vec<(Case, &'static str, Vec<u8>)> {
         ),
         (
             Case {
+                name: "scene: an eruption with both steps and run_s",
+                args: &["run", "{IN}", "--out", "{OUT_DIR}"],
+                error: "give the run's length as one of steps (model time units) or run_s (seconds)",
+            },
+            "toml",
+            scene(&format!("{ERUPTION}run_s = 10.0\n")),
+        ),
+        (
+            Case {
+                name: "scene: run_s = 0",
+                args: &["run", "{IN}", "--out", "{OUT_DIR}"],
+                error: "run_s must be positive (seconds), got 0",
+            },
+            "toml",
+            scene(&ERUPTION.replace("\nsteps = 200", "\nrun_s = 0.0")),
+        ),
+        (
+            Case {
                 name: "scene: cell_size neither a number nor [width, height]",
                 args: &["run", "{IN}", "--out", "{OUT_DIR}"],
                 error: "or [width, height]",

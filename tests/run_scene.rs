@@ -84,6 +84,14 @@ fn the_paper_scene_is_bit_identical_with_one_and_two_threads() {
     // The crater (radius 8 m) fills and overflows into the valley.
     let runout = e["runout_m"].as_f64().expect("number");
     assert!(runout > 8.0, "runout {runout}");
+    // The deposit reaches past the crater's rim too, and (no particle strays on its own
+    // here) about as far as the farthest particle: the footprint (nodes thicker than 1 cm)
+    // ends a node or two (1 m cells) past it, the fit's smooth edge.
+    let flow = e["flow_length_m"].as_f64().expect("number");
+    assert!(
+        flow >= runout - 0.5 && flow <= runout + 3.0,
+        "flow length {flow}, runout {runout}"
+    );
     // The timeline: a sample at every 1 % of the 5,000 units (the first step at or past
     // it) and the last state; nothing is lost, so every emitted particle is in one count.
     let timeline = e["timeline"].as_array().expect("timeline");
@@ -381,6 +389,93 @@ fn physical_schedules_erupt_their_volume() {
     ] {
         let text = format!(
             "[terrain]\nsynthetic = \"plane\"\n[[eruption]]\nvent_cell = [10, 10]\nsteps = 100\n{bad}"
+        );
+        let e = Scene::from_toml(&text, base).expect_err(bad);
+        assert!(e.to_string().contains(says), "{bad}: {e}");
+    }
+}
+
+/// `run_s`: an eruption's length in seconds lasts as many seconds at any spacing (and under
+/// compression, real seconds as `duration_s`), and is the same run as the `steps` it
+/// converts to; bad lengths are refused with the key named.
+#[test]
+fn a_run_length_in_seconds_lasts_as_long_at_any_spacing() {
+    use lavascape::campaign::run::{load_terrain, units};
+    use lavascape::campaign::{RunOptions, Scene, run_eruption};
+    let base = std::path::Path::new(".");
+    let run = |model: &str, length: &str| {
+        let text = format!(
+            "[terrain]\nsynthetic = \"plane\"\nsize = 40\n{model}[[eruption]]\nvent_cell = [20, 20]\nvolume_m3 = 4.0\nduration_s = 5.0\n{length}"
+        );
+        let scene = Scene::from_toml(&text, base).expect("scene");
+        let dem = load_terrain(&scene).expect("dem");
+        let u = units(&scene, &dem).expect("units");
+        let (_, _, r) = run_eruption(
+            &scene,
+            0,
+            &dem,
+            &RunOptions::default(),
+            None,
+            &mut |_| {},
+            &mut |_, _, _, _| Ok(()),
+        )
+        .expect("run");
+        (r, u)
+    };
+    let fine = "[model]\nspacing_m = 0.5\n";
+    let (a, ua) = run(fine, "run_s = 12.0\n");
+    let (b, ub) = run("", "run_s = 12.0\n");
+    for (r, u) in [(&a, &ua), (&b, &ub)] {
+        let seconds = r.model_time * u.time_s;
+        assert!(
+            (12.0..12.0 + r.dt_max * u.time_s + 1e-9).contains(&seconds),
+            "ran {seconds} s at {} m",
+            u.length_m
+        );
+        assert!((r.erupted_volume_m3 - 4.0).abs() <= u.particle_volume_m3);
+    }
+    let ratio = a.model_time / b.model_time;
+    assert!((ratio - 2f64.sqrt()).abs() < 0.01, "model times {ratio}");
+    // The same run as its length in steps.
+    let (c, _) = run(fine, &format!("steps = {}\n", 12.0 / ua.time_s));
+    assert_eq!(
+        (
+            c.steps,
+            c.model_time,
+            c.particles_emitted,
+            c.footprint_cells,
+            c.runout_m
+        ),
+        (
+            a.steps,
+            a.model_time,
+            a.particles_emitted,
+            a.footprint_cells,
+            a.runout_m
+        )
+    );
+    // Compressed 3 times: 12 real seconds run in 4 model seconds.
+    let (d, ud) = run(
+        &format!("{fine}[time]\ncompression = 3\n"),
+        "run_s = 12.0\n",
+    );
+    let seconds = d.model_time * ud.time_s;
+    assert!(
+        (4.0..4.0 + d.dt_max * ud.time_s + 1e-9).contains(&seconds),
+        "{seconds} s"
+    );
+    for (bad, says) in [
+        (
+            "run_s = 12.0\nsteps = 100\n",
+            "one of steps (model time units) or run_s",
+        ),
+        ("", "one of steps (model time units) or run_s"),
+        ("run_s = 0.0\n", "run_s must be positive (seconds), got 0"),
+        ("run_s = -5.0\n", "run_s must be positive (seconds), got -5"),
+        ("run_s = nan\n", "run_s must be positive (seconds), got NaN"),
+    ] {
+        let text = format!(
+            "[terrain]\nsynthetic = \"plane\"\n[[eruption]]\nvent_cell = [10, 10]\nvolume_m3 = 4.0\nduration_s = 5.0\n{bad}"
         );
         let e = Scene::from_toml(&text, base).expect_err(bad);
         assert!(e.to_string().contains(says), "{bad}: {e}");

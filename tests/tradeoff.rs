@@ -58,6 +58,7 @@ fn tradeoff_keeps_the_volume_and_compares_with_the_finest_run() {
     assert_eq!(f(reference, "footprint_jaccard"), 1.0);
     assert_eq!(f(reference, "runout_error"), 0.0);
     assert_eq!(f(reference, "thickness_rmse_m"), 0.0);
+    assert_eq!(f(reference, "flow_length_error"), 0.0);
     let p0 = rows
         .iter()
         .find(|r| r[col("level")] == "0")
@@ -202,6 +203,7 @@ fn tradeoff_compares_physically_rescaled_coarse_runs() {
         "runout_m",
         "volume_m3",
         "steps",
+        "flow_length_m",
     ] {
         assert_eq!(f(fine, name), f(fine_phys, name), "{name}");
     }

@@ -17,11 +17,11 @@ use std::time::Instant;
 use crate::campaign::checkpoint::{self, Checkpoint, InProgress};
 use crate::campaign::outputs;
 use crate::campaign::run::{
-    EruptionReport, RunOptions, RunReport, load_terrain_logged, run_eruption, units,
+    EruptionReport, RunOptions, RunReport, load_terrain_logged, run_eruption, units, vent_sites_map,
 };
 use crate::campaign::scene::Scene;
 use crate::dem;
-use crate::deposit::{FitSolver, Thickness, splat};
+use crate::deposit::{FitSolver, Thickness, flow_length_m, splat};
 use crate::error::{Error, Result};
 use crate::terrain::Heightfield;
 
@@ -71,7 +71,7 @@ pub fn run_campaign(
     for k in first..scene.eruption.len() {
         let prior_steps: u64 = reports.iter().map(|r: &EruptionReport| r.steps).sum();
         let o = &scene.output;
-        let (sim, _, mut report) = run_eruption(
+        let (sim, emitter, mut report) = run_eruption(
             scene,
             k,
             &dem,
@@ -161,6 +161,12 @@ pub fn run_campaign(
                 footprint_threshold,
                 units.particle_volume_m3,
             );
+            let cell = before
+                .transform
+                .cell_width
+                .min(before.transform.cell_height);
+            let vents = vent_sites_map(&emitter, &sim.ground, 0.5 * cell);
+            report.flow_length_m = flow_length_m(t, footprint_threshold, &before, &vents);
         }
         outputs::write_eruption_rasters(
             dir,

@@ -50,6 +50,11 @@ pub struct EruptionReport {
     pub volume_error: f64,
     pub footprint_area_m2: f64,
     pub max_thickness_m: f64,
+    /// How far the deposit reaches from its vent: the farthest node of the footprint
+    /// connected to a vent ([`crate::deposit::flow_length_m`]), metres. Unlike `runout_m`
+    /// (the farthest particle) a particle at rest on its own does not set it.
+    #[serde(default)]
+    pub flow_length_m: f64,
     /// Wall time of the fit.
     pub fit_s: f64,
     /// The eruption's course: a sample every 1 % of its model time and one at its end.
@@ -218,7 +223,8 @@ pub fn emitter(
         VentShape::Fissure(..) => 1.0,
     };
     let schedule = schedule(e, units, vents, index)?;
-    let until = e.emission_steps.unwrap_or(e.steps).min(e.steps);
+    let run = e.run_length(units);
+    let until = e.emission_steps.unwrap_or(run).min(run);
     let emitter = Emitter::new(shape, schedule, e.temperature.unwrap_or(t_max), until, 0);
     let Some(radius_m) = e.vent_radius_m else {
         return Ok(emitter);
@@ -276,7 +282,8 @@ pub fn schedule(e: &EruptionSpec, units: &Units, vents: f64, index: usize) -> Re
 
 /// The most particles an eruption's schedule can emit.
 pub fn max_particles(e: &EruptionSpec, units: &Units) -> f64 {
-    let emit = e.emission_steps.unwrap_or(e.steps).min(e.steps);
+    let run = e.run_length(units);
+    let emit = e.emission_steps.unwrap_or(run).min(run);
     let vents = e.vents.as_ref().map_or(1, Vec::len) as f64;
     match schedule(e, units, vents, 0) {
         Ok(Schedule::Bursts {
@@ -400,7 +407,8 @@ pub fn run_eruption(
         wall_before = state.wall_s;
         timeline = state.timeline;
     }
-    let t_end = opts.max_model_time.map_or(e.steps, |m| e.steps.min(m));
+    let run = e.run_length(&units);
+    let t_end = opts.max_model_time.map_or(run, |m| run.min(m));
     let sample_every = t_end / TIMELINE_SAMPLES as f64;
     // Where the eruption starts (0, or where a resumed one stands): the first progress
     // line, and the start of the first estimate of the time left.
@@ -489,8 +497,36 @@ fn report(sim: &Simulation, emitter: &Emitter, units: &Units, wall_s: f64) -> Er
         volume_error: 0.0,
         footprint_area_m2: 0.0,
         max_thickness_m: 0.0,
+        flow_length_m: 0.0,
         fit_s: 0.0,
         timeline: Vec::new(),
+    }
+}
+
+/// The vent's sites in map coordinates (metres), for measuring distances from the vent:
+/// each point vent, or points along a fissure at most `step_m` apart (both ends included).
+pub(crate) fn vent_sites_map(
+    emitter: &Emitter,
+    ground: &GroundModel,
+    step_m: f64,
+) -> Vec<[f64; 2]> {
+    let map = |p: [f64; 2]| {
+        let (x, y) = ground.to_map(p[0], p[1]);
+        [x, y]
+    };
+    match &emitter.shape {
+        VentShape::Points(v) => v.iter().map(|&p| map(p)).collect(),
+        VentShape::Fissure(a, b) => {
+            let (a, b) = (map(*a), map(*b));
+            let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+            let n = ((len / step_m.max(1e-9)).ceil() as usize).clamp(1, 100_000);
+            (0..=n)
+                .map(|k| {
+                    let f = k as f64 / n as f64;
+                    [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])]
+                })
+                .collect()
+        }
     }
 }
 

@@ -8,7 +8,8 @@
 //! the same cubic metres over the same seconds:
 //! - bursts: `particles_per_burst` x (L0 / L)^3 particles every
 //!   `burst_interval_steps` x sqrt(L0 / L) units; a rate in m^3/s is already physical;
-//! - `steps` and `emission_steps` x sqrt(L0 / L);
+//! - `steps` and `emission_steps` x sqrt(L0 / L) (a length in seconds, `run_s`, is already
+//!   physical);
 //! - point vents keep their radius in metres (`vent_radius_m`, by default that of the
 //!   scene's own spacing L0): a finer run fills the same vent in more layers.
 //!
@@ -19,8 +20,10 @@
 //! similarity of the plan. Errors
 //! against it: footprint Jaccard ([`crate::validation::score()`] on nodes with total
 //! thickness above 1 % of L0), runout-length error (relative, largest over the eruptions),
-//! thickness RMSE (metres, over the union of the two footprints) and deposited-volume error
-//! (relative).
+//! thickness RMSE (metres, over the union of the two footprints), deposited-volume error
+//! (relative) and flow-length error (relative, largest over the eruptions: the deposit's
+//! reach from its vent, [`crate::deposit::flow_length_m`], which one stray particle does not
+//! set as it sets the runout).
 
 use std::path::{Path, PathBuf};
 
@@ -116,6 +119,10 @@ pub struct TradeoffRow {
     pub thickness_rmse_m: f64,
     pub volume_m3: f64,
     pub volume_error: f64,
+    /// The deposit's reach from its vent (largest over the eruptions; `flow_length_m` of
+    /// the report) and its relative error.
+    pub flow_length_m: f64,
+    pub flow_length_error: f64,
 }
 
 /// One setting of the plan.
@@ -146,9 +153,13 @@ pub fn variant(scene: &Scene, base_spacing: f64, setting: &Setting, cap: Option<
     s.model.similar_to_spacing_m = similar_to_m;
     s.time.dt = dt.clone();
     for e in &mut s.eruption {
-        let steps = cap.map_or(e.steps, |c| e.steps.min(c));
-        e.emission_steps = e.emission_steps.map(|m| m.min(steps) * time);
-        e.steps = steps * time;
+        // A length in seconds (`run_s`) is the same at every spacing; `run_tradeoff` turns
+        // it into steps first, so that `cap` applies.
+        let steps = e.steps.map(|t| cap.map_or(t, |c| t.min(c)));
+        e.emission_steps = e
+            .emission_steps
+            .map(|m| steps.map_or(m, |t| m.min(t)) * time);
+        e.steps = steps.map(|t| t * time);
         if let (Some(n), Some(k)) = (e.particles_per_burst, e.burst_interval_steps) {
             e.particles_per_burst = Some((n as f64 * ratio.powi(3)).round().max(1.0) as u32);
             e.burst_interval_steps = Some(k * time);
@@ -201,7 +212,9 @@ pub fn run_tradeoff(
         ));
     }
     let dem = load_terrain(scene)?;
-    let base = units(scene, &dem)?.length_m;
+    let units0 = units(scene, &dem)?;
+    let base = units0.length_m;
+    let scene = &scene.with_run_lengths_in_steps(&units0);
     let spacing_of = |level: usize| base * 2f64.powf(-(level as f64) / 3.0);
     let finest = spacing_of(plan.levels - 1);
     let total = plan.levels * plan.dts.len() * plan.kernels.len() * plan.similarities.len();
@@ -317,8 +330,19 @@ pub fn run_tradeoff(
             .map(|e| e.deposited_volume_m3)
             .sum()
     };
-    let (ref_wall, ref_runout, ref_volume) =
-        (wall(reference), runout(reference), volume(reference));
+    let flow_length = |d: &Done| -> f64 {
+        d.report
+            .eruptions
+            .iter()
+            .map(|e| e.flow_length_m)
+            .fold(0.0, f64::max)
+    };
+    let (ref_wall, ref_runout, ref_volume, ref_flow) = (
+        wall(reference),
+        runout(reference),
+        volume(reference),
+        flow_length(reference),
+    );
     let rows = done
         .iter()
         .map(|d| {
@@ -362,6 +386,8 @@ pub fn run_tradeoff(
                 },
                 volume_m3: volume(d),
                 volume_error: (volume(d) - ref_volume).abs() / ref_volume.max(1e-12),
+                flow_length_m: flow_length(d),
+                flow_length_error: (flow_length(d) - ref_flow).abs() / ref_flow.max(1e-12),
             })
         })
         .collect::<Result<Vec<_>>>()?;
@@ -371,11 +397,11 @@ pub fn run_tradeoff(
 /// The CSV of `rows` (a header line, then one line per setting).
 pub fn to_csv(rows: &[TradeoffRow]) -> String {
     let mut s = String::from(
-        "level,spacing_m,dt,kernel,similarity,particles,steps,wall_s,speedup,footprint_jaccard,runout_m,runout_error,thickness_rmse_m,volume_m3,volume_error\n",
+        "level,spacing_m,dt,kernel,similarity,particles,steps,wall_s,speedup,footprint_jaccard,runout_m,runout_error,thickness_rmse_m,volume_m3,volume_error,flow_length_m,flow_length_error\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "{},{:.4},{},{},{},{},{},{:.3},{:.2},{:.4},{:.3},{:.4},{:.4},{:.3},{:.5}\n",
+            "{},{:.4},{},{},{},{},{},{:.3},{:.2},{:.4},{:.3},{:.4},{:.4},{:.3},{:.5},{:.3},{:.4}\n",
             r.level,
             r.spacing_m,
             r.dt,
@@ -390,7 +416,9 @@ pub fn to_csv(rows: &[TradeoffRow]) -> String {
             r.runout_error,
             r.thickness_rmse_m,
             r.volume_m3,
-            r.volume_error
+            r.volume_error,
+            r.flow_length_m,
+            r.flow_length_error
         ));
     }
     s
@@ -468,7 +496,10 @@ mod tests {
         assert_eq!(e.particles_per_burst, Some(200));
         let t = 2f64.sqrt();
         assert!((e.burst_interval_steps.expect("interval") - 250.0 * t).abs() < 1e-9);
-        assert!((e.steps - 5000.0 * t).abs() < 1e-9, "capped, then rescaled");
+        assert!(
+            (e.steps.expect("steps") - 5000.0 * t).abs() < 1e-9,
+            "capped, then rescaled"
+        );
         assert!((e.emission_steps.expect("emission") - 4000.0 * t).abs() < 1e-9);
         assert_eq!(half.model.spacing_m, Some(0.5));
         assert_eq!(
@@ -478,6 +509,22 @@ mod tests {
         );
         assert_eq!(half.time.dt, DtSpec::Fixed(0.25));
         assert_eq!(half.pair_kernel().expect("kernel"), PairKernel::Fast);
+        // A length in seconds: in steps of the scene's own spacing first, then the same
+        // rescaling and cap.
+        let u1 = crate::campaign::units::Units::new(1.0, 0.005, 0.77);
+        let in_s = Scene::from_toml(
+            &text.replace(
+                "steps = 8000\n",
+                &format!("run_s = {}\n", 8000.0 * u1.time_s),
+            ),
+            Path::new("."),
+        )
+        .expect("scene in seconds")
+        .with_run_lengths_in_steps(&u1);
+        assert_eq!(in_s.eruption[0].run_s, None);
+        let e_s = variant(&in_s, 1.0, &setting, Some(5000.0)).eruption[0].clone();
+        assert!((e_s.steps.expect("steps") - 5000.0 * t).abs() < 1e-9);
+        assert_eq!(e_s.emission_steps, e.emission_steps);
         // Same volume per second: particles x L^3 per (interval x time unit).
         let units = |l: f64| crate::campaign::units::Units::new(l, 0.005, 0.77);
         let rate = |n: f64, k: f64, l: f64| n * units(l).particle_volume_m3 / (k * units(l).time_s);

@@ -121,7 +121,7 @@ pub fn run(
     if !quiet {
         for (k, e) in report.eruptions.iter().enumerate() {
             println!(
-                "eruption {}: {} steps ({:.0} model time), {} particles emitted, {} solid, {} lost, runout {:.1} m, deposit {:.1} m^3 (volume error {:.2e}), max {:.2} m thick, {:.1} s",
+                "eruption {}: {} steps ({:.0} model time), {} particles emitted, {} solid, {} lost, runout {:.1} m (flow length {:.1} m), deposit {:.1} m^3 (volume error {:.2e}), max {:.2} m thick, {:.1} s",
                 k + 1,
                 e.steps,
                 e.model_time,
@@ -129,6 +129,7 @@ pub fn run(
                 e.particles_solid,
                 e.particles_lost,
                 e.runout_m,
+                e.flow_length_m,
                 e.deposited_volume_m3,
                 e.volume_error,
                 e.max_thickness_m,

@@ -10,8 +10,10 @@
 //! particles' volume, zero outside the footprint plus a margin.
 
 pub mod fit;
+mod flow_length;
 
 pub use fit::{FitOptions, FitSolver};
+pub use flow_length::flow_length_m;
 
 use crate::terrain::{Heightfield, Window};
 

@@ -26,7 +26,8 @@
 //!                                         #   rate_m3_s = [5.0, 12.0, 3.0] with
 //!                                         #   rate_interval_s = 3600, or
 //!                                         #   volume_m3 = 1e5 with duration_s = 7200
-//! steps = 1006000                         # model time units (the paper's steps at dt = 1)
+//! steps = 1006000                         # model time units (the paper's steps at dt = 1);
+//!                                         #   or run_s = 7200 (seconds, as duration_s)
 //! temperature = 1000
 //! # vent_radius_m = 3.0                   # a point vent's radius (default: 2 sqrt 2 spacings)
 //! [output]
@@ -37,6 +38,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::campaign::units::Units;
 use crate::error::{Error, Result};
 use crate::particles::{ModelParams, PairKernel, SolidParams, TimeStep};
 
@@ -159,9 +161,14 @@ pub struct EruptionSpec {
     /// How a rate applies to several vents: "each" (default) or "total" (divided among them).
     #[serde(default)]
     pub split: Split,
-    /// Length of the eruption's run, model time units (the paper's steps at dt = 1).
-    pub steps: f64,
-    /// When emission stops, model time units (default: `steps`).
+    /// Length of the eruption's run, model time units (the paper's steps at dt = 1); or
+    /// `run_s`.
+    pub steps: Option<f64>,
+    /// Length of the eruption's run in seconds, instead of `steps`: real seconds, as
+    /// `duration_s` and `rate_interval_s` are (converted with the scene's units and
+    /// compression), so the run lasts as long at any particle spacing.
+    pub run_s: Option<f64>,
+    /// When emission stops, model time units (default: the run's end).
     pub emission_steps: Option<f64>,
     /// Vent temperature (default: the model's t_max).
     pub temperature: Option<f64>,
@@ -299,6 +306,15 @@ fn positive(v: f64) -> bool {
 
 impl EruptionSpec {
     /// Exactly one emission schedule, with valid values.
+    /// The run's length in model time units: `steps`, or `run_s` seconds in `units`.
+    pub fn run_length(&self, units: &Units) -> f64 {
+        match (self.steps, self.run_s) {
+            (Some(t), _) => t,
+            (None, Some(s)) => units.model_time(s),
+            (None, None) => 0.0,
+        }
+    }
+
     fn check_schedule(&self, n: usize) -> Result<()> {
         let bursts = self.particles_per_burst.is_some() || self.burst_interval_steps.is_some();
         let volume = self.volume_m3.is_some() || self.duration_s.is_some();
@@ -411,11 +427,24 @@ impl Scene {
                     "eruption {n}: give exactly one of vent, vent_cell, vents, fissure"
                 )));
             }
-            if !(e.steps.is_finite() && e.steps > 0.0) {
-                return Err(Error::invalid(format!(
-                    "eruption {n}: steps must be positive, got {}",
-                    e.steps
-                )));
+            match (e.steps, e.run_s) {
+                (Some(_), Some(_)) | (None, None) => {
+                    return Err(Error::invalid(format!(
+                        "eruption {n}: give the run's length as one of steps (model time \
+                         units) or run_s (seconds)"
+                    )));
+                }
+                (Some(t), None) if !positive(t) => {
+                    return Err(Error::invalid(format!(
+                        "eruption {n}: steps must be positive, got {t}"
+                    )));
+                }
+                (None, Some(t)) if !positive(t) => {
+                    return Err(Error::invalid(format!(
+                        "eruption {n}: run_s must be positive (seconds), got {t}"
+                    )));
+                }
+                _ => {}
             }
             e.check_schedule(n)?;
             if let Some(r) = e.vent_radius_m {
@@ -452,6 +481,18 @@ impl Scene {
             ));
         }
         self.terrain.validate()
+    }
+
+    /// The scene with every eruption's run length in model time units (`run_s` converted
+    /// with `units`, the units of the scene's own spacing): what a caller that changes the
+    /// spacing rescales ([`crate::campaign::tradeoff`]).
+    pub fn with_run_lengths_in_steps(&self, units: &Units) -> Scene {
+        let mut s = self.clone();
+        for e in &mut s.eruption {
+            e.steps = Some(e.run_length(units));
+            e.run_s = None;
+        }
+        s
     }
 
     /// The model parameters: the preset with the scene's overrides, checked.
