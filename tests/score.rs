@@ -57,6 +57,62 @@ fn score_resamples_a_finer_simulation_and_reports_json() {
     assert_eq!(v["real_area_m2"].as_f64(), Some(500.0));
 }
 
+/// `--vent`: how far each flow reaches from the vent, over the lava connected to it (a lone
+/// mapped cell beyond a gap does not count), each on its own grid.
+#[test]
+fn score_compares_flow_lengths_from_the_vent() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    // Mapped: 8 x 3 cells of 10 m; lava from the vent's cell (0, 1) east to (4, 1), and a
+    // lone cell at (7, 1).
+    let real = asc(0.0, 0.0, 10.0, &["00000000", "11111001", "00000000"]);
+    // Simulated: 5 m cells, lava on rows 2-3 from column 0 to 11 (cell centres up to
+    // x = 57.5 m, y = 17.5 and 12.5 m).
+    let mut rows = vec!["0000000000000000"; 6];
+    rows[2] = "1111111111110000";
+    rows[3] = "1111111111110000";
+    let sim = asc(0.0, 0.0, 5.0, &rows);
+    let (rp, sp) = (dir.path().join("real.asc"), dir.path().join("sim.asc"));
+    std::fs::write(&rp, real).expect("write");
+    std::fs::write(&sp, sim).expect("write");
+    let args = |extra: &[&'static str]| {
+        let mut a = vec![
+            "score".to_string(),
+            sp.to_str().expect("u").to_string(),
+            rp.to_str().expect("u").to_string(),
+        ];
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let run = |a: Vec<String>| {
+        let refs: Vec<&str> = a.iter().map(String::as_str).collect();
+        let o = lavascape(&refs);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        o.stdout
+    };
+    // The vent at the centre of mapped cell (0, 1): (5, 15).
+    let v: serde_json::Value =
+        serde_json::from_slice(&run(args(&["--vent", "5,15", "--json"]))).expect("json");
+    let real_m = v["real_flow_length_m"].as_f64().expect("real length");
+    let sim_m = v["sim_flow_length_m"].as_f64().expect("sim length");
+    assert!((real_m - 40.0).abs() < 1e-9, "mapped {real_m}");
+    let want = (52.5f64.powi(2) + 2.5f64.powi(2)).sqrt();
+    assert!((sim_m - want).abs() < 1e-9, "simulated {sim_m} vs {want}");
+    let text = String::from_utf8(run(args(&["--vent", "5,15"]))).expect("utf8");
+    assert!(
+        text.contains(
+            "flow length from the vent: simulated 53 m, mapped 40 m (simulated / mapped 1.314)"
+        ),
+        "{text}"
+    );
+    // Without a vent, no lengths.
+    let v: serde_json::Value = serde_json::from_slice(&run(args(&["--json"]))).expect("json");
+    assert!(v.get("real_flow_length_m").is_none());
+    // A vent that is not X,Y is refused by the parser.
+    let o = lavascape(&["score", "a.asc", "b.asc", "--vent", "5"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("expected X,Y"));
+}
+
 #[test]
 fn the_mapped_piton_flow_scores_one_against_itself() {
     let Some(t) = common::terrains() else {

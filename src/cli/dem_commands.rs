@@ -27,7 +27,7 @@ pub struct ReadArgs {
     z_offset: Option<f64>,
 }
 
-fn parse_xy(s: &str) -> std::result::Result<(f64, f64), String> {
+pub(crate) fn parse_xy(s: &str) -> std::result::Result<(f64, f64), String> {
     let (a, b) = s.split_once(',').ok_or("expected X,Y")?;
     Ok((
         a.trim()

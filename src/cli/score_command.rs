@@ -5,9 +5,9 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use lavascape::validation::{ScoreOptions, agreement_map, score_cells};
+use lavascape::validation::{ScoreOptions, agreement_map, flow_lengths, score_cells};
 
-use crate::cli::dem_commands::{ReadArgs, load, load_as_written};
+use crate::cli::dem_commands::{ReadArgs, load, load_as_written, parse_xy};
 
 #[derive(Args, Debug)]
 pub struct ScoreArgs {
@@ -32,6 +32,11 @@ pub struct ScoreArgs {
     /// this PNG, cropped to the lava.
     #[arg(long)]
     map: Option<PathBuf>,
+    /// A vent "X,Y" in map coordinates (repeat for several): also compare how far the
+    /// simulated and the mapped lava reach from it (the farthest lava cell connected to a
+    /// vent, on each raster's own grid).
+    #[arg(long, value_parser = parse_xy, allow_hyphen_values = true)]
+    vent: Vec<(f64, f64)>,
 }
 
 pub fn run(a: &ScoreArgs) -> Result<()> {
@@ -65,8 +70,25 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
         let img = agreement_map(&cells, real.cols(), 900);
         lavascape::campaign::outputs::write_png(path, &img)?;
     }
+    let vents: Vec<[f64; 2]> = a.vent.iter().map(|&(x, y)| [x, y]).collect();
+    let lengths = (!vents.is_empty()).then(|| {
+        flow_lengths(
+            &sim,
+            &real,
+            &ScoreOptions {
+                sim_threshold: a.sim_threshold,
+                real_threshold: a.real_threshold,
+            },
+            &vents,
+        )
+    });
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&s)?);
+        let mut v = serde_json::to_value(&s)?;
+        if let (Some(l), Some(obj)) = (lengths, v.as_object_mut()) {
+            obj.insert("sim_flow_length_m".into(), l.sim_m.into());
+            obj.insert("real_flow_length_m".into(), l.real_m.into());
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     println!(
@@ -90,5 +112,17 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
         "areas: simulated {:.0} m^2, mapped {:.0} m^2, overlap {:.0} m^2; underestimation {:.4}, overestimation {:.4}",
         s.sim_area_m2, s.real_area_m2, s.overlap_area_m2, s.underestimation, s.overestimation
     );
+    if let Some(l) = lengths {
+        println!(
+            "flow length from the vent: simulated {:.0} m, mapped {:.0} m (simulated / mapped {:.3})",
+            l.sim_m,
+            l.real_m,
+            if l.real_m > 0.0 {
+                l.sim_m / l.real_m
+            } else {
+                f64::NAN
+            }
+        );
+    }
     Ok(())
 }

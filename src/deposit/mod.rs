@@ -30,6 +30,29 @@ pub struct Thickness {
 }
 
 impl Thickness {
+    /// A raster's values (metres, or a 0/1 mask) as a thickness over its whole grid, nodata
+    /// as 0: to measure a mapped flow or a written thickness.tif as a deposit.
+    pub fn of_raster(r: &Heightfield) -> Thickness {
+        let values: Vec<f64> = r
+            .values()
+            .iter()
+            .map(|&v| if v.is_nan() { 0.0 } else { v as f64 })
+            .collect();
+        let area = r.transform.cell_width * r.transform.cell_height;
+        let volume_m3 = values.iter().sum::<f64>() * area;
+        Thickness {
+            window: Window {
+                col0: 0,
+                row0: 0,
+                cols: r.cols(),
+                rows: r.rows(),
+            },
+            values,
+            volume_m3,
+            target_volume_m3: volume_m3,
+        }
+    }
+
     /// Thickness at a DEM node (0 outside the window).
     pub fn at(&self, col: usize, row: usize) -> f64 {
         let w = &self.window;

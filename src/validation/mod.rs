@@ -7,4 +7,6 @@
 pub mod calibrate;
 pub mod score;
 
-pub use score::{Agreement, Score, ScoreOptions, agreement_map, score, score_cells};
+pub use score::{
+    Agreement, FlowLengths, Score, ScoreOptions, agreement_map, flow_lengths, score, score_cells,
+};

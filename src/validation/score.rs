@@ -18,6 +18,7 @@
 
 use serde::Serialize;
 
+use crate::deposit::Thickness;
 use crate::error::{Error, Result};
 use crate::terrain::Heightfield;
 
@@ -84,6 +85,31 @@ pub enum Agreement {
     Both,
     SimOnly,
     RealOnly,
+}
+
+/// How far the simulated and the mapped lava reach from their vent, metres.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct FlowLengths {
+    pub sim_m: f64,
+    pub real_m: f64,
+}
+
+/// The flow lengths of `sim` and `real` from `vents` (map coordinates, metres): on each
+/// raster's own grid, its lava cells (above its threshold) connected to a vent, and the
+/// farthest of them ([`crate::deposit::flow_length_m`]).
+pub fn flow_lengths(
+    sim: &Heightfield,
+    real: &Heightfield,
+    opts: &ScoreOptions,
+    vents: &[[f64; 2]],
+) -> FlowLengths {
+    let of = |r: &Heightfield, threshold: f64| {
+        crate::deposit::flow_length_m(&Thickness::of_raster(r), threshold, r, vents)
+    };
+    FlowLengths {
+        sim_m: of(sim, opts.sim_threshold),
+        real_m: of(real, opts.real_threshold),
+    }
 }
 
 /// Scores `sim` against `real`. Refuses rasters in different known CRSs (reproject one
