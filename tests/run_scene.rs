@@ -321,31 +321,42 @@ fn a_rescaled_scene_says_so_and_records_its_parameters() {
     );
 }
 
+/// The first eruption of the scene `text` (paths relative to the working folder): its
+/// report and the scene's units.
+fn run_first_eruption(
+    text: &str,
+) -> (
+    lavascape::campaign::EruptionReport,
+    lavascape::campaign::units::Units,
+) {
+    use lavascape::campaign::run::{load_terrain, units};
+    use lavascape::campaign::{RunOptions, Scene, run_eruption};
+    let scene = Scene::from_toml(text, std::path::Path::new(".")).expect("scene");
+    let dem = load_terrain(&scene).expect("dem");
+    let u = units(&scene, &dem).expect("units");
+    let (_, _, r) = run_eruption(
+        &scene,
+        0,
+        &dem,
+        &RunOptions::default(),
+        None,
+        &mut |_| {},
+        &mut |_, _, _, _| Ok(()),
+    )
+    .expect("run");
+    (r, u)
+}
+
 /// Physical schedules: a volume over a duration erupts that volume; a rate schedule emits the
 /// integral of its rates; bad schedules are refused with the key named.
 #[test]
 fn physical_schedules_erupt_their_volume() {
-    use lavascape::campaign::run::{load_terrain, units};
-    use lavascape::campaign::{RunOptions, Scene, run_eruption};
+    use lavascape::campaign::Scene;
     let base = std::path::Path::new(".");
     let run = |eruption: &str| {
-        let text = format!(
+        run_first_eruption(&format!(
             "[terrain]\nsynthetic = \"plane\"\nsize = 60\n[model]\nspacing_m = 0.5\n[[eruption]]\n{eruption}"
-        );
-        let scene = Scene::from_toml(&text, base).expect("scene");
-        let dem = load_terrain(&scene).expect("dem");
-        let u = units(&scene, &dem).expect("units");
-        let (_, _, r) = run_eruption(
-            &scene,
-            0,
-            &dem,
-            &RunOptions::default(),
-            None,
-            &mut |_| {},
-            &mut |_, _, _, _| Ok(()),
-        )
-        .expect("run");
-        (r, u)
+        ))
     };
     // 20 m^3 over 20 s from one vent; the run lasts long enough for all of it.
     let (r, u) = run("vent_cell = [30, 30]\nvolume_m3 = 20.0\nduration_s = 20.0\nsteps = 3000\n");
@@ -400,27 +411,12 @@ fn physical_schedules_erupt_their_volume() {
 /// converts to; bad lengths are refused with the key named.
 #[test]
 fn a_run_length_in_seconds_lasts_as_long_at_any_spacing() {
-    use lavascape::campaign::run::{load_terrain, units};
-    use lavascape::campaign::{RunOptions, Scene, run_eruption};
+    use lavascape::campaign::Scene;
     let base = std::path::Path::new(".");
     let run = |model: &str, length: &str| {
-        let text = format!(
+        run_first_eruption(&format!(
             "[terrain]\nsynthetic = \"plane\"\nsize = 40\n{model}[[eruption]]\nvent_cell = [20, 20]\nvolume_m3 = 4.0\nduration_s = 5.0\n{length}"
-        );
-        let scene = Scene::from_toml(&text, base).expect("scene");
-        let dem = load_terrain(&scene).expect("dem");
-        let u = units(&scene, &dem).expect("units");
-        let (_, _, r) = run_eruption(
-            &scene,
-            0,
-            &dem,
-            &RunOptions::default(),
-            None,
-            &mut |_| {},
-            &mut |_, _, _, _| Ok(()),
-        )
-        .expect("run");
-        (r, u)
+        ))
     };
     let fine = "[model]\nspacing_m = 0.5\n";
     let (a, ua) = run(fine, "run_s = 12.0\n");

@@ -28,7 +28,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::campaign::driver::{CampaignOptions, run_campaign};
-use crate::campaign::run::{RunReport, load_terrain, units};
+use crate::campaign::run::{EruptionReport, RunReport, load_terrain, units};
 use crate::campaign::scene::{DtSpec, Scene};
 use crate::dem;
 use crate::error::{Error, Result};
@@ -316,26 +316,18 @@ pub fn run_tradeoff(
         real_threshold: threshold,
     };
     let wall = |d: &Done| -> f64 { d.report.eruptions.iter().map(|e| e.wall_s + e.fit_s).sum() };
-    let runout = |d: &Done| -> f64 {
-        d.report
-            .eruptions
-            .iter()
-            .map(|e| e.runout_m)
-            .fold(0.0, f64::max)
+    // The largest of a length over the eruptions.
+    let longest = |d: &Done, of: fn(&EruptionReport) -> f64| -> f64 {
+        d.report.eruptions.iter().map(of).fold(0.0, f64::max)
     };
+    let runout = |d: &Done| longest(d, |e| e.runout_m);
+    let flow_length = |d: &Done| longest(d, |e| e.flow_length_m);
     let volume = |d: &Done| -> f64 {
         d.report
             .eruptions
             .iter()
             .map(|e| e.deposited_volume_m3)
             .sum()
-    };
-    let flow_length = |d: &Done| -> f64 {
-        d.report
-            .eruptions
-            .iter()
-            .map(|e| e.flow_length_m)
-            .fold(0.0, f64::max)
     };
     let (ref_wall, ref_runout, ref_volume, ref_flow) = (
         wall(reference),
