@@ -50,15 +50,11 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
         .iter()
         .any(|w| w.remedy == Some(lavascape::dem::Remedy::Georeferencing));
     let real = loaded.dem;
-    let (s, cells) = score_cells(
-        &sim,
-        &real,
-        &ScoreOptions {
-            sim_threshold: a.sim_threshold,
-            real_threshold: a.real_threshold,
-        },
-    )
-    .map_err(|e| {
+    let opts = ScoreOptions {
+        sim_threshold: a.sim_threshold,
+        real_threshold: a.real_threshold,
+    };
+    let (s, cells) = score_cells(&sim, &real, &opts).map_err(|e| {
         let hint = if unplaced {
             "; the mapped raster has no georeferencing: place it with --cell-size and --origin"
         } else {
@@ -71,17 +67,7 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
         lavascape::campaign::outputs::write_png(path, &img)?;
     }
     let vents: Vec<[f64; 2]> = a.vent.iter().map(|&(x, y)| [x, y]).collect();
-    let lengths = (!vents.is_empty()).then(|| {
-        flow_lengths(
-            &sim,
-            &real,
-            &ScoreOptions {
-                sim_threshold: a.sim_threshold,
-                real_threshold: a.real_threshold,
-            },
-            &vents,
-        )
-    });
+    let lengths = (!vents.is_empty()).then(|| flow_lengths(&sim, &real, &opts, &vents));
     if a.json {
         let mut v = serde_json::to_value(&s)?;
         if let (Some(l), Some(obj)) = (lengths, v.as_object_mut()) {

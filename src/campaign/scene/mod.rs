@@ -305,7 +305,6 @@ fn positive(v: f64) -> bool {
 }
 
 impl EruptionSpec {
-    /// Exactly one emission schedule, with valid values.
     /// The run's length in model time units: `steps`, or `run_s` seconds in `units`.
     pub fn run_length(&self, units: &Units) -> f64 {
         match (self.steps, self.run_s) {
@@ -315,6 +314,7 @@ impl EruptionSpec {
         }
     }
 
+    /// Exactly one emission schedule, with valid values.
     fn check_schedule(&self, n: usize) -> Result<()> {
         let bursts = self.particles_per_burst.is_some() || self.burst_interval_steps.is_some();
         let volume = self.volume_m3.is_some() || self.duration_s.is_some();
