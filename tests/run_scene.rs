@@ -7,13 +7,27 @@ use serde_json::Value;
 
 const PAPER_SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/paper_fig4.toml");
 
+/// The README's main command at `threads`: its report, and it warns of nothing (the
+/// bundled cone's local CRS is a CRS).
 fn run(threads: &str, out: &std::path::Path) -> Value {
-    run_with(PAPER_SCENE, threads, out, &[])
+    let (report, stderr) = run_with_stderr(PAPER_SCENE, threads, out, &[]);
+    assert!(!stderr.contains("WARN"), "{stderr}");
+    report
 }
 
 /// `lavascape run SCENE --quick --threads T --out OUT EXTRA...`: its report without the
 /// wall times.
 fn run_with(scene: &str, threads: &str, out: &std::path::Path, extra: &[&str]) -> Value {
+    run_with_stderr(scene, threads, out, extra).0
+}
+
+/// [`run_with`], and what the run wrote to stderr.
+fn run_with_stderr(
+    scene: &str,
+    threads: &str,
+    out: &std::path::Path,
+    extra: &[&str],
+) -> (Value, String) {
     let mut args = vec![
         "run",
         scene,
@@ -36,7 +50,7 @@ fn run_with(scene: &str, threads: &str, out: &std::path::Path, extra: &[&str]) -
             sample.as_object_mut().expect("sample").remove("wall_s");
         }
     }
-    v
+    (v, String::from_utf8_lossy(&o.stderr).into_owned())
 }
 
 #[test]

@@ -3,6 +3,7 @@
 mod common;
 
 use lavascape::dem::{ReadOptions, read_dem};
+use lavascape::terrain::synthetic::LOCAL_CRS_NAME;
 
 #[test]
 fn committed_terrains_regenerate_exactly() {
@@ -24,7 +25,60 @@ fn committed_terrains_regenerate_exactly() {
             .dem;
         assert_eq!(fresh.values(), committed.values(), "{file}");
         assert_eq!(fresh.transform, committed.transform, "{file}");
+        assert_eq!(fresh.crs, committed.crs, "{file}");
+        assert_eq!(
+            committed.crs.local_name().as_deref(),
+            Some(LOCAL_CRS_NAME),
+            "{file}"
+        );
         assert_eq!((fresh.rows(), fresh.cols()), (200, 200));
+    }
+}
+
+/// A synthetic terrain's local CRS (metres from its own corner, on no map) reaches GDAL as
+/// an engineering CRS of its name, from the GeoTIFF and from an ASCII grid's `.prj`, and a
+/// GeoTIFF written from that grid has the committed file's keys again: the outputs of a run
+/// on the bundled cone say what their coordinates are, and reading the cone warns of
+/// nothing.
+#[test]
+fn the_synthetic_terrains_local_crs_reaches_gdal_through_every_writer() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let cone = root.join("terrains/paper_cone.tif");
+    let loaded = read_dem(&cone, &ReadOptions::default()).expect("reads");
+    assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (asc, tif) = (dir.path().join("cone.asc"), dir.path().join("back.tif"));
+    for (from, to) in [(&cone, &asc), (&asc, &tif)] {
+        let o = common::lavascape(&[
+            "convert",
+            from.to_str().expect("utf8"),
+            to.to_str().expect("utf8"),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success() && !err.contains("WARN"), "{err}");
+    }
+    let prj = std::fs::read_to_string(dir.path().join("cone.prj")).expect(".prj written");
+    assert!(
+        prj.starts_with(&format!("LOCAL_CS[\"{LOCAL_CRS_NAME}\",UNIT[\"metre\",1]")),
+        "{prj}"
+    );
+    let back = read_dem(&tif, &ReadOptions::default()).expect("reads").dem;
+    assert_eq!(back.crs.geokeys, loaded.dem.crs.geokeys);
+    assert_eq!(back.values(), loaded.dem.values());
+    if !common::have_gdal() {
+        return;
+    }
+    for f in [&cone, &asc, &tif] {
+        let wkt = common::gdalinfo(f)["coordinateSystem"]["wkt"]
+            .as_str()
+            .expect("a CRS")
+            .to_string();
+        assert!(
+            wkt.starts_with(&format!("ENGCRS[\"{LOCAL_CRS_NAME}\""))
+                && wkt.contains("LENGTHUNIT[\"metre\",1"),
+            "{}: {wkt}",
+            f.display()
+        );
     }
 }
 

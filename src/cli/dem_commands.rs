@@ -145,6 +145,12 @@ pub fn info(path: &Path, json: bool, read: &ReadArgs) -> Result<()> {
     );
     let crs = match (d.crs.epsg, &d.crs.wkt, &d.crs.geokeys) {
         (Some(e), _, _) => format!("EPSG:{e}"),
+        _ if d.crs.local_name().is_some() => {
+            format!(
+                "local, metres (\"{}\")",
+                d.crs.local_name().unwrap_or_default()
+            )
+        }
         (None, Some(_), _) => "WKT without EPSG code".to_string(),
         (None, None, Some(_)) => "GeoKeys without EPSG code".to_string(),
         _ => "unknown".to_string(),

@@ -48,7 +48,7 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
     let unplaced = loaded
         .warnings
         .iter()
-        .any(|w| w.remedy == Some(lavascape::dem::Remedy::Georeferencing));
+        .any(|w| w.remedy.is_some_and(lavascape::dem::Remedy::places));
     let real = loaded.dem;
     let opts = ScoreOptions {
         sim_threshold: a.sim_threshold,

@@ -156,7 +156,7 @@ pub fn parse(
     let crs = if sidecars && prj.is_file() {
         let wkt = std::fs::read_to_string(&prj).map_err(|e| Error::io(&prj, e))?;
         let crs = Crs::from_wkt(&wkt);
-        if crs.epsg.is_none() {
+        if crs.epsg.is_none() && crs.local_name().is_none() {
             warnings.push(ReadWarning::note(format!(
                 "{}: no EPSG code recognised in the WKT; it is kept verbatim",
                 prj.display()

@@ -89,6 +89,10 @@ pub enum Remedy {
     Crs,
     /// `cell_size` and `origin`.
     Georeferencing,
+    /// `cell_size` (the origin was given).
+    CellSize,
+    /// `origin` (the cell size was given).
+    Origin,
     /// `z_scale` and `z_offset`.
     VerticalScale,
 }
@@ -99,6 +103,8 @@ impl Remedy {
         match self {
             Remedy::Crs => "--epsg",
             Remedy::Georeferencing => "--cell-size and --origin",
+            Remedy::CellSize => "--cell-size",
+            Remedy::Origin => "--origin",
             Remedy::VerticalScale => "--z-scale and --z-offset",
         }
     }
@@ -108,9 +114,56 @@ impl Remedy {
         match self {
             Remedy::Crs => "epsg",
             Remedy::Georeferencing => "cell_size and origin",
+            Remedy::CellSize => "cell_size",
+            Remedy::Origin => "origin",
             Remedy::VerticalScale => "z_scale and z_offset",
         }
     }
+}
+
+impl Remedy {
+    /// True for the options that place a raster on the map (cell size, origin).
+    pub fn places(self) -> bool {
+        matches!(
+            self,
+            Remedy::Georeferencing | Remedy::CellSize | Remedy::Origin
+        )
+    }
+}
+
+/// The geotransform of a raster of `rows` that has none, from the options (cell size 1,
+/// lower-left corner (0, 0) where they give none), and the warning that says what was
+/// assumed, naming only the options not given; `missing` says what the file lacks
+/// ("no georeferencing tags").
+pub(crate) fn assumed_placement(
+    missing: &str,
+    rows: usize,
+    opts: &ReadOptions,
+) -> Result<(crate::terrain::GeoTransform, Option<ReadWarning>)> {
+    let cell = opts.cell_size.unwrap_or(CellSize::square(1.0));
+    let (x0, y0) = opts.origin.unwrap_or((0.0, 0.0));
+    let warning = match (opts.cell_size.is_some(), opts.origin.is_some()) {
+        (true, true) => None,
+        (true, false) => Some(ReadWarning::settled_by(
+            format!("{missing}: lower-left corner (0, 0) assumed (cell size {cell} as given)"),
+            Remedy::Origin,
+        )),
+        (false, true) => Some(ReadWarning::settled_by(
+            format!("{missing}: cell size 1 assumed (lower-left corner ({x0}, {y0}) as given)"),
+            Remedy::CellSize,
+        )),
+        (false, false) => Some(ReadWarning::settled_by(
+            format!("{missing}: using cell size 1 and lower-left corner (0, 0)"),
+            Remedy::Georeferencing,
+        )),
+    };
+    let t = crate::terrain::GeoTransform::new(
+        x0,
+        y0 + rows as f64 * cell.height,
+        cell.width,
+        cell.height,
+    )?;
+    Ok((t, warning))
 }
 
 impl ReadWarning {

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 use image::{DynamicImage, ImageBuffer, Luma};
 
-use crate::dem::{CellSize, ReadOptions, ReadWarning, Remedy, WriteReport, atomic, check_size};
+use crate::dem::{ReadOptions, ReadWarning, Remedy, WriteReport, atomic, check_size};
 use crate::error::{Error, Result};
 use crate::terrain::Heightfield;
 use crate::terrain::georef::{Crs, GeoTransform};
@@ -161,17 +161,9 @@ pub fn decode(
             read_world_file(&wf)?
         }
         None => {
-            let cell = opts.cell_size.unwrap_or(CellSize::square(1.0));
-            let (x0, y0) = opts.origin.unwrap_or((0.0, 0.0));
-            if opts.cell_size.is_none() || opts.origin.is_none() {
-                warnings.push(ReadWarning::settled_by(
-                    format!(
-                        "no world file (.pgw): using cell size {cell} m and lower-left corner ({x0}, {y0})"
-                    ),
-                    Remedy::Georeferencing,
-                ));
-            }
-            GeoTransform::new(x0, y0 + h as f64 * cell.height, cell.width, cell.height)?
+            let (t, warning) = super::assumed_placement("no world file (.pgw)", h as usize, opts)?;
+            warnings.extend(warning);
+            t
         }
     };
     let crs = match sidecar.as_ref().and_then(|s| s.epsg) {

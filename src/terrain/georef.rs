@@ -88,6 +88,14 @@ pub mod key {
     pub const GT_RASTER_TYPE: u16 = 1025;
     pub const GEOGRAPHIC_TYPE: u16 = 2048;
     pub const PROJECTED_CS_TYPE: u16 = 3072;
+    /// GTCitationGeoKey: the CRS's name, in GeoAsciiParamsTag.
+    pub const GT_CITATION: u16 = 1026;
+    /// ProjLinearUnitsGeoKey.
+    pub const PROJ_LINEAR_UNITS: u16 = 3076;
+    /// The GeoAsciiParamsTag, where ASCII-valued keys point.
+    pub const GEO_ASCII_PARAMS_TAG: u16 = 34737;
+    /// ProjLinearUnitsGeoKey value for the metre (EPSG:9001).
+    pub const LINEAR_UNIT_METRE: u16 = 9001;
     /// GTRasterTypeGeoKey value for PixelIsArea.
     pub const RASTER_PIXEL_IS_AREA: u16 = 1;
     /// GTRasterTypeGeoKey value for PixelIsPoint.
@@ -141,10 +149,62 @@ impl GeoKeys {
         })
     }
 
+    /// A local (engineering) CRS in metres named `name`: PixelIsArea, the name as the
+    /// citation and metres as the linear unit, without a model type: the keys GDAL writes
+    /// for a `LOCAL_CS` and reads back as one (checked with GDAL 3.6 in `tests/terrains.rs`).
+    /// `name` must not hold `|` (GeoTIFF's separator of ASCII keys).
+    pub fn local_metres(name: &str) -> Self {
+        let ascii = format!("{name}|");
+        GeoKeys {
+            directory: vec![
+                1,
+                1,
+                0,
+                3,
+                key::GT_RASTER_TYPE,
+                0,
+                1,
+                key::RASTER_PIXEL_IS_AREA,
+                key::GT_CITATION,
+                key::GEO_ASCII_PARAMS_TAG,
+                ascii.len() as u16,
+                0,
+                key::PROJ_LINEAR_UNITS,
+                0,
+                1,
+                key::LINEAR_UNIT_METRE,
+            ],
+            doubles: Vec::new(),
+            ascii,
+        }
+    }
+
+    /// The text of the ASCII-valued key `id`, without its `|`.
+    pub fn ascii_value(&self, id: u16) -> Option<&str> {
+        let d = &self.directory;
+        let n = *d.get(3)? as usize;
+        (0..n).find_map(|i| {
+            let e = d.get(4 + 4 * i..8 + 4 * i)?;
+            if e[0] != id || e[1] != key::GEO_ASCII_PARAMS_TAG {
+                return None;
+            }
+            let (count, offset) = (e[2] as usize, e[3] as usize);
+            let text = self.ascii.get(offset..offset + count)?;
+            Some(text.trim_end_matches(['|', '\0']))
+        })
+    }
+
     /// True when the raster type key says PixelIsPoint.
     pub fn is_pixel_is_point(&self) -> bool {
         self.short(key::GT_RASTER_TYPE) == Some(key::RASTER_PIXEL_IS_POINT)
     }
+}
+
+/// The WKT 1 of a local CRS in metres, as GDAL writes a `LOCAL_CS`.
+fn local_metres_wkt(name: &str) -> String {
+    format!(
+        "LOCAL_CS[\"{name}\",UNIT[\"metre\",1],AXIS[\"Easting\",EAST],AXIS[\"Northing\",NORTH]]"
+    )
 }
 
 /// EPSG codes in 4000..5000 are geographic 2-D CRSs (4326 WGS 84, 4269 NAD83, ...).
@@ -180,11 +240,21 @@ impl Crs {
             .or_else(|| keys.short(key::GEOGRAPHIC_TYPE))
             .filter(|&c| c != 0 && c != 32767)
             .map(u32::from);
-        Crs {
+        let mut crs = Crs {
             epsg,
             geokeys: Some(keys),
             wkt: None,
+        };
+        // A local CRS in metres gets its WKT as well, for a grid's `.prj`.
+        let metres = crs
+            .geokeys
+            .as_ref()
+            .and_then(|k| k.short(key::PROJ_LINEAR_UNITS))
+            == Some(key::LINEAR_UNIT_METRE);
+        if let Some(name) = crs.local_name().filter(|n| metres && !n.contains('"')) {
+            crs.wkt = Some(local_metres_wkt(&name));
         }
+        crs
     }
 
     /// A CRS from a WKT string; the EPSG code comes from its top-level AUTHORITY/ID or, for
@@ -192,11 +262,59 @@ impl Crs {
     pub fn from_wkt(wkt: &str) -> Self {
         let wkt = wkt.trim().to_string();
         let epsg = crate::terrain::wkt::epsg_of_wkt(&wkt);
-        Crs {
+        let mut crs = Crs {
             epsg,
             geokeys: epsg.and_then(GeoKeys::for_epsg),
             wkt: Some(wkt),
+        };
+        // A local CRS in metres keeps its GeoTIFF keys too, so a GeoTIFF written from the
+        // grid says what the .prj said.
+        let metres = crs.wkt.as_deref().is_some_and(|w| {
+            let w = w.to_ascii_lowercase();
+            w.contains("unit[\"metre\",1]") || w.contains("unit[\"meter\",1]")
+        });
+        if let Some(name) = crs.local_name().filter(|n| metres && !n.contains('|')) {
+            crs.geokeys = Some(GeoKeys::local_metres(&name));
         }
+        crs
+    }
+
+    /// A local (engineering) CRS in metres: what a synthetic terrain has (its coordinates
+    /// are metres from its own corner, on no map). GeoTIFF keys and a `LOCAL_CS` WKT for a
+    /// grid's `.prj`; GDAL reads either as an engineering CRS of that name.
+    ///
+    /// ```
+    /// use lavascape::terrain::Crs;
+    /// let crs = Crs::local_metres("my sandbox");
+    /// assert_eq!(crs.local_name(), Some("my sandbox".to_string()));
+    /// assert_eq!(crs.epsg, None);
+    /// assert!(!crs.is_unknown());
+    /// ```
+    pub fn local_metres(name: &str) -> Self {
+        Crs {
+            epsg: None,
+            geokeys: Some(GeoKeys::local_metres(name)),
+            wkt: Some(local_metres_wkt(name)),
+        }
+    }
+
+    /// The name of a local (engineering) CRS: a `LOCAL_CS` WKT's or, for GeoTIFF keys with
+    /// no model type and no EPSG code, their citation. None for any other CRS.
+    pub fn local_name(&self) -> Option<String> {
+        if self.epsg.is_some() {
+            return None;
+        }
+        if let Some(w) = &self.wkt {
+            let rest = w.trim_start().strip_prefix("LOCAL_CS[\"")?;
+            return rest.split('"').next().map(str::to_string);
+        }
+        let keys = self.geokeys.as_ref()?;
+        let untyped = keys.short(key::GT_MODEL_TYPE).is_none();
+        let no_crs_key = keys.short(key::PROJECTED_CS_TYPE).is_none()
+            && keys.short(key::GEOGRAPHIC_TYPE).is_none();
+        (untyped && no_crs_key)
+            .then(|| keys.ascii_value(key::GT_CITATION).map(str::to_string))
+            .flatten()
     }
 
     /// True when nothing is known.

@@ -93,9 +93,13 @@ fn check_size(n: usize) -> Result<()> {
     Ok(())
 }
 
+/// The CRS of every synthetic terrain: local coordinates in metres from its south-west
+/// corner, on no map (GDAL reads it as an engineering CRS of this name).
+pub const LOCAL_CRS_NAME: &str = "lavascape synthetic terrain, local metres";
+
 fn grid(rows: usize, cols: usize, cell: f64, z: Vec<f32>) -> Result<Heightfield> {
     let t = GeoTransform::new(0.0, rows as f64 * cell, cell, cell)?;
-    Heightfield::new(rows, cols, z, t, Crs::default(), None)
+    Heightfield::new(rows, cols, z, t, Crs::local_metres(LOCAL_CRS_NAME), None)
 }
 
 /// A flat plane at `elevation` metres.

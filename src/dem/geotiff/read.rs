@@ -8,7 +8,7 @@ use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 use tiff::{ColorType, TiffError};
 
-use crate::dem::{CellSize, ReadOptions, ReadWarning, Remedy, check_size};
+use crate::dem::{ReadOptions, ReadWarning, Remedy, check_size};
 use crate::error::{Error, Result};
 use crate::terrain::Heightfield;
 use crate::terrain::georef::{Crs, GeoKeys, GeoTransform};
@@ -160,18 +160,11 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
             t
         }
         None => {
-            let cell = opts.cell_size.unwrap_or(CellSize::square(1.0));
-            let (x0, y0) = opts.origin.unwrap_or((0.0, 0.0));
-            if opts.cell_size.is_none() || opts.origin.is_none() {
-                warnings.push(ReadWarning::settled_by(
-                    format!(
-                        "no georeferencing tags: using cell size {cell} and lower-left corner ({x0}, {y0})"
-                    ),
-                    Remedy::Georeferencing,
-                ));
-            }
-            GeoTransform::new(x0, y0 + rows as f64 * cell.height, cell.width, cell.height)
-                .map_err(|e| Error::format(path, e.to_string()))?
+            let (t, warning) =
+                crate::dem::assumed_placement("no georeferencing tags", rows as usize, opts)
+                    .map_err(|e| Error::format(path, e.to_string()))?;
+            warnings.extend(warning);
+            t
         }
     };
     let crs = match geokeys {
