@@ -62,6 +62,10 @@ fn the_synthetic_terrains_local_crs_reaches_gdal_through_every_writer() {
         prj.starts_with(&format!("LOCAL_CS[\"{LOCAL_CRS_NAME}\",UNIT[\"metre\",1]")),
         "{prj}"
     );
+    let o = common::lavascape(&["info", "--json", tif.to_str().expect("utf8")]);
+    let info: serde_json::Value = serde_json::from_slice(&o.stdout).expect("info --json");
+    assert_eq!(info["crs"], format!("local, metres (\"{LOCAL_CRS_NAME}\")"));
+    assert_eq!(info["epsg"], serde_json::Value::Null);
     let back = read_dem(&tif, &ReadOptions::default()).expect("reads").dem;
     assert_eq!(back.crs.geokeys, loaded.dem.crs.geokeys);
     assert_eq!(back.values(), loaded.dem.values());

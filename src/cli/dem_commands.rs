@@ -99,6 +99,9 @@ struct InfoJson {
     cell_size: [f64; 2],
     origin: [f64; 2],
     epsg: Option<u32>,
+    /// What the CRS is, as the text output says it ("EPSG:32610", "local, metres (...)",
+    /// "unknown").
+    crs: String,
     nodata: Option<f64>,
     nodata_cells: usize,
     min: Option<f64>,
@@ -106,6 +109,17 @@ struct InfoJson {
     mean: Option<f64>,
     format: String,
     warnings: Vec<String>,
+}
+
+/// A CRS in a few words, for `info`.
+fn describe_crs(crs: &lavascape::terrain::Crs) -> String {
+    match (crs.epsg, crs.local_name(), &crs.wkt, &crs.geokeys) {
+        (Some(e), ..) => format!("EPSG:{e}"),
+        (None, Some(name), ..) => format!("local, metres (\"{name}\")"),
+        (None, None, Some(_), _) => "WKT without EPSG code".to_string(),
+        (None, None, None, Some(_)) => "GeoKeys without EPSG code".to_string(),
+        _ => "unknown".to_string(),
+    }
 }
 
 pub fn info(path: &Path, json: bool, read: &ReadArgs) -> Result<()> {
@@ -123,6 +137,7 @@ pub fn info(path: &Path, json: bool, read: &ReadArgs) -> Result<()> {
         cell_size: [t.cell_width, t.cell_height],
         origin: [t.origin_x, t.origin_y],
         epsg: d.crs.epsg,
+        crs: describe_crs(&d.crs),
         nodata: d.nodata_value.filter(|v| !v.is_nan()),
         nodata_cells: d.nodata_count(),
         min: mm.map(|m| m.0),
@@ -143,19 +158,7 @@ pub fn info(path: &Path, json: bool, read: &ReadArgs) -> Result<()> {
         "  origin     ({}, {}) (top-left corner)",
         t.origin_x, t.origin_y
     );
-    let crs = match (d.crs.epsg, &d.crs.wkt, &d.crs.geokeys) {
-        (Some(e), _, _) => format!("EPSG:{e}"),
-        _ if d.crs.local_name().is_some() => {
-            format!(
-                "local, metres (\"{}\")",
-                d.crs.local_name().unwrap_or_default()
-            )
-        }
-        (None, Some(_), _) => "WKT without EPSG code".to_string(),
-        (None, None, Some(_)) => "GeoKeys without EPSG code".to_string(),
-        _ => "unknown".to_string(),
-    };
-    println!("  crs        {crs}");
+    println!("  crs        {}", info.crs);
     match d.nodata_value {
         Some(v) => println!("  nodata     {v} ({} cells)", info.nodata_cells),
         None => println!("  nodata     none ({} cells)", info.nodata_cells),
