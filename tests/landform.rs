@@ -131,6 +131,39 @@ fn a_second_eruption_flows_over_the_first_ones_deposit() {
         r2.eruptions[1].runout_m > r2.eruptions[0].runout_m,
         "the filled crater sends the second flow further"
     );
+    // The report says how much of the second flow lies on the first: the nodes of both
+    // footprint rasters (1 m cells), and none for the first.
+    let first = footprint(&dir.path().join("updated/eruption_1/footprint.tif"));
+    let on_first = on_updated
+        .iter()
+        .zip(&first)
+        .filter(|(a, b)| **a && **b)
+        .count();
+    let (e1, e2) = (&r2.eruptions[0], &r2.eruptions[1]);
+    assert_eq!(e1.area_on_earlier_lava_m2, 0.0);
+    assert_eq!(e2.area_on_earlier_lava_m2, on_first as f64);
+    assert!(on_first > 0 && e2.area_on_earlier_lava_m2 < e2.footprint_area_m2);
+    // The campaign's summary: the volumes add up; the covered area is the union of the
+    // footprints (each footprint less its part on earlier lava, plus any node that only the
+    // sum of thin deposits takes past the threshold), and the thickest node is
+    // thickness.tif's.
+    let c = r2.campaign.as_ref().expect("a campaign summary");
+    assert_eq!(c.eruptions, 2);
+    assert!((c.deposited_volume_m3 - e1.deposited_volume_m3 - e2.deposited_volume_m3).abs() < 1e-9);
+    let disjoint = e1.footprint_area_m2 + e2.footprint_area_m2 - e2.area_on_earlier_lava_m2;
+    assert!(
+        c.footprint_area_m2 >= disjoint && c.footprint_area_m2 <= disjoint * 1.02,
+        "{} against {disjoint}",
+        c.footprint_area_m2
+    );
+    let total = read_dem(
+        &dir.path().join("updated/thickness.tif"),
+        &ReadOptions::default(),
+    )
+    .expect("thickness.tif")
+    .dem;
+    let thickest = total.values().iter().copied().fold(0.0f32, f32::max);
+    assert_eq!(c.max_thickness_m, thickest as f64);
     // Eruption 2 on the updated DEM: every particle on or above the new surface.
     let scene = Scene::from_toml(&both, root).expect("scene");
     let updated = read_dem(

@@ -18,7 +18,7 @@ use crate::terrain::Heightfield;
 
 const MAGIC: &[u8; 8] = b"LAVACKPT";
 /// Bumped whenever the layout below changes.
-pub const VERSION: u32 = 7;
+pub const VERSION: u32 = 8;
 
 /// An eruption interrupted mid-way.
 #[derive(Clone, Debug, Serialize, Deserialize)]

@@ -17,7 +17,8 @@ use std::time::Instant;
 use crate::campaign::checkpoint::{self, Checkpoint, InProgress};
 use crate::campaign::outputs;
 use crate::campaign::run::{
-    EruptionReport, RunOptions, RunReport, load_terrain_logged, run_eruption, units, vent_sites_map,
+    CampaignSummary, EruptionReport, RunOptions, RunReport, load_terrain_logged, run_eruption,
+    units, vent_sites_map,
 };
 use crate::campaign::scene::Scene;
 use crate::dem;
@@ -68,6 +69,7 @@ pub fn run_campaign(
     let dt = Some(scene.time.dt.clone());
     let mut fitter = FitSolver::new(scene.fit.clone());
     let footprint_threshold = 0.01 * units.length_m;
+    let cell_area = dem.transform.cell_width * dem.transform.cell_height;
     for k in first..scene.eruption.len() {
         let prior_steps: u64 = reports.iter().map(|r: &EruptionReport| r.steps).sum();
         let o = &scene.output;
@@ -167,6 +169,10 @@ pub fn run_campaign(
                 .min(before.transform.cell_height);
             let vents = vent_sites_map(&emitter, &sim.ground, 0.5 * cell);
             report.flow_length_m = flow_length_m(t, footprint_threshold, &before, &vents);
+            // `total` holds the earlier eruptions' thickness until the rasters add this one.
+            report.area_on_earlier_lava_m2 =
+                t.footprint_nodes_over(footprint_threshold, &total, before.cols()) as f64
+                    * cell_area;
         }
         outputs::write_eruption_rasters(
             dir,
@@ -195,6 +201,12 @@ pub fn run_campaign(
                 model: model.clone(),
                 kernel: kernel.clone(),
                 dt: dt.clone(),
+                campaign: Some(CampaignSummary::of(
+                    &reports,
+                    &total,
+                    cell_area,
+                    footprint_threshold,
+                )),
                 eruptions: reports.clone(),
             },
         )?;
@@ -215,6 +227,12 @@ pub fn run_campaign(
         model,
         kernel,
         dt,
+        campaign: Some(CampaignSummary::of(
+            &reports,
+            &total,
+            cell_area,
+            footprint_threshold,
+        )),
         eruptions: reports,
     };
     write_report(dir, &report)?;

@@ -49,6 +49,9 @@ pub struct EruptionReport {
     /// |fitted volume - volume of the deposited particles| / the latter.
     pub volume_error: f64,
     pub footprint_area_m2: f64,
+    /// The part of `footprint_area_m2` on lava of the campaign's earlier eruptions (nodes
+    /// their summed thickness covers past the same threshold), m^2; 0 for the first.
+    pub area_on_earlier_lava_m2: f64,
     pub max_thickness_m: f64,
     /// How far the deposit reaches from its vent: the farthest node of the footprint
     /// connected to a vent ([`crate::deposit::flow_length_m`]), metres. Unlike `runout_m`
@@ -117,6 +120,44 @@ pub struct RunReport {
     #[serde(default)]
     pub dt: Option<DtSpec>,
     pub eruptions: Vec<EruptionReport>,
+    /// What the eruptions so far did together (none in reports written before it was
+    /// recorded).
+    #[serde(default)]
+    pub campaign: Option<CampaignSummary>,
+}
+
+/// The campaign's deposits together: the landscape's change so far.
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct CampaignSummary {
+    /// Eruptions finished.
+    pub eruptions: usize,
+    /// The sum of the eruptions' deposited volumes, m^3.
+    pub deposited_volume_m3: f64,
+    /// Nodes whose summed thickness exceeds the footprint threshold (1 % of the spacing)
+    /// times the cell area: the area the campaign's lava covers (`thickness.tif`, the
+    /// footprint map), m^2.
+    pub footprint_area_m2: f64,
+    /// The largest summed thickness, m.
+    pub max_thickness_m: f64,
+}
+
+impl CampaignSummary {
+    /// The summary of `eruptions` whose summed thickness is `total` (row-major over the
+    /// DEM, cells of `cell_area_m2`).
+    pub fn of(
+        eruptions: &[EruptionReport],
+        total: &[f32],
+        cell_area_m2: f64,
+        threshold: f64,
+    ) -> Self {
+        CampaignSummary {
+            eruptions: eruptions.len(),
+            deposited_volume_m3: eruptions.iter().map(|e| e.deposited_volume_m3).sum(),
+            footprint_area_m2: total.iter().filter(|&&t| t as f64 > threshold).count() as f64
+                * cell_area_m2,
+            max_thickness_m: total.iter().copied().fold(0.0f32, f32::max) as f64,
+        }
+    }
 }
 
 /// Options of a run.
@@ -496,6 +537,7 @@ fn report(sim: &Simulation, emitter: &Emitter, units: &Units, wall_s: f64) -> Er
         deposited_volume_m3: 0.0,
         volume_error: 0.0,
         footprint_area_m2: 0.0,
+        area_on_earlier_lava_m2: 0.0,
         max_thickness_m: 0.0,
         flow_length_m: 0.0,
         fit_s: 0.0,

@@ -135,6 +135,22 @@ pub fn run(
                 e.max_thickness_m,
                 e.wall_s
             );
+            if k > 0 {
+                let earlier = match k {
+                    1 => "eruption 1".to_string(),
+                    _ => format!("eruptions 1-{k}"),
+                };
+                println!(
+                    "  {:.0} of its {:.0} m^2 over the lava of {earlier}",
+                    e.area_on_earlier_lava_m2, e.footprint_area_m2
+                );
+            }
+        }
+        if let Some(c) = report.campaign.as_ref().filter(|c| c.eruptions > 1) {
+            println!(
+                "campaign: {} eruptions, {:.1} m^3 deposited over {:.0} m^2, up to {:.2} m thick",
+                c.eruptions, c.deposited_volume_m3, c.footprint_area_m2, c.max_thickness_m
+            );
         }
         let eruptions = match report.eruptions.len() {
             1 => "eruption_1/".to_string(),

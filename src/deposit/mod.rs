@@ -81,6 +81,35 @@ impl Thickness {
         self.values.iter().filter(|&&t| t > threshold).count()
     }
 
+    /// Number of footprint nodes (thicker than `threshold`) where `earlier`, a thickness
+    /// row-major over the whole DEM `cols` nodes wide (the campaign's sum so far), is
+    /// thicker than `threshold` too: where this deposit lies on earlier lava.
+    ///
+    /// ```
+    /// use lavascape::deposit::Thickness;
+    /// use lavascape::terrain::Window;
+    /// // A 2 x 1 deposit at columns 1-2 of row 0 of a 3-column DEM.
+    /// let t = Thickness {
+    ///     window: Window { col0: 1, row0: 0, cols: 2, rows: 1 },
+    ///     values: vec![0.5, 0.5],
+    ///     volume_m3: 1.0,
+    ///     target_volume_m3: 1.0,
+    /// };
+    /// let earlier = [0.0f32, 0.2, 0.0, 0.3, 0.3, 0.3];
+    /// assert_eq!(t.footprint_nodes_over(0.1, &earlier, 3), 1);
+    /// ```
+    pub fn footprint_nodes_over(&self, threshold: f64, earlier: &[f32], cols: usize) -> usize {
+        let w = &self.window;
+        (0..w.rows)
+            .flat_map(|r| (0..w.cols).map(move |c| (c, r)))
+            .filter(|&(c, r)| {
+                let at = (w.row0 + r) * cols + w.col0 + c;
+                self.values[r * w.cols + c] > threshold
+                    && earlier.get(at).is_some_and(|&e| e as f64 > threshold)
+            })
+            .count()
+    }
+
     /// `dem` plus this thickness (nodata stays nodata).
     pub fn apply_to(&self, dem: &Heightfield) -> crate::Result<Heightfield> {
         let mut out = dem.clone();
