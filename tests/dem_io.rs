@@ -363,6 +363,44 @@ fn png_and_ascii_outputs_round_trip_through_lavascape() {
     assert_eq!(a.crs.epsg, Some(32604), "from the .prj lavascape wrote");
 }
 
+/// A CRS known only by GeoTIFF keys without an EPSG code (a user-defined transverse
+/// Mercator, as GDAL writes it) cannot reach a PNG's sidecar or an ASCII grid's `.prj`:
+/// both writers say so instead of dropping it silently (the ASCII one did).
+#[test]
+fn a_crs_the_writers_cannot_carry_is_reported() {
+    if !have_gdal() {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let tm = dir.path().join("tm.tif");
+    let plane = Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/plane.tif");
+    gdal_translate(
+        &[
+            "-a_srs",
+            "+proj=tmerc +lat_0=0 +lon_0=10 +k=1 +x_0=0 +y_0=0 +ellps=GRS80 +units=m",
+        ],
+        &plane,
+        &tm,
+    );
+    let crs = read_dem(&tm, &ReadOptions::default())
+        .expect("reads")
+        .dem
+        .crs;
+    assert!(
+        crs.epsg.is_none() && crs.geokeys.is_some() && crs.wkt.is_none(),
+        "{crs:?}"
+    );
+    for (out, says) in [
+        ("tm.png", "the PNG carries no CRS"),
+        ("tm.asc", "no WKT lavascape can write"),
+    ] {
+        let o = lavascape(&["convert", s(&tm), s(&dir.path().join(out))]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success() && err.contains(says), "{out}: {err}");
+    }
+    assert!(!dir.path().join("tm.prj").exists());
+}
+
 /// A cell size or corner given for a file that carries its own georeferencing (GeoTIFF
 /// tags, an ASCII header, a PNG's world file) is ignored, and the reader says so.
 #[test]

@@ -48,7 +48,8 @@ fn the_synthetic_terrains_local_crs_reaches_gdal_through_every_writer() {
     assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
     let dir = tempfile::tempdir().expect("tempdir");
     let (asc, tif) = (dir.path().join("cone.asc"), dir.path().join("back.tif"));
-    for (from, to) in [(&cone, &asc), (&asc, &tif)] {
+    let png = dir.path().join("cone.png");
+    for (from, to) in [(&cone, &asc), (&asc, &tif), (&cone, &png)] {
         let o = common::lavascape(&[
             "convert",
             from.to_str().expect("utf8"),
@@ -68,6 +69,10 @@ fn the_synthetic_terrains_local_crs_reaches_gdal_through_every_writer() {
     assert_eq!(info["epsg"], serde_json::Value::Null);
     let back = read_dem(&tif, &ReadOptions::default()).expect("reads").dem;
     assert_eq!(back.crs.geokeys, loaded.dem.crs.geokeys);
+    // A PNG keeps it in its sidecar.
+    let png = read_dem(&png, &ReadOptions::default()).expect("reads");
+    assert!(png.warnings.is_empty(), "{:?}", png.warnings);
+    assert_eq!(png.dem.crs.local_name().as_deref(), Some(LOCAL_CRS_NAME));
     assert_eq!(back.values(), loaded.dem.values());
     if !common::have_gdal() {
         return;

@@ -245,6 +245,11 @@ pub fn write(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
             prj.display(),
             prj.display()
         )),
+        (None, None) if !dem.crs.is_unknown() => warnings.push(format!(
+            "no {} written: the CRS has no EPSG code and its GeoTIFF keys have no WKT lavascape can write; `gdalsrsinfo -o wkt_esri --single-line SOURCE.tif > {}` of the GeoTIFF it came from writes one",
+            prj.display(),
+            prj.display()
+        )),
         (None, None) => {}
     }
     Ok(WriteReport {

@@ -25,6 +25,10 @@ pub struct PngSidecar {
     /// The grey level that stands for nodata, if any.
     pub nodata_level: Option<u16>,
     pub epsg: Option<u32>,
+    /// The CRS as WKT where it has no EPSG code (a `.prj`'s, or a synthetic terrain's local
+    /// CRS); none in sidecars written before it was kept.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wkt: Option<String>,
 }
 
 /// `NAME.png.json` beside `NAME.png`.
@@ -166,9 +170,10 @@ pub fn decode(
             t
         }
     };
-    let crs = match sidecar.as_ref().and_then(|s| s.epsg) {
-        Some(e) => Crs::from_epsg(e),
-        None => {
+    let crs = match sidecar.as_ref().map(|s| (s.epsg, s.wkt.as_deref())) {
+        Some((Some(e), _)) => Crs::from_epsg(e),
+        Some((None, Some(wkt))) => Crs::from_wkt(wkt),
+        _ => {
             if opts.epsg.is_none() {
                 warnings.push(ReadWarning::settled_by("no CRS", Remedy::Crs));
             }
@@ -233,17 +238,23 @@ pub fn write(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
         z_offset,
         nodata_level: has_nodata.then_some(0),
         epsg: dem.crs.epsg,
+        wkt: dem
+            .crs
+            .epsg
+            .is_none()
+            .then(|| dem.crs.wkt.clone())
+            .flatten(),
     };
     let side_path = sidecar_path(path);
     let json = serde_json::to_string_pretty(&side)
         .map_err(|e| Error::format(&side_path, e.to_string()))?;
     atomic::write_bytes_atomic(&side_path, json.as_bytes())?;
-    let lost_crs = dem.crs.epsg.is_none() && (dem.crs.wkt.is_some() || dem.crs.geokeys.is_some());
+    let lost_crs = side.epsg.is_none() && side.wkt.is_none() && !dem.crs.is_unknown();
     Ok(WriteReport {
         warnings: lost_crs
             .then(|| {
                 format!(
-                    "{}: the CRS has no EPSG code and the sidecar keeps only one: the PNG carries no CRS (write a GeoTIFF to keep it)",
+                    "{}: the CRS has neither an EPSG code nor a WKT, which is all the sidecar keeps: the PNG carries no CRS (write a GeoTIFF to keep it)",
                     side_path.display()
                 )
             })
