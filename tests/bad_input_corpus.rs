@@ -353,6 +353,30 @@ fn corpus() -> Vec<(Case, &'static str, Vec<u8>)> {
         ),
         (
             Case {
+                name: "run: a scene file that does not exist",
+                args: &["run", "{IN}.missing.toml", "--out", "{OUT_DIR}"],
+                error: "the scene file does not exist",
+            },
+            "toml",
+            scene(ERUPTION),
+        ),
+        (
+            Case {
+                name: "bench: a checkpoint that does not exist",
+                args: &[
+                    "bench",
+                    "--scene",
+                    "{IN}",
+                    "--checkpoint",
+                    "{IN}.missing.bin",
+                ],
+                error: "the checkpoint does not exist",
+            },
+            "toml",
+            scene(ERUPTION),
+        ),
+        (
+            Case {
                 name: "resume: no checkpoint in the folder",
                 args: &["run", "{IN}", "--out", "{OUT_DIR}", "--resume"],
                 error: "nothing to resume: no checkpoint.bin here",
@@ -420,7 +444,7 @@ fn corpus() -> Vec<(Case, &'static str, Vec<u8>)> {
             Case {
                 name: "checkpoint: another version's format",
                 args: &["run", "{SCENE}", "--out", "{OUT_DIR}", "--resume"],
-                error: "(written by another version); run the scene again without --resume",
+                error: "(written by another version); run the scene again (without --resume)",
             },
             "bin",
             checkpoint_bytes(lavascape::campaign::checkpoint::VERSION - 1, &[0; 16]),

@@ -274,6 +274,10 @@ fn bad_scenes_fail_before_any_work() {
             ),
             "at most 100",
         ),
+        (
+            dir.path().join("missing.toml"),
+            "the scene file does not exist",
+        ),
     ];
     for (path, what) in cases {
         let out = dir.path().join("out");

@@ -92,6 +92,12 @@ impl Checkpoint {
 
     /// Reads a checkpoint, refusing other files, other versions and corrupt data.
     pub fn load(path: &Path) -> Result<Checkpoint> {
+        if !path.exists() {
+            return Err(Error::format(
+                path,
+                "the checkpoint does not exist (a run writes DIR/checkpoint.bin after each eruption, every [output] checkpoint_every steps and on Ctrl-C)",
+            ));
+        }
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
         Self::from_bytes(path, &bytes)
     }
@@ -107,7 +113,7 @@ impl Checkpoint {
                 path,
                 format!(
                     "checkpoint format {version}, this lavascape reads {VERSION} (written by another \
-                     version); run the scene again without --resume to write a new one"
+                     version); run the scene again (without --resume) to write a new one"
                 ),
             ));
         }
@@ -115,7 +121,7 @@ impl Checkpoint {
             Error::format(
                 path,
                 format!(
-                    "the checkpoint is corrupt ({e}); run the scene again without --resume to \
+                    "the checkpoint is corrupt ({e}); run the scene again (without --resume) to \
                      write a new one"
                 ),
             )

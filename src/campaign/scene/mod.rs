@@ -377,6 +377,12 @@ impl EruptionSpec {
 impl Scene {
     /// Reads and checks a scene file.
     pub fn load(path: &Path) -> Result<Scene> {
+        if !path.exists() {
+            return Err(Error::format(
+                path,
+                "the scene file does not exist (examples/*.toml are scenes to start from)",
+            ));
+        }
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         let mut scene: Scene = toml::from_str(&text).map_err(|e| {
             Error::format(
