@@ -278,6 +278,16 @@ fn bad_scenes_fail_before_any_work() {
             dir.path().join("missing.toml"),
             "the scene file does not exist",
         ),
+        (
+            write(
+                "deg.toml",
+                &format!(
+                    "[terrain]\ndem = {:?}\nepsg = 4326\n[[eruption]]\nvent_cell = [5, 5]\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 100\n",
+                    concat!(env!("CARGO_MANIFEST_DIR"), "/terrains/plane.tif")
+                ),
+            ),
+            "the DEM is in degrees (EPSG:4326",
+        ),
     ];
     for (path, what) in cases {
         let out = dir.path().join("out");

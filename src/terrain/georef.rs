@@ -207,6 +207,17 @@ fn local_metres_wkt(name: &str) -> String {
     )
 }
 
+/// The WGS 84 / UTM zone (EPSG:326zz north, 327zz south) of a point in degrees: where a
+/// geographic DEM is best reprojected to metres.
+pub fn utm_epsg_of(lon: f64, lat: f64) -> u32 {
+    let zone = (((lon + 180.0) / 6.0).floor() as i64 + 1).clamp(1, 60) as u32;
+    if lat >= 0.0 {
+        32600 + zone
+    } else {
+        32700 + zone
+    }
+}
+
 /// EPSG codes in 4000..5000 are geographic 2-D CRSs (4326 WGS 84, 4269 NAD83, ...).
 pub fn is_geographic_epsg(epsg: u32) -> bool {
     (4000..5000).contains(&epsg)
@@ -317,6 +328,28 @@ impl Crs {
             .flatten()
     }
 
+    /// True for a geographic CRS, whose coordinates are degrees: an EPSG code of one, GeoTIFF
+    /// keys of the geographic model type, or a geographic WKT.
+    pub fn is_geographic(&self) -> bool {
+        if let Some(e) = self.epsg {
+            return is_geographic_epsg(e);
+        }
+        if self
+            .geokeys
+            .as_ref()
+            .and_then(|k| k.short(key::GT_MODEL_TYPE))
+            == Some(2)
+        {
+            return true;
+        }
+        self.wkt.as_deref().is_some_and(|w| {
+            let w = w.trim_start().to_ascii_uppercase();
+            ["GEOGCS[", "GEOGCRS[", "GEODCRS["]
+                .iter()
+                .any(|p| w.starts_with(p))
+        })
+    }
+
     /// True when nothing is known.
     pub fn is_unknown(&self) -> bool {
         self.epsg.is_none() && self.geokeys.is_none() && self.wkt.is_none()
@@ -327,5 +360,33 @@ impl Crs {
         self.wkt
             .clone()
             .or_else(|| self.epsg.and_then(crate::terrain::wkt::wkt_of_epsg))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_utm_zone_is_that_of_the_point() {
+        assert_eq!(utm_epsg_of(-122.19, 46.20), 32610); // Mount St Helens
+        assert_eq!(utm_epsg_of(55.71, -21.24), 32740); // Piton de la Fournaise
+        assert_eq!(utm_epsg_of(-116.0, 38.6), 32611); // Marcath
+        assert_eq!(utm_epsg_of(6.0, 45.0), 32632); // a zone's west edge is the zone
+        assert_eq!(utm_epsg_of(180.0, 0.0), 32660);
+        assert_eq!(utm_epsg_of(-180.0, -0.5), 32701);
+    }
+
+    #[test]
+    fn geographic_crss_are_told_from_projected_ones() {
+        assert!(Crs::from_epsg(4326).is_geographic());
+        assert!(!Crs::from_epsg(32610).is_geographic());
+        assert!(Crs::from_wkt(r#"GEOGCS["WGS 84",DATUM["WGS_1984"]]"#).is_geographic());
+        assert!(!Crs::local_metres("x").is_geographic());
+        assert!(!Crs::default().is_geographic());
+        let mut keys = GeoKeys::for_epsg(4326).expect("keys");
+        // Geographic by the model type alone (a user-defined geographic CRS).
+        keys.directory[15] = 32767;
+        assert!(Crs::from_geokeys(keys).is_geographic());
     }
 }
