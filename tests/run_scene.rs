@@ -288,6 +288,25 @@ fn bad_scenes_fail_before_any_work() {
             ),
             "the DEM is in degrees (EPSG:4326",
         ),
+        (
+            {
+                // A State Plane grid in US survey feet, its CRS in an ESRI .prj.
+                let mut grid =
+                    "ncols 20\nnrows 20\nxllcorner 6000000\nyllcorner 2000000\ncellsize 3\n"
+                        .to_string();
+                grid.push_str(&"0 ".repeat(400));
+                write("ft.asc", &grid);
+                write(
+                    "ft.prj",
+                    r#"PROJCS["NAD_1983_StatePlane_California_III_FIPS_0403_Feet",GEOGCS["GCS_North_American_1983",UNIT["Degree",0.0174532925199433]],PROJECTION["Lambert_Conformal_Conic"],UNIT["Foot_US",0.3048006096012192]]"#,
+                );
+                write(
+                    "ft.toml",
+                    "[terrain]\ndem = \"ft.asc\"\n[[eruption]]\nvent_cell = [5, 5]\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 100\n",
+                )
+            },
+            "the DEM's horizontal unit is the Foot_US (0.3048006096012192 m)",
+        ),
     ];
     for (path, what) in cases {
         let out = dir.path().join("out");

@@ -355,6 +355,25 @@ fn check_metres(path: &std::path::Path, dem: &Heightfield) -> Result<()> {
             path.display()
         );
     }
+    let not_metres = |u: Option<(String, f64)>| u.filter(|(_, m)| (m - 1.0).abs() > 1e-6);
+    if let Some((unit, metres)) = not_metres(dem.crs.linear_unit()) {
+        return Err(Error::format(
+            path,
+            format!(
+                "the DEM's horizontal unit is the {unit} ({metres} m) and the model needs metres: reproject it to a CRS in metres first, e.g. `gdalwarp -t_srs EPSG:326zz -r bilinear -dstnodata -9999 {} OUT.tif` with zz the UTM zone of the area (327zz south of the equator); if its heights are in that unit too, scale them as well (`gdal_calc.py -A OUT.tif --calc=\"A*{metres}\" --outfile OUT_m.tif`)",
+                path.display()
+            ),
+        ));
+    }
+    if let Some((unit, metres)) = not_metres(dem.crs.vertical_unit()) {
+        return Err(Error::format(
+            path,
+            format!(
+                "the DEM's height unit is the {unit} ({metres} m) and the model needs metres: scale them first (`gdal_calc.py -A {} --calc=\"A*{metres}\" --outfile OUT.tif`) and give OUT.tif as [terrain] dem",
+                path.display()
+            ),
+        ));
+    }
     if !dem.crs.is_geographic() {
         return Ok(());
     }

@@ -96,6 +96,8 @@ pub mod key {
     pub const GEO_ASCII_PARAMS_TAG: u16 = 34737;
     /// ProjLinearUnitsGeoKey value for the metre (EPSG:9001).
     pub const LINEAR_UNIT_METRE: u16 = 9001;
+    /// VerticalUnitsGeoKey.
+    pub const VERTICAL_UNITS: u16 = 4099;
     /// GTRasterTypeGeoKey value for PixelIsArea.
     pub const RASTER_PIXEL_IS_AREA: u16 = 1;
     /// GTRasterTypeGeoKey value for PixelIsPoint.
@@ -205,6 +207,20 @@ fn local_metres_wkt(name: &str) -> String {
     format!(
         "LOCAL_CS[\"{name}\",UNIT[\"metre\",1],AXIS[\"Easting\",EAST],AXIS[\"Northing\",NORTH]]"
     )
+}
+
+/// The EPSG length units GeoTIFF files use: (name, metres per unit).
+fn length_unit_of_code(code: u16) -> Option<(String, f64)> {
+    let (name, metres) = match code {
+        9001 => ("metre", 1.0),
+        9002 => ("foot", 0.3048),
+        9003 => ("US survey foot", 1200.0 / 3937.0),
+        9005 => ("Clarke's foot", 0.304_797_265_4),
+        9036 => ("kilometre", 1000.0),
+        9070 => ("German legal metre", 1.000_013_596_5),
+        _ => return None,
+    };
+    Some((name.to_string(), metres))
 }
 
 /// The WGS 84 / UTM zone (EPSG:326zz north, 327zz south) of a point in degrees: where a
@@ -350,6 +366,34 @@ impl Crs {
         })
     }
 
+    /// The horizontal length unit where the CRS states one, as (name, metres per unit):
+    /// GeoTIFF's ProjLinearUnitsGeoKey, else a WKT's top-level unit. None for geographic
+    /// CRSs, for codes lavascape does not know, and where nothing says.
+    pub fn linear_unit(&self) -> Option<(String, f64)> {
+        if self.is_geographic() {
+            return None;
+        }
+        let from_keys = self
+            .geokeys
+            .as_ref()
+            .and_then(|k| k.short(key::PROJ_LINEAR_UNITS))
+            .and_then(length_unit_of_code);
+        from_keys.or_else(|| {
+            self.wkt
+                .as_deref()
+                .and_then(crate::terrain::wkt::linear_unit_of_wkt)
+        })
+    }
+
+    /// The unit of the heights where the GeoTIFF keys state one (VerticalUnitsGeoKey), as
+    /// (name, metres per unit).
+    pub fn vertical_unit(&self) -> Option<(String, f64)> {
+        self.geokeys
+            .as_ref()
+            .and_then(|k| k.short(key::VERTICAL_UNITS))
+            .and_then(length_unit_of_code)
+    }
+
     /// True when nothing is known.
     pub fn is_unknown(&self) -> bool {
         self.epsg.is_none() && self.geokeys.is_none() && self.wkt.is_none()
@@ -388,5 +432,31 @@ mod tests {
         // Geographic by the model type alone (a user-defined geographic CRS).
         keys.directory[15] = 32767;
         assert!(Crs::from_geokeys(keys).is_geographic());
+    }
+
+    #[test]
+    fn length_units_come_from_the_keys_or_the_wkt() {
+        // GDAL's keys for EPSG:2227 (California III, US survey feet) and for a vertical
+        // unit of feet.
+        let keys = GeoKeys {
+            directory: vec![
+                1, 1, 0, 3, 1024, 0, 1, 1, 3072, 0, 1, 2227, 3076, 0, 1, 9003,
+            ],
+            ..Default::default()
+        };
+        let ft = Crs::from_geokeys(keys).linear_unit().expect("a unit");
+        assert_eq!(ft.0, "US survey foot");
+        assert!((ft.1 - 0.304_800_609_6).abs() < 1e-10);
+        let keys = GeoKeys {
+            directory: vec![1, 1, 0, 2, 3072, 0, 1, 32610, 4099, 0, 1, 9002],
+            ..Default::default()
+        };
+        let crs = Crs::from_geokeys(keys);
+        assert_eq!(crs.vertical_unit(), Some(("foot".to_string(), 0.3048)));
+        assert_eq!(crs.linear_unit(), None, "no linear units key, no WKT");
+        let utm = Crs::from_wkt(&crate::terrain::wkt::wkt_of_epsg(32610).expect("known"));
+        assert_eq!(utm.linear_unit().map(|u| u.1), Some(1.0));
+        assert_eq!(Crs::local_metres("x").linear_unit().map(|u| u.1), Some(1.0));
+        assert_eq!(Crs::from_epsg(4326).linear_unit(), None);
     }
 }

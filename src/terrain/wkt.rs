@@ -9,6 +9,57 @@ pub fn epsg_of_wkt(wkt: &str) -> Option<u32> {
 }
 
 fn top_level_authority(wkt: &str) -> Option<u32> {
+    top_level_find(wkt, |rest| {
+        let body = ["AUTHORITY[", "ID["]
+            .iter()
+            .find_map(|kw| strip_prefix_ignore_case(rest, kw))?;
+        let end = body.find(']')?;
+        let mut parts = body[..end].split(',');
+        let auth = parts.next()?.trim().trim_matches('"');
+        let code = parts.next()?.trim().trim_matches('"');
+        if auth.eq_ignore_ascii_case("EPSG") {
+            code.parse().ok()
+        } else {
+            None
+        }
+    })
+}
+
+/// The length unit of a projected CRS's WKT: its top-level `UNIT["name",metres]` (WKT1,
+/// ESRI) or `LENGTHUNIT["name",metres]` (WKT2), as (name, metres per unit).
+///
+/// ```
+/// use lavascape::terrain::wkt::linear_unit_of_wkt;
+/// let prj = r#"PROJCS["NAD_1983_StatePlane_California_III_FIPS_0403_Feet",GEOGCS["GCS_North_American_1983",UNIT["Degree",0.0174532925199433]],PROJECTION["Lambert_Conformal_Conic"],UNIT["Foot_US",0.3048006096012192]]"#;
+/// assert_eq!(linear_unit_of_wkt(prj), Some(("Foot_US".to_string(), 0.3048006096012192)));
+/// ```
+pub fn linear_unit_of_wkt(wkt: &str) -> Option<(String, f64)> {
+    top_level_find(wkt, |rest| {
+        let body = ["UNIT[", "LENGTHUNIT["]
+            .iter()
+            .find_map(|kw| strip_prefix_ignore_case(rest, kw))?;
+        let name_start = body.find('"')? + 1;
+        let name_len = body[name_start..].find('"')?;
+        let name = &body[name_start..name_start + name_len];
+        let after = body[name_start + name_len + 1..]
+            .trim_start()
+            .strip_prefix(',')?;
+        let end = after.find([',', ']'])?;
+        let metres: f64 = after[..end].trim().parse().ok()?;
+        Some((name.to_string(), metres))
+    })
+}
+
+/// `s` without `prefix`, compared ignoring ASCII case; None where it does not start so.
+fn strip_prefix_ignore_case<'a>(s: &'a str, prefix: &str) -> Option<&'a str> {
+    let head = s.get(..prefix.len())?;
+    head.eq_ignore_ascii_case(prefix)
+        .then(|| &s[prefix.len()..])
+}
+
+/// The first `Some` that `f` gives for the text from a word start at the top level of the
+/// WKT (inside its outermost brackets, outside quotes). Any text, ASCII or not, is safe.
+fn top_level_find<T>(wkt: &str, mut f: impl FnMut(&str) -> Option<T>) -> Option<T> {
     let bytes = wkt.as_bytes();
     let mut depth = 0usize;
     let mut i = 0;
@@ -24,22 +75,9 @@ fn top_level_authority(wkt: &str) -> Option<u32> {
                 }
             }
             _ if depth == 1 => {
-                let rest = &wkt[i..];
-                for kw in ["AUTHORITY[", "ID["] {
-                    let at_word_start = i == 0 || matches!(bytes[i - 1], b',' | b' ' | b'\n');
-                    if at_word_start
-                        && rest.len() >= kw.len()
-                        && rest[..kw.len()].eq_ignore_ascii_case(kw)
-                    {
-                        let body = &rest[kw.len()..];
-                        let end = body.find(']')?;
-                        let mut parts = body[..end].split(',');
-                        let auth = parts.next()?.trim().trim_matches('"');
-                        let code = parts.next()?.trim().trim_matches('"');
-                        if auth.eq_ignore_ascii_case("EPSG") {
-                            return code.parse().ok();
-                        }
-                    }
+                let at_word_start = i == 0 || matches!(bytes[i - 1], b',' | b' ' | b'\n');
+                if at_word_start && let Some(found) = wkt.get(i..).and_then(&mut f) {
+                    return Some(found);
                 }
             }
             _ => {}
@@ -116,6 +154,26 @@ fn utm(datum: &str, geogcs: &str, zone: u32, north: bool, epsg: u32) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn any_text_is_safe_to_scan() {
+        // Multi-byte characters outside quotes used to slice inside a character (a panic).
+        for wkt in [
+            "PROJCS[\"x\", éé]",
+            "PROJCS[é,UNIT[\"m\",1]]",
+            "PROJCS[\"x\",ÜNIT[é]]",
+            "é",
+            "[[[",
+            "UNIT[\"ft\",]",
+        ] {
+            let _ = epsg_of_wkt(wkt);
+            let _ = linear_unit_of_wkt(wkt);
+        }
+        assert_eq!(
+            linear_unit_of_wkt("PROJCS[é,UNIT[\"m\",1]]"),
+            Some(("m".to_string(), 1.0))
+        );
+    }
 
     #[test]
     fn esri_utm_name_gives_epsg() {
