@@ -181,7 +181,7 @@ pub fn load_terrain_logged(scene: &Scene, log_warnings: bool) -> Result<Heightfi
     if let Some(rel) = &t.dem {
         let path = scene.base_dir.join(rel);
         let loaded = dem::read_dem(&path, &t.read_options())?;
-        check_metres(&path, &loaded.dem)?;
+        crate::campaign::scene::check_metres(&path, &loaded.dem)?;
         if log_warnings {
             for w in &loaded.warnings {
                 tracing::warn!("{}: {}", path.display(), w.with_scene_keys());
@@ -342,59 +342,6 @@ pub fn max_particles(e: &EruptionSpec, units: &Units) -> f64 {
         }
         Err(_) => 0.0,
     }
-}
-
-/// A scene's terrain must be in metres across: a DEM in degrees (a geographic CRS, as SRTM
-/// tiles come) would make its cells a ten-thousandth of a metre wide to the model. Refused,
-/// with the `gdalwarp` command that reprojects it to the UTM zone of its centre.
-fn check_metres(path: &std::path::Path, dem: &Heightfield) -> Result<()> {
-    let width = dem.transform.cell_width;
-    if dem.crs.is_unknown() && width < 1e-3 {
-        tracing::warn!(
-            "{}: cells {width:.3e} wide and no CRS: if these are degrees (an arc-second is 2.78e-4), reproject the DEM to metres first (gdalwarp -t_srs EPSG:326zz, the UTM zone)",
-            path.display()
-        );
-    }
-    let not_metres = |u: Option<(String, f64)>| u.filter(|(_, m)| (m - 1.0).abs() > 1e-6);
-    if let Some((unit, metres)) = not_metres(dem.crs.linear_unit()) {
-        return Err(Error::format(
-            path,
-            format!(
-                "the DEM's horizontal unit is the {unit} ({metres} m) and the model needs metres: reproject it to a CRS in metres first, e.g. `gdalwarp -t_srs EPSG:326zz -r bilinear -dstnodata -9999 {} OUT.tif` with zz the UTM zone of the area (327zz south of the equator); if its heights are in that unit too, scale them as well (`gdal_calc.py -A OUT.tif --calc=\"A*{metres}\" --outfile OUT_m.tif`)",
-                path.display()
-            ),
-        ));
-    }
-    if let Some((unit, metres)) = not_metres(dem.crs.vertical_unit()) {
-        return Err(Error::format(
-            path,
-            format!(
-                "the DEM's height unit is the {unit} ({metres} m) and the model needs metres: scale them first (`gdal_calc.py -A {} --calc=\"A*{metres}\" --outfile OUT.tif`) and give OUT.tif as [terrain] dem",
-                path.display()
-            ),
-        ));
-    }
-    if !dem.crs.is_geographic() {
-        return Ok(());
-    }
-    let (lon, lat) = dem
-        .transform
-        .cell_center(dem.cols() as f64 / 2.0 - 0.5, dem.rows() as f64 / 2.0 - 0.5);
-    let utm = crate::terrain::georef::utm_epsg_of(lon, lat);
-    let crs = dem
-        .crs
-        .epsg
-        .map_or("a geographic CRS".to_string(), |e| format!("EPSG:{e}"));
-    Err(Error::format(
-        path,
-        format!(
-            "the DEM is in degrees ({crs}, cells {:.3e} degrees wide) and the model needs metres: reproject it first, e.g. `gdalwarp -t_srs EPSG:{utm} -r bilinear -dstnodata -9999 {} OUT.tif` (UTM zone {}{}, where its centre lies; the corners the warp adds become nodata), and give OUT.tif as [terrain] dem",
-            width,
-            path.display(),
-            utm % 100,
-            if utm < 32700 { "N" } else { "S" },
-        ),
-    ))
 }
 
 /// Everything that can be checked before any work starts: a DEM of at least 2 x 2 nodes,

@@ -96,6 +96,8 @@ pub mod key {
     pub const GEO_ASCII_PARAMS_TAG: u16 = 34737;
     /// ProjLinearUnitsGeoKey value for the metre (EPSG:9001).
     pub const LINEAR_UNIT_METRE: u16 = 9001;
+    /// VerticalCSTypeGeoKey: the vertical CRS's EPSG code.
+    pub const VERTICAL_CS_TYPE: u16 = 4096;
     /// VerticalUnitsGeoKey.
     pub const VERTICAL_UNITS: u16 = 4099;
     /// GTRasterTypeGeoKey value for PixelIsArea.
@@ -385,13 +387,23 @@ impl Crs {
         })
     }
 
-    /// The unit of the heights where the GeoTIFF keys state one (VerticalUnitsGeoKey), as
-    /// (name, metres per unit).
+    /// The unit of the heights where the GeoTIFF keys state one, as (name, metres per unit):
+    /// VerticalUnitsGeoKey, else the unit of the vertical CRS (VerticalCSTypeGeoKey) for
+    /// the common ones in feet (NAVD88 and NGVD29 heights in feet and US survey feet, MSL
+    /// heights in feet), which GDAL writes without a units key.
     pub fn vertical_unit(&self) -> Option<(String, f64)> {
-        self.geokeys
-            .as_ref()
-            .and_then(|k| k.short(key::VERTICAL_UNITS))
+        let keys = self.geokeys.as_ref()?;
+        if let Some(u) = keys
+            .short(key::VERTICAL_UNITS)
             .and_then(length_unit_of_code)
+        {
+            return Some(u);
+        }
+        match keys.short(key::VERTICAL_CS_TYPE)? {
+            6360 | 5702 | 8052 => length_unit_of_code(9003),
+            8228 | 8050 => length_unit_of_code(9002),
+            _ => None,
+        }
     }
 
     /// True when nothing is known.
@@ -453,6 +465,16 @@ mod tests {
         };
         let crs = Crs::from_geokeys(keys);
         assert_eq!(crs.vertical_unit(), Some(("foot".to_string(), 0.3048)));
+        // GDAL's keys for EPSG:32610+6360 (UTM 10N, NAVD88 height in US survey feet): the
+        // vertical CRS's code, no units key.
+        let keys = GeoKeys {
+            directory: vec![
+                1, 1, 1, 3, 1024, 0, 1, 1, 3072, 0, 1, 32610, 4096, 0, 1, 6360,
+            ],
+            ..Default::default()
+        };
+        let navd_ft = Crs::from_geokeys(keys).vertical_unit().expect("a unit");
+        assert_eq!(navd_ft.0, "US survey foot");
         assert_eq!(crs.linear_unit(), None, "no linear units key, no WKT");
         let utm = Crs::from_wkt(&crate::terrain::wkt::wkt_of_epsg(32610).expect("known"));
         assert_eq!(utm.linear_unit().map(|u| u.1), Some(1.0));

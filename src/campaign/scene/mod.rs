@@ -42,7 +42,9 @@ use crate::campaign::units::Units;
 use crate::error::{Error, Result};
 use crate::particles::{ModelParams, PairKernel, SolidParams, TimeStep};
 
+mod metres;
 mod terrain;
+pub use metres::check_metres;
 pub use terrain::{CellSizeSpec, TerrainSpec};
 
 /// A parsed scene.
