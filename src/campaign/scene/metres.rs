@@ -33,7 +33,9 @@ pub fn check_metres(path: &std::path::Path, dem: &Heightfield) -> Result<()> {
             format!(
                 "the DEM's height unit is the {unit} ({metres} m) and the model needs metres: scale them first (`gdal_calc.py -A {} --calc=\"A*{metres}\" --outfile OUT.tif`), give OUT.tif its horizontal CRS alone (`gdal_edit.py -a_srs {} OUT.tif`) and OUT.tif as [terrain] dem",
                 path.display(),
-                dem.crs.epsg.map_or("EPSG:N".to_string(), |e| format!("EPSG:{e}"))
+                dem.crs
+                    .epsg
+                    .map_or("EPSG:N".to_string(), |e| format!("EPSG:{e}"))
             ),
         ));
     }
