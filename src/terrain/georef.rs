@@ -298,11 +298,13 @@ impl Crs {
         };
         // A local CRS in metres keeps its GeoTIFF keys too, so a GeoTIFF written from the
         // grid says what the .prj said.
-        let metres = crs.wkt.as_deref().is_some_and(|w| {
-            let w = w.to_ascii_lowercase();
-            w.contains("unit[\"metre\",1]") || w.contains("unit[\"meter\",1]")
-        });
-        if let Some(name) = crs.local_name().filter(|n| metres && !n.contains('|')) {
+        let metres = crs
+            .wkt
+            .as_deref()
+            .and_then(crate::terrain::wkt::linear_unit_of_wkt)
+            .is_some_and(|(_, m)| m == 1.0);
+        let fits = |n: &String| n.len() < 1024 && !n.contains('|');
+        if let Some(name) = crs.local_name().filter(|n| metres && fits(n)) {
             crs.geokeys = Some(GeoKeys::local_metres(&name));
         }
         crs
