@@ -119,9 +119,7 @@ impl Remedy {
             Remedy::VerticalScale => "z_scale and z_offset",
         }
     }
-}
 
-impl Remedy {
     /// True for the options that place a raster on the map (cell size, origin).
     pub fn places(self) -> bool {
         matches!(

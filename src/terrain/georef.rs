@@ -275,11 +275,7 @@ impl Crs {
             wkt: None,
         };
         // A local CRS in metres gets its WKT as well, for a grid's `.prj`.
-        let metres = crs
-            .geokeys
-            .as_ref()
-            .and_then(|k| k.short(key::PROJ_LINEAR_UNITS))
-            == Some(key::LINEAR_UNIT_METRE);
+        let metres = crs.linear_unit().is_some_and(|(_, m)| m == 1.0);
         if let Some(name) = crs.local_name().filter(|n| metres && !n.contains('"')) {
             crs.wkt = Some(local_metres_wkt(&name));
         }
@@ -298,11 +294,7 @@ impl Crs {
         };
         // A local CRS in metres keeps its GeoTIFF keys too, so a GeoTIFF written from the
         // grid says what the .prj said.
-        let metres = crs
-            .wkt
-            .as_deref()
-            .and_then(crate::terrain::wkt::linear_unit_of_wkt)
-            .is_some_and(|(_, m)| m == 1.0);
+        let metres = crs.linear_unit().is_some_and(|(_, m)| m == 1.0);
         let fits = |n: &String| n.len() < 1024 && !n.contains('|');
         if let Some(name) = crs.local_name().filter(|n| metres && fits(n)) {
             crs.geokeys = Some(GeoKeys::local_metres(&name));
