@@ -137,6 +137,20 @@ fn the_paper_scene_is_bit_identical_with_one_and_two_threads() {
     );
 }
 
+/// `run PAPER_SCENE --quick --resume --out OUT EXTRA...`.
+fn resume_quick(out: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "run",
+        PAPER_SCENE,
+        "--quick",
+        "--resume",
+        "--out",
+        out.to_str().expect("utf8"),
+    ];
+    args.extend_from_slice(extra);
+    lavascape(&args)
+}
+
 /// `run --kernel fast --dt 0.5` is the scene with `kernel = "fast"` and `dt = 0.5` written
 /// into it: the same report, bit for bit, with the settings recorded; and it differs from
 /// the scene's own settings (so the flags do reach the run).
@@ -182,23 +196,12 @@ fn kernel_and_dt_flags_run_what_the_scene_would_with_them_written_in() {
     assert_ne!(own["eruptions"][0]["steps"], e["steps"]);
     // Its checkpoint resumes with the same flags only.
     let out = dir.path().join("flags");
-    let resume = |extra: &[&str]| {
-        let mut args = vec![
-            "run",
-            PAPER_SCENE,
-            "--quick",
-            "--resume",
-            "--out",
-            out.to_str().expect("utf8"),
-        ];
-        args.extend_from_slice(extra);
-        lavascape(&args)
-    };
+    let resume = |extra: &[&str]| resume_quick(&out, extra);
     let refused = resume(&[]);
     let err = String::from_utf8_lossy(&refused.stderr);
     assert_eq!(refused.status.code(), Some(1), "{err}");
     assert!(
-        err.contains("checkpoint.bin") && err.contains("--kernel / --dt"),
+        err.contains("checkpoint.bin") && err.contains("--kernel / --dt / --coarsen"),
         "{err}"
     );
     let again = resume(&["--kernel", "fast", "--dt", "0.5"]);
@@ -330,6 +333,70 @@ fn bad_scenes_fail_before_any_work() {
 
 /// `[model] similar_to_spacing_m`: the run says what it rescaled and its report records the
 /// parameters it ran with.
+/// `run --coarsen 8` is the scene at twice the spacing with the rescaled bursts and
+/// `similar_to_spacing_m` written into it: the same report, bit for bit; it erupts the
+/// fine run's cubic metres over the same seconds with an eighth of the particles.
+#[test]
+fn coarsen_runs_what_the_scene_would_with_the_coarse_spacing_written_in() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let extra = ["--kernel", "fast", "--dt", "0.5"];
+    let coarse = ["--kernel", "fast", "--dt", "0.5", "--coarsen", "8"];
+    let flags = run_with(PAPER_SCENE, "2", &dir.path().join("flags"), &coarse);
+    let fine = run_with(PAPER_SCENE, "2", &dir.path().join("fine"), &extra);
+    let text = std::fs::read_to_string(PAPER_SCENE).expect("scene");
+    let dem = concat!(env!("CARGO_MANIFEST_DIR"), "/terrains/paper_cone.tif");
+    // --quick caps 5,000 units of the scene's 1 m particles: 5000 / sqrt(2) at 2 m.
+    let steps = 5000.0 / 8f64.powf(1.0 / 6.0);
+    let interval = 250.0 * 0.5f64.sqrt() * (3.0 / 3.125);
+    let edited = text
+        .replace("\"../terrains/paper_cone.tif\"", &format!("{dem:?}"))
+        .replace(
+            "preset = \"paper\"",
+            "preset = \"paper\"\nspacing_m = 2.0\nsimilar_to_spacing_m = 1.0",
+        )
+        .replace("particles_per_burst = 25", "particles_per_burst = 3")
+        .replace(
+            "burst_interval_steps = 250",
+            &format!("burst_interval_steps = {interval:?}"),
+        )
+        .replace("steps = 1006000", &format!("steps = {steps:?}"));
+    let copy = dir.path().join("coarse.toml");
+    std::fs::write(&copy, edited).expect("write scene");
+    let written = run_with(
+        copy.to_str().expect("utf8"),
+        "2",
+        &dir.path().join("written"),
+        &extra,
+    );
+    assert_eq!(flags, written, "--coarsen and the edited scene differ");
+    assert_eq!(flags["units"]["length_m"], 2.0);
+    let (c, f) = (&flags["eruptions"][0], &fine["eruptions"][0]);
+    let n = |v: &Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    // About an eighth of the particles (bursts of 3 for 25), the same m^3 within the
+    // bursts' rounding in time (21 bursts of 3 at 2 m, 20 of 25 at 1 m), the same seconds.
+    let (pc, pf) = (n(c, "particles_emitted"), n(f, "particles_emitted"));
+    assert!(pc > 0.0 && (pc / pf - 0.125).abs() < 0.01, "{pc} of {pf}");
+    let (vc, vf) = (n(c, "erupted_volume_m3"), n(f, "erupted_volume_m3"));
+    assert!((vc - vf).abs() < 0.02 * vf, "{vc} against {vf} m^3");
+    let secs = |r: &Value, e: &Value| {
+        n(e, "model_time") * r["units"]["time_s"].as_f64().unwrap_or(f64::NAN)
+    };
+    let (sc, sf) = (secs(&flags, c), secs(&fine, f));
+    // To within a step of dt = 0.5 at 2 m.
+    let step_s = 0.5 * flags["units"]["time_s"].as_f64().unwrap_or(f64::NAN);
+    assert!((sc - sf).abs() <= step_s, "{sc} against {sf} s");
+    // Its checkpoint resumes with the same flags only.
+    let out = dir.path().join("flags");
+    let resume = |extra: &[&str]| resume_quick(&out, extra);
+    assert_eq!(resume(&extra).status.code(), Some(1));
+    let again = resume(&coarse);
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+}
+
 #[test]
 fn a_rescaled_scene_says_so_and_records_its_parameters() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -580,14 +647,7 @@ fn every_example_scene_loads_and_passes_preflight() {
 fn resuming_without_a_checkpoint_is_refused_and_creates_nothing() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("never_ran");
-    let o = lavascape(&[
-        "run",
-        PAPER_SCENE,
-        "--quick",
-        "--resume",
-        "--out",
-        out.to_str().expect("utf8"),
-    ]);
+    let o = resume_quick(&out, &[]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("nothing to resume"), "{err}");

@@ -304,22 +304,15 @@ fn long_commands_log_their_progress_where_stderr_is_not_a_terminal() {
     );
 }
 
-/// `bench --scene S --checkpoint F` times the steps of a saved eruption: its particles, its
-/// kernel, its bursts; a checkpoint of another scene is refused.
-#[test]
-fn bench_times_a_saved_eruption() {
+/// Runs `scene`'s first eruption to 1,500 model units and saves a checkpoint there, as an
+/// interrupted `run` would; returns the particles saved.
+fn save_mid_eruption(scene: &lavascape::campaign::scene::Scene, ckpt: &std::path::Path) -> usize {
     use lavascape::campaign::checkpoint::{Checkpoint, InProgress, digest};
     use lavascape::campaign::run::{RunOptions, load_terrain, run_eruption, units};
-    use lavascape::campaign::scene::Scene;
-    let dir = tempfile::tempdir().expect("tempdir");
-    let scene_path = dir.path().join("scene.toml");
-    std::fs::write(&scene_path, format!("{SCENE}[model]\nkernel = \"fast\"\n")).expect("write");
-    let scene = Scene::load(&scene_path).expect("scene");
-    let dem = load_terrain(&scene).expect("terrain");
-    let ckpt = dir.path().join("checkpoint.bin");
+    let dem = load_terrain(scene).expect("terrain");
     let mut saved = 0;
     let stopped = run_eruption(
-        &scene,
+        scene,
         0,
         &dem,
         &RunOptions::default(),
@@ -342,16 +335,31 @@ fn bench_times_a_saved_eruption() {
                     wall_s,
                     timeline: timeline.to_vec(),
                 }),
-                spacing_m: units(&scene, &dem)?.length_m,
+                spacing_m: units(scene, &dem)?.length_m,
                 t_max: sim.params.t_max,
             }
-            .save(&ckpt)?;
+            .save(ckpt)?;
             Err(lavascape::Error::Interrupted {
-                checkpoint: ckpt.clone(),
+                checkpoint: ckpt.to_path_buf(),
             })
         },
     );
     assert!(matches!(stopped, Err(lavascape::Error::Interrupted { .. })));
+    saved
+}
+
+/// `bench --scene S --checkpoint F` times the steps of a saved eruption: its particles, its
+/// kernel, its bursts; a checkpoint of another scene is refused.
+#[test]
+fn bench_times_a_saved_eruption() {
+    use lavascape::campaign::checkpoint::{Checkpoint, digest};
+    use lavascape::campaign::scene::Scene;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene_path = dir.path().join("scene.toml");
+    std::fs::write(&scene_path, format!("{SCENE}[model]\nkernel = \"fast\"\n")).expect("write");
+    let scene = Scene::load(&scene_path).expect("scene");
+    let ckpt = dir.path().join("checkpoint.bin");
+    let saved = save_mid_eruption(&scene, &ckpt);
     assert!(saved > 20, "{saved} particles at the checkpoint");
     let (s, c) = (
         scene_path.to_str().expect("utf8"),
@@ -403,6 +411,7 @@ fn bench_times_a_saved_eruption() {
     let flagged = lavascape::campaign::Overrides {
         kernel: Some(lavascape::particles::PairKernel::Exact),
         dt: Some(lavascape::campaign::scene::DtSpec::Fixed(0.5)),
+        coarsen: None,
     }
     .apply(&scene)
     .expect("flags");
@@ -424,7 +433,7 @@ fn bench_times_a_saved_eruption() {
         "exact",
     ]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--kernel / --dt"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--kernel / --dt / --coarsen"));
     // Another scene's checkpoint, and a checkpoint without its scene.
     let other = dir.path().join("other.toml");
     std::fs::write(&other, SCENE).expect("write");
@@ -450,6 +459,33 @@ fn bench_times_a_saved_eruption() {
     ]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("cannot be used with"));
+    // A checkpoint of `run --coarsen 2` is found with that flag, and only so: the state's
+    // spacing is the coarsened scene's, which the scene as written cannot stand in for.
+    let coarse = lavascape::campaign::Overrides {
+        coarsen: Some(2.0),
+        ..Default::default()
+    }
+    .apply(&scene)
+    .expect("coarsen");
+    let coarse_ckpt = dir.path().join("coarse.bin");
+    let coarse_saved = save_mid_eruption(&coarse, &coarse_ckpt);
+    assert!(
+        coarse_saved > 10 && coarse_saved < saved,
+        "{coarse_saved} coarse particles against {saved}"
+    );
+    let k = coarse_ckpt.to_str().expect("utf8");
+    let v = json(&["--checkpoint", k, "--coarsen", "2"]);
+    let n = v["particles"].as_u64().expect("particles") as usize;
+    assert!(
+        (coarse_saved..=coarse_saved + 2).contains(&n),
+        "{n} vs {coarse_saved}"
+    );
+    for flags in [&[][..], &["--coarsen", "3"][..]] {
+        let mut args = vec!["bench", "--scene", s, "--checkpoint", k, "--steps", "2"];
+        args.extend_from_slice(flags);
+        let o = lavascape(&args);
+        assert_eq!(o.status.code(), Some(1), "{flags:?}");
+    }
 }
 
 /// A scene whose DEM lies in a run folder of the trade-off's --out is refused before any

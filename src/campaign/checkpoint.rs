@@ -84,8 +84,8 @@ impl Checkpoint {
         Err(Error::format(
             path,
             format!(
-                "this checkpoint belongs to another scene (the scene file, or the --kernel / --dt \
-                 flags of `run`, changed); {what_to_do}"
+                "this checkpoint belongs to another scene (the scene file, or the --kernel / --dt / \
+                 --coarsen flags of `run`, changed); {what_to_do}"
             ),
         ))
     }

@@ -5,6 +5,7 @@ pub mod checkpoint;
 pub mod driver;
 pub mod outputs;
 pub mod overrides;
+pub mod rescale;
 pub mod run;
 pub mod scene;
 pub mod tradeoff;

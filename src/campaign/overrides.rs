@@ -1,9 +1,12 @@
-//! Command-line overrides of a scene's numerics (`lavascape run --kernel K --dt D`): the
-//! speed/accuracy settings of docs/tradeoff.md without a copy of the scene file.
+//! Command-line overrides of a scene's numerics (`lavascape run --kernel K --dt D
+//! --coarsen F`): the speed/accuracy settings of docs/tradeoff.md without a copy of the
+//! scene file.
 //!
-//! Reads: a [`Scene`]. Writes: the same scene with `[model] kernel` and `[time] dt`
-//! replaced, and a line naming the overrides appended to its source text, so that a
-//! checkpoint saved with one set of flags is refused by a run with another.
+//! Reads: a [`Scene`] (and, for `--coarsen` where the scene sets no `[model] spacing_m`,
+//! its DEM's cell width: the spacing it runs at). Writes: the same scene with `[model]
+//! kernel`, `[time] dt` or the particle spacing replaced, and a line naming the overrides
+//! appended to its source text, so that a checkpoint saved with one set of flags is refused
+//! by a run with another.
 
 use crate::campaign::scene::{DtSpec, Scene};
 use crate::error::{Error, Result};
@@ -16,6 +19,12 @@ pub struct Overrides {
     pub kernel: Option<PairKernel>,
     /// Replaces `[time] dt` ("auto" or a step in model time units).
     pub dt: Option<DtSpec>,
+    /// Runs the scene with this many times fewer particles: the spacing x F^(1/3), the same
+    /// eruption in cubic metres and seconds ([`crate::campaign::rescale::at_spacing`]), the
+    /// parameters physically similar to the scene's own particles (or to its
+    /// `similar_to_spacing_m` where it has one): docs/tradeoff.md, "Physically similar
+    /// coarse runs".
+    pub coarsen: Option<f64>,
 }
 
 impl Overrides {
@@ -33,6 +42,19 @@ impl Overrides {
         }
     }
 
+    /// Parses a `--coarsen` value: a finite number of at least 1.
+    pub fn parse_coarsen(s: &str) -> std::result::Result<f64, String> {
+        match s.parse::<f64>() {
+            Ok(v) if v.is_finite() && v >= 1.0 => Ok(v),
+            _ => Err(format!(
+                "{s:?} is not a coarsening: give how many times fewer particles to run with, \
+                 a number of at least 1 (2.83 keeps the paper cone's footprint within a \
+                 Jaccard of 0.9 at a tenth of the cost, docs/tradeoff.md); for more \
+                 particles set [model] spacing_m and similar_to_spacing_m in the scene"
+            )),
+        }
+    }
+
     /// `scene` with these settings in place of its own; the scene as it was when nothing
     /// is overridden.
     ///
@@ -45,6 +67,7 @@ impl Overrides {
     /// let o = Overrides {
     ///     kernel: Some(PairKernel::Fast),
     ///     dt: Some(Overrides::parse_dt("0.5").unwrap()),
+    ///     coarsen: None,
     /// };
     /// let fast = o.apply(&scene).unwrap();
     /// assert_eq!(fast.pair_kernel().unwrap(), PairKernel::Fast);
@@ -64,6 +87,10 @@ impl Overrides {
             s.time.dt = dt.clone();
             flags.push_str(&format!(" --dt {dt}"));
         }
+        if let Some(f) = self.coarsen {
+            s = coarsened(&s, f)?;
+            flags.push_str(&format!(" --coarsen {f}"));
+        }
         s.time_step()
             .map_err(|e| Error::invalid(format!("--dt: {e}")))?;
         if !s.source.ends_with('\n') {
@@ -72,6 +99,27 @@ impl Overrides {
         s.source.push_str(&format!("# lavascape run{flags}\n"));
         Ok(s)
     }
+}
+
+/// `scene` with `f` times fewer particles, physically similar to its own.
+fn coarsened(scene: &Scene, f: f64) -> Result<Scene> {
+    let base = match scene.model.spacing_m {
+        Some(l) => l,
+        None => {
+            crate::campaign::run::load_terrain(scene)?
+                .transform
+                .cell_width
+        }
+    };
+    let units = crate::campaign::run::units_at(scene, base)?;
+    let similar_to = scene.model.similar_to_spacing_m.unwrap_or(base);
+    Ok(crate::campaign::rescale::at_spacing(
+        &scene.with_run_lengths_in_steps(&units),
+        units.length_m,
+        units.length_m * f.cbrt(),
+        Some(similar_to),
+        None,
+    ))
 }
 
 #[cfg(test)]
@@ -92,6 +140,7 @@ mod tests {
         let o = Overrides {
             kernel: Some(PairKernel::Fast),
             dt: Some(DtSpec::Fixed(0.5)),
+            coarsen: None,
         };
         let over = o.apply(&plain).expect("apply");
         assert_eq!(over.pair_kernel().expect("kernel"), PairKernel::Fast);
@@ -110,6 +159,7 @@ mod tests {
         let exact = Overrides {
             kernel: Some(PairKernel::Exact),
             dt: Some(DtSpec::Fixed(0.5)),
+            coarsen: None,
         };
         assert_ne!(
             digest(&over.source),
@@ -128,10 +178,58 @@ mod tests {
         let o = Overrides {
             kernel: Some(PairKernel::Fast),
             dt: None,
+            coarsen: None,
         };
         let over = o.apply(&fast).expect("apply");
         assert_eq!(over.pair_kernel().expect("kernel"), PairKernel::Fast);
         assert!(over.source.ends_with("# lavascape run --kernel fast\n"));
+    }
+
+    #[test]
+    fn coarsen_runs_fewer_physically_similar_particles_of_the_same_eruption() {
+        let own = scene("[model]\nspacing_m = 0.5\n");
+        let o = Overrides {
+            coarsen: Some(8.0),
+            ..Default::default()
+        };
+        let c = o.apply(&own).expect("coarsen");
+        assert_eq!(c.model.spacing_m, Some(1.0), "0.5 m x 8^(1/3)");
+        assert_eq!(
+            c.model.similar_to_spacing_m,
+            Some(0.5),
+            "the scene's own particles"
+        );
+        let e = &c.eruption[0];
+        // 1 particle per burst stays 1 (an eighth rounds up to the one particle a burst
+        // has), the interval 8 x longer to keep the volume rate, times the time unit's
+        // sqrt(1/2); 100 steps x sqrt(1/2).
+        assert_eq!(e.particles_per_burst, Some(1));
+        let k = e.burst_interval_steps.expect("interval");
+        assert!((k - 10.0 * 8.0 / 2f64.sqrt()).abs() < 1e-9, "interval {k}");
+        assert!((e.steps.expect("steps") - 100.0 / 2f64.sqrt()).abs() < 1e-9);
+        assert!(c.source.ends_with("# lavascape run --coarsen 8\n"));
+        assert_ne!(digest(&c.source), digest(&own.source));
+        // A scene already similar to finer particles stays similar to those.
+        let similar = scene("[model]\nspacing_m = 2.0\nsimilar_to_spacing_m = 0.5\n");
+        let c = o.apply(&similar).expect("coarsen");
+        assert_eq!(c.model.spacing_m, Some(4.0));
+        assert_eq!(c.model.similar_to_spacing_m, Some(0.5));
+        // Without a spacing the DEM's cell width is the scene's: the DEM must be there.
+        let e = o.apply(&scene("")).expect_err("no cone.tif");
+        assert!(e.to_string().contains("cone.tif"), "{e}");
+    }
+
+    #[test]
+    fn bad_coarsenings_are_refused_with_what_to_give() {
+        for bad in ["0.5", "0", "-2", "nan", "inf", "x", ""] {
+            let e = Overrides::parse_coarsen(bad).expect_err(bad);
+            assert!(
+                e.contains("at least 1") && e.contains("spacing_m"),
+                "{bad}: {e}"
+            );
+        }
+        assert_eq!(Overrides::parse_coarsen("2.83"), Ok(2.83));
+        assert_eq!(Overrides::parse_coarsen("1"), Ok(1.0));
     }
 
     #[test]

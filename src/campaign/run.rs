@@ -209,8 +209,15 @@ pub fn load_terrain_logged(scene: &Scene, log_warnings: bool) -> Result<Heightfi
 
 /// The unit system of a scene on its terrain.
 pub fn units(scene: &Scene, dem: &Heightfield) -> Result<Units> {
+    units_at(
+        scene,
+        scene.model.spacing_m.unwrap_or(dem.transform.cell_width),
+    )
+}
+
+/// The unit system of a scene at a particle spacing of `length_m` metres.
+pub fn units_at(scene: &Scene, length_m: f64) -> Result<Units> {
     let p = scene.model_params()?;
-    let length_m = scene.model.spacing_m.unwrap_or(dem.transform.cell_width);
     if !(length_m.is_finite() && length_m > 0.0) {
         return Err(Error::invalid(format!(
             "[model] spacing_m must be positive, got {length_m}"

@@ -4,14 +4,9 @@
 //! Reads: a [`Scene`]. Writes: one campaign per setting under `DIR/runs/`, `DIR/tradeoff.csv`
 //! and `DIR/tradeoff.png` (wall time against footprint Jaccard). Every run keeps the scene's
 //! physical eruption: the spacing `L` changes the particle volume (L^3 x packing) and the
-//! model time unit (sqrt(g L / 9.81) s, see [`crate::campaign::units`]), so each run emits
-//! the same cubic metres over the same seconds:
-//! - bursts: `particles_per_burst` x (L0 / L)^3 particles every
-//!   `burst_interval_steps` x sqrt(L0 / L) units; a rate in m^3/s is already physical;
-//! - `steps` and `emission_steps` x sqrt(L0 / L) (a length in seconds, `run_s`, is already
-//!   physical);
-//! - point vents keep their radius in metres (`vent_radius_m`, by default that of the
-//!   scene's own spacing L0): a finer run fills the same vent in more layers.
+//! model time unit (sqrt(g L / 9.81) s, see [`crate::campaign::units`]), and
+//! [`crate::campaign::rescale::at_spacing`] rescales the bursts, run lengths and vents so
+//! that each run emits the same cubic metres over the same seconds from the same vents.
 //!
 //! Level k has spacing L0 2^(-k/3): twice the particles of level k - 1. With
 //! [`Similarity::Physical`] the coarser levels also rescale the cohesion, viscosity and heat
@@ -145,33 +140,10 @@ pub fn variant(scene: &Scene, base_spacing: f64, setting: &Setting, cap: Option<
         kernel,
         similar_to_m,
     } = *setting;
-    let mut s = scene.clone();
-    let ratio = base_spacing / spacing_m;
-    let time = ratio.sqrt();
-    s.model.spacing_m = Some(spacing_m);
+    let mut s =
+        crate::campaign::rescale::at_spacing(scene, base_spacing, spacing_m, similar_to_m, cap);
     s.model.kernel = Some(kernel.name().to_string());
-    s.model.similar_to_spacing_m = similar_to_m;
     s.time.dt = dt.clone();
-    for e in &mut s.eruption {
-        // A length in seconds (`run_s`) is the same at every spacing; `run_tradeoff` turns
-        // it into steps first, so that `cap` applies.
-        let steps = e.steps.map(|t| cap.map_or(t, |c| t.min(c)));
-        e.emission_steps = e
-            .emission_steps
-            .map(|m| steps.map_or(m, |t| m.min(t)) * time);
-        e.steps = steps.map(|t| t * time);
-        if let (Some(n), Some(k)) = (e.particles_per_burst, e.burst_interval_steps) {
-            e.particles_per_burst = Some((n as f64 * ratio.powi(3)).round().max(1.0) as u32);
-            e.burst_interval_steps = Some(k * time);
-        }
-        // The vents keep their size in metres (by default a number of spacings).
-        if e.fissure.is_none() {
-            e.vent_radius_m = Some(
-                e.vent_radius_m
-                    .unwrap_or(crate::particles::vents::DEFAULT_VENT_RADIUS * base_spacing),
-            );
-        }
-    }
     s.output.rasters_only();
     s.source = format!(
         "{}\n# tradeoff: spacing {spacing_m} dt {dt:?} kernel {} parameters similar to {:?} m",

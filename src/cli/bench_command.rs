@@ -37,6 +37,10 @@ pub struct BenchArgs {
     /// checkpoint of `run --kernel K --dt D` is found with the same flags).
     #[arg(long, requires = "checkpoint", value_name = "auto|DT", value_parser = Overrides::parse_dt)]
     dt: Option<DtSpec>,
+    /// With --checkpoint: the checkpoint is of `run --coarsen F` (the state's spacing and
+    /// parameters are those of the coarsened scene).
+    #[arg(long, requires = "checkpoint", value_name = "F", value_parser = Overrides::parse_coarsen)]
+    coarsen: Option<f64>,
     /// Time the steps of a real eruption instead of the block: a checkpoint saved during
     /// one (`[output] checkpoint_every`, or an interrupted run), with --scene.
     #[arg(long, requires = "scene", conflicts_with_all = ["particles", "solid", "dem_size"])]
@@ -95,11 +99,19 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
             let flagged = Overrides {
                 kernel: a.kernel,
                 dt: a.dt.clone(),
+                coarsen: a.coarsen,
             }
             .apply(&written)?;
             let dt_mode = flagged.time_step()?;
             let scene = if checkpoint.belongs_to(&flagged.source) {
                 flagged
+            } else if let Some(f) = a.coarsen {
+                // The written scene's spacing is not the state's: nothing to fall back to.
+                anyhow::bail!(
+                    "{}: not a checkpoint of `run {} --coarsen {f}` with these --kernel and --dt flags; give the flags the run had",
+                    ckpt.display(),
+                    scene.display()
+                );
             } else {
                 written
             };

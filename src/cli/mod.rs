@@ -56,7 +56,8 @@ enum Command {
         /// Output folder (default: the scene's [output] dir, else out/).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Cap each eruption at 5000 model time units: the same scene in seconds.
+        /// Cap each eruption at 5000 model time units (of the scene's own spacing with
+        /// --coarsen): the same scene in seconds.
         #[arg(long)]
         quick: bool,
         /// Continue from DIR/checkpoint.bin.
@@ -70,6 +71,12 @@ enum Command {
         /// units (0.5 is the largest stable one at the paper's parameters).
         #[arg(long, value_name = "auto|DT", value_parser = lavascape::campaign::Overrides::parse_dt)]
         dt: Option<lavascape::campaign::scene::DtSpec>,
+        /// Run with F times fewer particles than the scene's: spacing x F^(1/3), the same
+        /// eruption in m^3 and seconds, the parameters physically similar to the scene's
+        /// (2.83: the paper cone's footprint within Jaccard 0.9 at a tenth of the cost;
+        /// docs/tradeoff.md).
+        #[arg(long, value_name = "F", value_parser = lavascape::campaign::Overrides::parse_coarsen)]
+        coarsen: Option<f64>,
     },
     /// Render a saved state (a run folder or a checkpoint) as a PNG.
     Render(render_command::RenderArgs),
@@ -193,12 +200,17 @@ fn dispatch(command: Command, quiet: bool) -> anyhow::Result<()> {
             resume,
             kernel,
             dt,
+            coarsen,
         } => run_command::run(
             &scene,
             out.as_ref(),
             quick,
             resume,
-            &lavascape::campaign::Overrides { kernel, dt },
+            &lavascape::campaign::Overrides {
+                kernel,
+                dt,
+                coarsen,
+            },
             quiet,
         ),
         Command::Render(args) => render_command::render(&args, quiet),

@@ -76,6 +76,21 @@ pub fn run(
             scene.time.dt,
             from(overrides.dt.is_some())
         );
+        if let (Some(f), Some(l)) = (overrides.coarsen, scene.model.spacing_m) {
+            let bursts: Vec<String> = scene
+                .eruption
+                .iter()
+                .filter_map(|e| Some((e.particles_per_burst?, e.burst_interval_steps?)))
+                .map(|(n, k)| format!("{n} particles every {k:.1} units"))
+                .collect();
+            let bursts = match bursts.is_empty() {
+                true => String::new(),
+                false => format!("; bursts of {}", bursts.join(", ")),
+            };
+            println!(
+                "--coarsen {f}: {f} times fewer particles, spacing {l:.4} m, the same m^3 and seconds{bursts}"
+            );
+        }
     }
     let dir = output_dir(&scene, out.map(PathBuf::as_path), resume)?;
     warn_of_stale_eruptions(&dir, scene.eruption.len());
@@ -92,7 +107,10 @@ pub fn run(
     }
     let opts = CampaignOptions {
         run: RunOptions {
-            max_model_time: quick.then_some(QUICK_MODEL_TIME),
+            // --quick caps the same seconds of lava at any --coarsen: 5,000 units of the
+            // scene's own spacing, whose time unit is F^(1/6) times shorter.
+            max_model_time: quick
+                .then_some(QUICK_MODEL_TIME / overrides.coarsen.map_or(1.0, |f| f.powf(1.0 / 6.0))),
             quiet_terrain: false,
         },
         resume,
