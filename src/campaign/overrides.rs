@@ -48,9 +48,10 @@ impl Overrides {
             Ok(v) if v.is_finite() && v >= 1.0 => Ok(v),
             _ => Err(format!(
                 "{s:?} is not a coarsening: give how many times fewer particles to run with, \
-                 a number of at least 1 (2.83 keeps the paper cone's footprint within a \
-                 Jaccard of 0.9 at a tenth of the cost, docs/tradeoff.md); for more \
-                 particles set [model] spacing_m and similar_to_spacing_m in the scene"
+                 a number of at least 1 (docs/tradeoff.md: 2.83 costs a tenth and keeps a \
+                 footprint Jaccard of 0.9 on 5,000 units of a finely resolved paper cone); \
+                 for more particles set [model] spacing_m and similar_to_spacing_m in the \
+                 scene"
             )),
         }
     }

@@ -73,8 +73,8 @@ enum Command {
         dt: Option<lavascape::campaign::scene::DtSpec>,
         /// Run with F times fewer particles than the scene's: spacing x F^(1/3), the same
         /// eruption in m^3 and seconds, the parameters physically similar to the scene's
-        /// (2.83: the paper cone's footprint within Jaccard 0.9 at a tenth of the cost;
-        /// docs/tradeoff.md).
+        /// (docs/tradeoff.md: 2.83 costs a tenth and keeps a footprint Jaccard of 0.9 on
+        /// 5,000 units of a finely resolved paper cone, not the outline of a whole run).
         #[arg(long, value_name = "F", value_parser = lavascape::campaign::Overrides::parse_coarsen)]
         coarsen: Option<f64>,
     },
