@@ -55,6 +55,12 @@ fn warn_of_stale_eruptions(dir: &Path, eruptions: usize) {
     }
 }
 
+/// A length for a message: four decimals at most, no trailing zeros (1.4145, 2, 0.5).
+fn short(x: f64) -> String {
+    let s = format!("{x:.4}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
 pub fn run(
     scene_path: &Path,
     out: Option<&PathBuf>,
@@ -83,12 +89,14 @@ pub fn run(
                 .filter_map(|e| Some((e.particles_per_burst?, e.burst_interval_steps?)))
                 .map(|(n, k)| format!("{n} particles every {k:.1} units"))
                 .collect();
-            let bursts = match bursts.is_empty() {
-                true => String::new(),
-                false => format!("; bursts of {}", bursts.join(", ")),
+            let bursts = if bursts.is_empty() {
+                String::new()
+            } else {
+                format!("; bursts of {}", bursts.join(", "))
             };
             println!(
-                "--coarsen {f}: {f} times fewer particles, spacing {l:.4} m, the same m^3 and seconds{bursts}"
+                "--coarsen {f}: {f} times fewer particles, spacing {} m, the same m^3 and seconds{bursts}",
+                short(l)
             );
         }
     }
@@ -99,6 +107,7 @@ pub fn run(
     {
         // Scene::load has checked both.
         let f = lavascape::campaign::units::SimilarityFactors::new(from, to);
+        let (from, to) = (short(from), short(to));
         println!(
             "parameters rescaled from particles of {from} m to {to} m (similar_to_spacing_m): \
              b_d x {:.4}, b_v and k_h x {:.4}, ground b_v, k_ha and k_hg x {:.4}",
