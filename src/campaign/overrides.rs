@@ -116,8 +116,8 @@ fn coarsened(scene: &Scene, f: f64) -> Result<Scene> {
     let similar_to = scene.model.similar_to_spacing_m.unwrap_or(base);
     Ok(crate::campaign::rescale::at_spacing(
         &scene.with_run_lengths_in_steps(&units),
-        units.length_m,
-        units.length_m * f.cbrt(),
+        base,
+        base * f.cbrt(),
         Some(similar_to),
         None,
     ))

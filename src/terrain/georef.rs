@@ -225,6 +225,12 @@ fn length_unit_of_code(code: u16) -> Option<(String, f64)> {
     Some((name.to_string(), metres))
 }
 
+/// True where a unit of `metres_per_unit` metres is the metre (to a part in a million, as a
+/// WKT's `UNIT["metre",1.0000001]` may say).
+pub fn is_metre(metres_per_unit: f64) -> bool {
+    (metres_per_unit - 1.0).abs() <= 1e-6
+}
+
 /// The WGS 84 / UTM zone (EPSG:326zz north, 327zz south) of a point in degrees: where a
 /// geographic DEM is best reprojected to metres.
 pub fn utm_epsg_of(lon: f64, lat: f64) -> u32 {
@@ -275,7 +281,7 @@ impl Crs {
             wkt: None,
         };
         // A local CRS in metres gets its WKT as well, for a grid's `.prj`.
-        let metres = crs.linear_unit().is_some_and(|(_, m)| m == 1.0);
+        let metres = crs.linear_unit().is_some_and(|(_, m)| is_metre(m));
         if let Some(name) = crs.local_name().filter(|n| metres && !n.contains('"')) {
             crs.wkt = Some(local_metres_wkt(&name));
         }
@@ -294,7 +300,7 @@ impl Crs {
         };
         // A local CRS in metres keeps its GeoTIFF keys too, so a GeoTIFF written from the
         // grid says what the .prj said.
-        let metres = crs.linear_unit().is_some_and(|(_, m)| m == 1.0);
+        let metres = crs.linear_unit().is_some_and(|(_, m)| is_metre(m));
         let fits = |n: &String| n.len() < 1024 && !n.contains('|');
         if let Some(name) = crs.local_name().filter(|n| metres && fits(n)) {
             crs.geokeys = Some(GeoKeys::local_metres(&name));

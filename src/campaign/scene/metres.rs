@@ -17,7 +17,8 @@ pub fn check_metres(path: &std::path::Path, dem: &Heightfield) -> Result<()> {
             path.display()
         );
     }
-    let not_metres = |u: Option<(String, f64)>| u.filter(|(_, m)| (m - 1.0).abs() > 1e-6);
+    let not_metres =
+        |u: Option<(String, f64)>| u.filter(|(_, m)| !crate::terrain::georef::is_metre(*m));
     if let Some((unit, metres)) = not_metres(dem.crs.linear_unit()) {
         return Err(Error::format(
             path,
