@@ -114,14 +114,32 @@ fn coarsened(scene: &Scene, f: f64) -> Result<Scene> {
     };
     let units = crate::campaign::run::units_at(scene, base)?;
     let similar_to = scene.model.similar_to_spacing_m.unwrap_or(base);
-    Ok(crate::campaign::rescale::at_spacing(
+    let spacing = base * f.cbrt();
+    let coarse = crate::campaign::rescale::at_spacing(
         &scene.with_run_lengths_in_steps(&units),
         base,
-        base * f.cbrt(),
+        spacing,
         Some(similar_to),
         None,
-    ))
+    );
+    // A coarsening past the eruption's own size (a particle larger than the whole flow)
+    // would run and deposit nonsense: refused.
+    let coarse_units = crate::campaign::run::units_at(&coarse, spacing)?;
+    for (k, e) in coarse.eruption.iter().enumerate() {
+        let n = crate::campaign::run::max_particles(e, &coarse_units);
+        if n < MIN_COARSE_PARTICLES {
+            return Err(Error::invalid(format!(
+                "--coarsen {f}: eruption {} would be {n:.0} particle(s) of {spacing:.3} m, and a \
+                 flow needs at least {MIN_COARSE_PARTICLES:.0}; give a smaller F",
+                k + 1
+            )));
+        }
+    }
+    Ok(coarse)
 }
+
+/// The fewest particles `--coarsen` leaves an eruption.
+const MIN_COARSE_PARTICLES: f64 = 10.0;
 
 #[cfg(test)]
 mod tests {
@@ -189,6 +207,13 @@ mod tests {
     #[test]
     fn coarsen_runs_fewer_physically_similar_particles_of_the_same_eruption() {
         let own = scene("[model]\nspacing_m = 0.5\n");
+        let own = Scene {
+            eruption: vec![crate::campaign::scene::EruptionSpec {
+                steps: Some(1000.0),
+                ..own.eruption[0].clone()
+            }],
+            ..own
+        };
         let o = Overrides {
             coarsen: Some(8.0),
             ..Default::default()
@@ -203,15 +228,29 @@ mod tests {
         let e = &c.eruption[0];
         // 1 particle per burst stays 1 (an eighth rounds up to the one particle a burst
         // has), the interval 8 x longer to keep the volume rate, times the time unit's
-        // sqrt(1/2); 100 steps x sqrt(1/2).
+        // sqrt(1/2); 1,000 steps x sqrt(1/2).
         assert_eq!(e.particles_per_burst, Some(1));
         let k = e.burst_interval_steps.expect("interval");
         assert!((k - 10.0 * 8.0 / 2f64.sqrt()).abs() < 1e-9, "interval {k}");
-        assert!((e.steps.expect("steps") - 100.0 / 2f64.sqrt()).abs() < 1e-9);
+        assert!((e.steps.expect("steps") - 1000.0 / 2f64.sqrt()).abs() < 1e-9);
         assert!(c.source.ends_with("# lavascape run --coarsen 8\n"));
         assert_ne!(digest(&c.source), digest(&own.source));
+        // Past the eruption's own size: 100 particles at 0.5 m are 12.5 at 1 m, 1.6 at 2 m.
+        let e = Overrides {
+            coarsen: Some(64.0),
+            ..Default::default()
+        }
+        .apply(&own)
+        .expect_err("two particles");
+        assert!(
+            e.to_string().contains("at least 10") && e.to_string().contains("smaller F"),
+            "{e}"
+        );
         // A scene already similar to finer particles stays similar to those.
-        let similar = scene("[model]\nspacing_m = 2.0\nsimilar_to_spacing_m = 0.5\n");
+        let similar = Scene {
+            eruption: own.eruption.clone(),
+            ..scene("[model]\nspacing_m = 2.0\nsimilar_to_spacing_m = 0.5\n")
+        };
         let c = o.apply(&similar).expect("coarsen");
         assert_eq!(c.model.spacing_m, Some(4.0));
         assert_eq!(c.model.similar_to_spacing_m, Some(0.5));
