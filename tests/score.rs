@@ -57,6 +57,45 @@ fn score_resamples_a_finer_simulation_and_reports_json() {
     assert_eq!(v["real_area_m2"].as_f64(), Some(500.0));
 }
 
+/// Mapped lava off the simulated raster counts as missed, and the score says how much of it
+/// there is: a run on that terrain could not have reached it.
+#[test]
+fn score_counts_and_warns_of_mapped_lava_off_the_simulated_raster() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    // Mapped: 4 x 2 cells of 10 m from (0, 0), lava in the whole south row (4 cells).
+    let real = asc(0.0, 0.0, 10.0, &["0000", "1111"]);
+    // Simulated: 5 m cells over the west half only (x 0..20), lava everywhere on it.
+    let sim = asc(0.0, 0.0, 5.0, &["1111", "1111", "1111", "1111"]);
+    let (rp, sp) = (dir.path().join("real.asc"), dir.path().join("sim.asc"));
+    std::fs::write(&rp, real).expect("write");
+    std::fs::write(&sp, sim).expect("write");
+    let (s, r) = (sp.to_str().expect("u"), rp.to_str().expect("u"));
+    let o = lavascape(&["score", s, r, "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    // West half: both rows lava in the simulation; the mapped south row's two west cells
+    // hit, its two east cells (off the simulated raster) missed, the north row's two west
+    // cells simulated only.
+    assert_eq!(v["true_positive"], 2);
+    assert_eq!(v["false_negative"], 2);
+    assert_eq!(v["false_positive"], 2);
+    assert_eq!(v["real_lava_outside_sim"], 2);
+    let o = lavascape(&["score", s, r]);
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("2 of the 4 mapped lava cells (200 m^2) lie off the simulated raster"),
+        "{err}"
+    );
+    // A simulation that covers the mapped grid: nothing off it, no warning.
+    let whole = asc(0.0, 0.0, 5.0, &["00000000"; 4]);
+    std::fs::write(&sp, whole).expect("write");
+    let o = lavascape(&["score", s, r, "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["real_lava_outside_sim"], 0);
+    assert!(!String::from_utf8_lossy(&lavascape(&["score", s, r]).stderr).contains("warning"));
+}
+
 /// `--vent`: how far each flow reaches from the vent, over the lava connected to it (a lone
 /// mapped cell beyond a gap does not count), each on its own grid.
 #[test]

@@ -98,6 +98,14 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
         "areas: simulated {:.0} m^2, mapped {:.0} m^2, overlap {:.0} m^2; underestimation {:.4}, overestimation {:.4}",
         s.sim_area_m2, s.real_area_m2, s.overlap_area_m2, s.underestimation, s.overestimation
     );
+    if s.real_lava_outside_sim > 0 {
+        eprintln!(
+            "warning: {} of the {} mapped lava cells ({:.0} m^2) lie off the simulated raster and count as missed; run the simulation on a DEM that covers the mapped flow",
+            s.real_lava_outside_sim,
+            s.true_positive + s.false_negative,
+            s.real_lava_outside_sim as f64 * s.cell_area_m2
+        );
+    }
     if let Some(l) = lengths {
         println!(
             "flow length from the vent: simulated {:.0} m, mapped {:.0} m (simulated / mapped {:.3})",

@@ -4,7 +4,8 @@
 //! A cell is lava where its value is above the raster's threshold. The comparison runs on
 //! the *real* raster's grid: when the simulated raster's grid differs, each real cell takes
 //! the value of the simulated cell nearest its centre (nearest neighbour: a mask must not be
-//! blurred), and real cells outside the simulated raster count as "no lava" there. Real
+//! blurred), and real cells outside the simulated raster count as "no lava" there (the score
+//! counts the mapped lava among them, [`Score::real_lava_outside_sim`]). Real
 //! nodata cells are not compared (unknown); simulated nodata counts as no lava.
 //!
 //! Indices (TP, FP, FN: cells lava in both, in the simulation only, in the map only):
@@ -59,6 +60,9 @@ pub struct Score {
     pub overestimation: f64,
     /// The simulated raster was resampled onto the real one's grid.
     pub resampled: bool,
+    /// Mapped lava cells whose centre lies off the simulated raster (counted in
+    /// `false_negative`: a run on that terrain could not have reached them).
+    pub real_lava_outside_sim: u64,
 }
 
 fn same_grid(a: &Heightfield, b: &Heightfield) -> bool {
@@ -136,6 +140,7 @@ pub fn score_cells(
     // Real cells whose centre lies on the simulated raster: none means the two do not
     // overlap at all (another place, or another CRS), which no score describes.
     let mut covered = 0u64;
+    let mut real_outside = 0u64;
     let mut cells = vec![Agreement::Unknown; real.rows() * real.cols()];
     for row in 0..real.rows() {
         for col in 0..real.cols() {
@@ -143,8 +148,8 @@ pub fn score_cells(
                 continue;
             };
             let cell = &mut cells[row * real.cols() + col];
-            let s = if same {
-                sim.get(col, row)
+            let (s, on_sim) = if same {
+                (sim.get(col, row), true)
             } else {
                 let (x, y) = real.node_xy(col, row);
                 let (gc, gr) = sim.map_to_grid(x, y);
@@ -152,13 +157,16 @@ pub fn score_cells(
                 if c >= 0.0 && rr >= 0.0 && (c as usize) < sim.cols() && (rr as usize) < sim.rows()
                 {
                     covered += 1;
-                    sim.get(c as usize, rr as usize)
+                    (sim.get(c as usize, rr as usize), true)
                 } else {
-                    None
+                    (None, false)
                 }
             };
             let is_sim = s.is_some_and(|v| v > opts.sim_threshold);
             let is_real = r > opts.real_threshold;
+            if is_real && !same && !on_sim {
+                real_outside += 1;
+            }
             *cell = match (is_sim, is_real) {
                 (true, true) => {
                     tp += 1;
@@ -208,6 +216,7 @@ pub fn score_cells(
         underestimation: ratio(fnn, tp + fnn),
         overestimation: ratio(fp, tp + fnn),
         resampled: !same,
+        real_lava_outside_sim: real_outside,
     };
     Ok((score, cells))
 }
