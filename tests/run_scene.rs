@@ -75,6 +75,10 @@ fn the_paper_scene_is_bit_identical_with_one_and_two_threads() {
     // The scene's own numerics, recorded.
     assert_eq!(one["kernel"], "exact");
     assert_eq!(one["dt"], "auto");
+    // The solidification rule: the defaults (the scene has no [solid]).
+    assert_eq!(one["solid"]["temperature"], 850.0);
+    assert_eq!(one["solid"]["steps"], 200);
+    assert_eq!(one["solid"]["wake_force"], 0.08);
     let e = &one["eruptions"][0];
     assert_eq!(
         e["particles_emitted"], 500,

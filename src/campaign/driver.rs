@@ -67,6 +67,7 @@ pub fn run_campaign(
     let model = Some(scene.model_params()?);
     let kernel = Some(scene.pair_kernel()?.name().to_string());
     let dt = Some(scene.time.dt.clone());
+    let solid = Some(scene.solid.clone());
     let mut fitter = FitSolver::new(scene.fit.clone());
     let footprint_threshold = 0.01 * units.length_m;
     let cell_area = dem.transform.cell_width * dem.transform.cell_height;
@@ -201,6 +202,7 @@ pub fn run_campaign(
                 model: model.clone(),
                 kernel: kernel.clone(),
                 dt: dt.clone(),
+                solid: solid.clone(),
                 campaign: Some(CampaignSummary::of(
                     &reports,
                     &total,
@@ -227,6 +229,7 @@ pub fn run_campaign(
         model,
         kernel,
         dt,
+        solid,
         campaign: Some(CampaignSummary::of(
             &reports,
             &total,

@@ -15,9 +15,9 @@ use crate::campaign::scene::{DtSpec, EruptionSpec, RateSpec, Scene, Split};
 use crate::campaign::units::Units;
 use crate::dem;
 use crate::error::{Error, Result};
-use crate::particles::ModelParams;
 use crate::particles::ground::GroundModel;
 use crate::particles::{Emitter, Phase, Schedule, Simulation, TimeStep, VentShape};
+use crate::particles::{ModelParams, SolidParams};
 use crate::terrain::{Heightfield, synthetic};
 
 /// What one eruption did. Values are deterministic (same scene, any thread count) except
@@ -119,6 +119,10 @@ pub struct RunReport {
     /// --dt`; none in reports written before it was recorded).
     #[serde(default)]
     pub dt: Option<DtSpec>,
+    /// The solidification rule the eruptions ran with (`[solid]`; none in reports written
+    /// before it was recorded).
+    #[serde(default)]
+    pub solid: Option<SolidParams>,
     pub eruptions: Vec<EruptionReport>,
     /// What the eruptions so far did together (none in reports written before it was
     /// recorded).
