@@ -374,6 +374,12 @@ fn coarsen_runs_what_the_scene_would_with_the_coarse_spacing_written_in() {
     );
     assert_eq!(flags, written, "--coarsen and the edited scene differ");
     assert_eq!(flags["units"]["length_m"], 2.0);
+    // The solidification rule rescaled with the parameters (s = 1 / 2): the wake force
+    // x s, the speed x s^0.5, the window of 200 steps x s^0.5 rounded up.
+    assert_eq!(flags["solid"]["wake_force"], 0.04);
+    assert_eq!(flags["solid"]["speed"], 2e-3 * 0.5f64.sqrt());
+    assert_eq!(flags["solid"]["steps"], 142);
+    assert_eq!(fine["solid"]["wake_force"], 0.08);
     let (c, f) = (&flags["eruptions"][0], &fine["eruptions"][0]);
     let n = |v: &Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
     // About an eighth of the particles (bursts of 3 for 25), the same m^3 within the

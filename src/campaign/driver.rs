@@ -67,7 +67,7 @@ pub fn run_campaign(
     let model = Some(scene.model_params()?);
     let kernel = Some(scene.pair_kernel()?.name().to_string());
     let dt = Some(scene.time.dt.clone());
-    let solid = Some(scene.solid.clone());
+    let solid = Some(scene.solid_params()?);
     let mut fitter = FitSolver::new(scene.fit.clone());
     let footprint_threshold = 0.01 * units.length_m;
     let cell_area = dem.transform.cell_width * dem.transform.cell_height;

@@ -400,7 +400,7 @@ pub fn new_eruption(
     let units = units(scene, dem)?;
     let ground = GroundModel::new(dem.clone(), units.length_m, params.ground.spacing);
     let emitter = emitter(e, &ground, &units, params.t_max, index)?;
-    let mut sim = Simulation::new(params, scene.solid.clone(), ground, scene.time_step()?);
+    let mut sim = Simulation::new(params, scene.solid_params()?, ground, scene.time_step()?);
     sim.kernel = scene.pair_kernel()?;
     Ok((sim, emitter))
 }

@@ -13,7 +13,7 @@
 //! each parcel of lava has lost the same share of its heat when the same share of the volume
 //! is out. What this keeps and what it does not is measured in docs/validation.md.
 
-use crate::particles::params::ModelParams;
+use crate::particles::params::{ModelParams, SolidParams};
 
 /// Volume per particle in units of c^3: the bulk packing the paper's lava settles at,
 /// measured by `tests/packing.rs` (0.77-0.78 on a settled pile: layers about 0.75 c apart, about
@@ -111,6 +111,43 @@ pub fn physically_similar(p: &ModelParams, from_m: f64, to_m: f64) -> ModelParam
     q
 }
 
+/// The solidification rule at spacing `to_m` with the physical values `p` has at spacing
+/// `from_m` (applied with [`physically_similar`] wherever `[model] similar_to_spacing_m`
+/// is set). The rule is per particle in model units, so without it a coarse run's crust
+/// holds longer than a fine run's: on the paper's whole run at 1.414 m spacing (docs/
+/// tradeoff.md, "The solidification rule at another spacing") its lava broke its crust 3-5
+/// times per particle against 19-22 at 1 m and half as much of it stayed fluid. With s =
+/// from_m / to_m:
+/// - `speed`, in spacings per model time unit: the same metres per second needs x s^0.5
+///   (a model speed is v L / t m/s, and t ~ sqrt(L));
+/// - the window, `time` (model time) or `steps` (at a given dt): the same seconds needs x
+///   s^0.5, a count of steps rounded up (as [`SolidParams::window_steps`] rounds `time`);
+/// - `wake_force`, a pair force: the push a stress of so many pascals gives a particle's
+///   face, rho L a, as the cohesion's b_d, so x s;
+/// - `temperature` stays (the same temperature scale at every spacing).
+///
+/// ```
+/// use lavascape::campaign::units::similar_solid;
+/// use lavascape::particles::SolidParams;
+/// let p = SolidParams::default();
+/// let q = similar_solid(&p, 1.0, 4.0);
+/// assert!((q.wake_force - p.wake_force / 4.0).abs() < 1e-15);
+/// assert!((q.speed - p.speed / 2.0).abs() < 1e-15);
+/// assert_eq!(q.steps, 100);
+/// ```
+pub fn similar_solid(p: &SolidParams, from_m: f64, to_m: f64) -> SolidParams {
+    let f = SimilarityFactors::new(from_m, to_m);
+    SolidParams {
+        temperature: p.temperature,
+        speed: p.speed * f.surface,
+        steps: (p.steps as f64 * f.surface)
+            .ceil()
+            .clamp(1.0, u32::MAX as f64) as u32,
+        time: p.time.map(|t| t * f.surface),
+        wake_force: p.wake_force * f.cohesion,
+    }
+}
+
 /// The factors [`physically_similar`] applies, with s = from_m / to_m.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SimilarityFactors {
@@ -174,6 +211,40 @@ mod tests {
         // Without it a coarser spacing has a stronger yield stress: the property changes.
         let (a, b) = (physical(&p, 0.315), physical(&p, 1.0));
         assert!(b[0] > 3.0 * a[0]);
+    }
+
+    #[test]
+    fn a_similar_solidification_rule_keeps_its_physical_values() {
+        // The speed (m/s), the window (s) and the wake force as a stress (per unit density).
+        let physical = |p: &SolidParams, l: f64, dt: f64| {
+            let u = Units::new(l, ModelParams::paper().g, PACKING);
+            let accel = u.length_m / (u.time_s * u.time_s);
+            [
+                p.speed * u.length_m / u.time_s,
+                p.window_steps(dt) as f64 * dt * u.time_s,
+                u.length_m * p.wake_force * accel,
+            ]
+        };
+        let by_time = SolidParams {
+            time: Some(100.0),
+            ..SolidParams::default()
+        };
+        for p in [SolidParams::default(), by_time] {
+            for (from, to) in [(1.0, 2.0f64.powf(0.5)), (1.0, 4.0), (2.0, 1.0)] {
+                let q = similar_solid(&p, from, to);
+                let (a, b) = (physical(&p, from, 0.5), physical(&q, to, 0.5));
+                assert!((a[0] - b[0]).abs() <= 1e-12 * a[0], "speed {a:?} {b:?}");
+                assert!((a[2] - b[2]).abs() <= 1e-12 * a[2], "wake {a:?} {b:?}");
+                // The window is whole steps: rounded up, by less than one step.
+                let step_s = 0.5 * Units::new(to, ModelParams::paper().g, PACKING).time_s;
+                assert!(
+                    b[1] >= a[1] - 1e-9 && b[1] < a[1] + step_s,
+                    "window {a:?} {b:?}"
+                );
+                assert_eq!(q.temperature, p.temperature);
+            }
+            assert_eq!(similar_solid(&p, 1.5, 1.5), p);
+        }
     }
 
     #[test]

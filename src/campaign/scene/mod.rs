@@ -549,6 +549,21 @@ impl Scene {
         Ok(p)
     }
 
+    /// The solidification rule the run uses: `[solid]`, rescaled like the model's
+    /// parameters where `[model] similar_to_spacing_m` is set
+    /// ([`crate::campaign::units::similar_solid`]).
+    pub fn solid_params(&self) -> Result<SolidParams> {
+        self.solid.validate()?;
+        match (self.model.similar_to_spacing_m, self.model.spacing_m) {
+            (Some(from), Some(to)) => {
+                // model_params checks both; a scene that runs has passed it.
+                self.model_params()?;
+                Ok(crate::campaign::units::similar_solid(&self.solid, from, to))
+            }
+            _ => Ok(self.solid.clone()),
+        }
+    }
+
     /// The time compression K (`[time] compression`, default 1), checked.
     pub fn compression(&self) -> Result<f64> {
         match self.time.compression {
