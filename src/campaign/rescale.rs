@@ -4,8 +4,9 @@
 //!
 //! Reads: a [`Scene`] whose run lengths are in steps ([`Scene::with_run_lengths_in_steps`])
 //! and its own spacing L0 (metres). Writes: the scene at spacing L, nothing else changed:
-//! - `[model] spacing_m` = L and `similar_to_spacing_m` as asked (the parameters rescaled
-//!   to keep the physical values of particles of that many metres, [`physically_similar`]);
+//! - `[model] spacing_m` = L and `similar_to_spacing_m` as asked (the parameters and the
+//!   solidification rule rescaled to keep the physical values of particles of that many
+//!   metres, [`physically_similar`] and [`similar_solid`]);
 //! - bursts: `particles_per_burst` x (L0 / L)^3 particles, rounded, every
 //!   `burst_interval_steps` x sqrt(L0 / L) units (the model time unit is sqrt(g L / 9.81) s,
 //!   [`crate::campaign::units::Units`]), the interval stretched by the rounding's ratio where
@@ -16,6 +17,7 @@
 //!   scene's own spacing): a finer run fills the same vent in more layers.
 //!
 //! [`physically_similar`]: crate::campaign::units::physically_similar
+//! [`similar_solid`]: crate::campaign::units::similar_solid
 
 use crate::campaign::scene::Scene;
 
