@@ -38,14 +38,7 @@ fn score_resamples_a_finer_simulation_and_reports_json() {
     let (rp, sp) = (dir.path().join("real.asc"), dir.path().join("sim.asc"));
     std::fs::write(&rp, real).expect("write");
     std::fs::write(&sp, sim).expect("write");
-    let o = lavascape(&[
-        "score",
-        sp.to_str().expect("u"),
-        rp.to_str().expect("u"),
-        "--json",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let v = score_json(&sp, &rp, "0", &[]);
     // Real lava: (0,0), (0,1), (0,2), (1,2), (2,2). Sim at real centres: west column and
     // the centre (1,1). TP 3, FP 1 (centre), FN 2 ((1,2), (2,2)), TN 3.
     assert_eq!(v["true_positive"], 3);
@@ -70,9 +63,7 @@ fn score_counts_and_warns_of_mapped_lava_off_the_simulated_raster() {
     std::fs::write(&rp, real).expect("write");
     std::fs::write(&sp, sim).expect("write");
     let (s, r) = (sp.to_str().expect("u"), rp.to_str().expect("u"));
-    let o = lavascape(&["score", s, r, "--json"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let v = score_json(&sp, &rp, "0", &[]);
     // West half: both rows lava in the simulation; the mapped south row's two west cells
     // hit, its two east cells (off the simulated raster) missed, the north row's two west
     // cells simulated only.
@@ -90,9 +81,7 @@ fn score_counts_and_warns_of_mapped_lava_off_the_simulated_raster() {
     // A simulation that covers the mapped grid: nothing off it, no warning.
     let whole = asc(0.0, 0.0, 5.0, &["00000000"; 4]);
     std::fs::write(&sp, whole).expect("write");
-    let o = lavascape(&["score", s, r, "--json"]);
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
-    assert_eq!(v["real_lava_outside_sim"], 0);
+    assert_eq!(score_json(&sp, &rp, "0", &[])["real_lava_outside_sim"], 0);
     assert!(!String::from_utf8_lossy(&lavascape(&["score", s, r]).stderr).contains("warning"));
 }
 
