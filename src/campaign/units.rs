@@ -114,10 +114,10 @@ pub fn physically_similar(p: &ModelParams, from_m: f64, to_m: f64) -> ModelParam
 /// The solidification rule at spacing `to_m` with the physical values `p` has at spacing
 /// `from_m` (applied with [`physically_similar`] wherever `[model] similar_to_spacing_m`
 /// is set). The rule is per particle in model units, so without it a coarse run's crust
-/// holds longer than a fine run's: on the paper's whole run at 1.414 m spacing (docs/
-/// tradeoff.md, "The solidification rule at another spacing") its lava broke its crust 3-5
-/// times per particle against 19-22 at 1 m and half as much of it stayed fluid. With s =
-/// from_m / to_m:
+/// holds longer than a fine run's: on the paper's whole run at 1.414 m spacing its lava
+/// broke its crust 3-5 times per particle against 19-22 at 1 m, and half as much of it
+/// stayed fluid (docs/tradeoff.md, "The solidification rule at another spacing"). With
+/// s = from_m / to_m:
 /// - `speed`, in spacings per model time unit: the same metres per second needs x s^0.5
 ///   (a model speed is v L / t m/s, and t ~ sqrt(L));
 /// - the window, `time` (model time) or `steps` (at a given dt): the same seconds needs x
