@@ -164,7 +164,7 @@ pub fn score_cells(
             };
             let is_sim = s.is_some_and(|v| v > opts.sim_threshold);
             let is_real = r > opts.real_threshold;
-            if is_real && !same && !on_sim {
+            if is_real && !on_sim {
                 real_outside += 1;
             }
             *cell = match (is_sim, is_real) {

@@ -524,21 +524,7 @@ impl Scene {
         let mut p: ModelParams = table.try_into().map_err(|e: toml::de::Error| {
             Error::invalid(format!("[model]: {}", with_suggestion(e.message())))
         })?;
-        if let Some(from) = self.model.similar_to_spacing_m {
-            let to = match self.model.spacing_m {
-                Some(to) if to.is_finite() && to > 0.0 => to,
-                _ => {
-                    return Err(Error::invalid(
-                        "[model] similar_to_spacing_m needs [model] spacing_m (the spacing to \
-                         rescale the parameters to)",
-                    ));
-                }
-            };
-            if !(from.is_finite() && from > 0.0) {
-                return Err(Error::invalid(format!(
-                    "[model] similar_to_spacing_m must be a positive number of metres, got {from}"
-                )));
-            }
+        if let Some((from, to)) = self.similarity()? {
             p = crate::campaign::units::physically_similar(&p, from, to);
         }
         let k = self.compression()?;
@@ -554,14 +540,33 @@ impl Scene {
     /// ([`crate::campaign::units::similar_solid`]).
     pub fn solid_params(&self) -> Result<SolidParams> {
         self.solid.validate()?;
-        match (self.model.similar_to_spacing_m, self.model.spacing_m) {
-            (Some(from), Some(to)) => {
-                // model_params checks both; a scene that runs has passed it.
-                self.model_params()?;
-                Ok(crate::campaign::units::similar_solid(&self.solid, from, to))
+        Ok(match self.similarity()? {
+            Some((from, to)) => crate::campaign::units::similar_solid(&self.solid, from, to),
+            None => self.solid.clone(),
+        })
+    }
+
+    /// `[model] similar_to_spacing_m` and `spacing_m`, checked: the spacings (metres) the
+    /// parameters and the solidification rule are rescaled from and to, if any.
+    fn similarity(&self) -> Result<Option<(f64, f64)>> {
+        let Some(from) = self.model.similar_to_spacing_m else {
+            return Ok(None);
+        };
+        let to = match self.model.spacing_m {
+            Some(to) if to.is_finite() && to > 0.0 => to,
+            _ => {
+                return Err(Error::invalid(
+                    "[model] similar_to_spacing_m needs [model] spacing_m (the spacing to \
+                     rescale the parameters to)",
+                ));
             }
-            _ => Ok(self.solid.clone()),
+        };
+        if !(from.is_finite() && from > 0.0) {
+            return Err(Error::invalid(format!(
+                "[model] similar_to_spacing_m must be a positive number of metres, got {from}"
+            )));
         }
+        Ok(Some((from, to)))
     }
 
     /// The time compression K (`[time] compression`, default 1), checked.
