@@ -329,12 +329,7 @@ fn save_mid_eruption(scene: &lavascape::campaign::scene::Scene, ckpt: &std::path
                 dem: dem.clone(),
                 total_thickness: vec![0.0; dem.rows() * dem.cols()],
                 reports: Vec::new(),
-                in_progress: Some(InProgress {
-                    sim: sim.snapshot(),
-                    emitter: emitter.clone(),
-                    wall_s,
-                    timeline: timeline.to_vec(),
-                }),
+                in_progress: Some(InProgress::of(sim, emitter, wall_s, timeline)),
                 spacing_m: units(scene, &dem)?.length_m,
                 t_max: sim.params.t_max,
             }
@@ -486,6 +481,80 @@ fn bench_times_a_saved_eruption() {
         let o = lavascape(&args);
         assert_eq!(o.status.code(), Some(1), "{flags:?}");
     }
+}
+
+/// A checkpoint whose eruption ran under other parameters or another solidification rule
+/// than this lavascape derives from the scene (one written by another version) is refused by
+/// `run --resume` and by `bench`, with what differs; the checkpoint as saved resumes.
+#[test]
+fn a_checkpoint_under_other_laws_is_refused() {
+    use lavascape::campaign::checkpoint::Checkpoint;
+    use lavascape::campaign::scene::Scene;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene_path = dir.path().join("scene.toml");
+    std::fs::write(&scene_path, SCENE).expect("write");
+    let scene = Scene::load(&scene_path).expect("scene");
+    let out = dir.path().join("out");
+    std::fs::create_dir_all(&out).expect("mkdir");
+    let ckpt = out.join("checkpoint.bin");
+    save_mid_eruption(&scene, &ckpt);
+    let saved = Checkpoint::load(&ckpt).expect("load");
+    let (s, o, c) = (
+        scene_path.to_str().expect("utf8"),
+        out.to_str().expect("utf8"),
+        ckpt.to_str().expect("utf8"),
+    );
+    let attempt = |edit: &dyn Fn(&mut Checkpoint)| {
+        let mut other = saved.clone();
+        edit(&mut other);
+        other.save(&ckpt).expect("save");
+        // bench first: a resume that succeeds replaces the checkpoint with the finished one.
+        let bench = lavascape(&["bench", "--scene", s, "--checkpoint", c, "--steps", "2"]);
+        let resumed = lavascape(&["run", s, "--resume", "-q", "--out", o]);
+        (resumed, bench)
+    };
+    let rule = |c: &mut Checkpoint| {
+        if let Some(p) = c.in_progress.as_mut() {
+            p.solid.speed *= 2.0;
+        }
+    };
+    let model = |c: &mut Checkpoint| {
+        if let Some(p) = c.in_progress.as_mut() {
+            p.model.k_ha *= 1.5;
+        }
+    };
+    for (edit, says) in [
+        (
+            &rule as &dyn Fn(&mut Checkpoint),
+            "the solidification rule (saved below 850 K and 0.004 slower for 200 steps",
+        ),
+        (&model, "the model parameters"),
+    ] {
+        let (resumed, bench) = attempt(edit);
+        for out in [resumed, bench] {
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(1), "{err}");
+            assert!(
+                err.contains("checkpoint.bin")
+                    && err.contains(says)
+                    && err.contains("another version of lavascape"),
+                "{err}"
+            );
+        }
+    }
+    assert!(
+        !out.join("report.json").exists(),
+        "a refused resume wrote its outputs"
+    );
+    let (resumed, bench) = attempt(&|_| {});
+    for out in [resumed, bench] {
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    assert!(out.join("report.json").is_file());
 }
 
 /// A scene whose DEM lies in a run folder of the trade-off's --out is refused before any

@@ -10,15 +10,16 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::campaign::run::EruptionReport;
+use crate::campaign::run::{EruptionReport, TimelineSample};
+use crate::campaign::scene::Scene;
 use crate::dem::atomic;
 use crate::error::{Error, Result};
-use crate::particles::{Emitter, SimState};
+use crate::particles::{Emitter, ModelParams, SimState, Simulation, SolidParams};
 use crate::terrain::Heightfield;
 
 const MAGIC: &[u8; 8] = b"LAVACKPT";
 /// Bumped whenever the layout below changes.
-pub const VERSION: u32 = 8;
+pub const VERSION: u32 = 9;
 
 /// An eruption interrupted mid-way.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -28,7 +29,32 @@ pub struct InProgress {
     /// Wall time already spent on this eruption.
     pub wall_s: f64,
     /// The eruption's timeline so far.
-    pub timeline: Vec<crate::campaign::run::TimelineSample>,
+    pub timeline: Vec<TimelineSample>,
+    /// The parameters the eruption ran with, as this lavascape derived them from the scene:
+    /// a resume whose lavascape derives others (a rescaling that changed between versions)
+    /// is refused instead of going on under other laws.
+    pub model: ModelParams,
+    /// The solidification rule it ran with (the same).
+    pub solid: SolidParams,
+}
+
+impl InProgress {
+    /// The state of `sim` and `emitter` after `wall_s` seconds, with the timeline so far.
+    pub fn of(
+        sim: &Simulation,
+        emitter: &Emitter,
+        wall_s: f64,
+        timeline: &[TimelineSample],
+    ) -> Self {
+        InProgress {
+            sim: sim.snapshot(),
+            emitter: emitter.clone(),
+            wall_s,
+            timeline: timeline.to_vec(),
+            model: sim.params.clone(),
+            solid: sim.solid.clone(),
+        }
+    }
 }
 
 /// The campaign's state.
@@ -76,16 +102,42 @@ impl Checkpoint {
     }
 
     /// Refuses a checkpoint saved by another scene (or by this scene's file before it
-    /// changed); `what_to_do` ends the message.
-    pub fn check_scene(&self, scene_source: &str, path: &Path, what_to_do: &str) -> Result<()> {
-        if self.belongs_to(scene_source) {
+    /// changed), and one whose eruption ran with other parameters or another solidification
+    /// rule than this lavascape derives from the scene; `what_to_do` ends the message.
+    pub fn check_scene(&self, scene: &Scene, path: &Path, what_to_do: &str) -> Result<()> {
+        if !self.belongs_to(&scene.source) {
+            return Err(Error::format(
+                path,
+                format!(
+                    "this checkpoint belongs to another scene (the scene file, or the --kernel / --dt / \
+                     --coarsen flags of `run`, changed); {what_to_do}"
+                ),
+            ));
+        }
+        let Some(state) = &self.in_progress else {
+            return Ok(());
+        };
+        let mut changed = Vec::new();
+        if state.model != scene.model_params()? {
+            changed.push("the model parameters".to_string());
+        }
+        let solid = scene.solid_params()?;
+        if state.solid != solid {
+            changed.push(format!(
+                "the solidification rule (saved {}, now {})",
+                describe(&state.solid),
+                describe(&solid)
+            ));
+        }
+        if changed.is_empty() {
             return Ok(());
         }
         Err(Error::format(
             path,
             format!(
-                "this checkpoint belongs to another scene (the scene file, or the --kernel / --dt / \
-                 --coarsen flags of `run`, changed); {what_to_do}"
+                "this checkpoint's eruption ran under other laws than this lavascape derives from the \
+                 scene: {} (the checkpoint was written by another version of lavascape); {what_to_do}",
+                changed.join(" and ")
             ),
         ))
     }
@@ -127,4 +179,16 @@ impl Checkpoint {
             )
         })
     }
+}
+
+/// A solidification rule in a line.
+fn describe(s: &SolidParams) -> String {
+    let window = match s.time {
+        Some(t) => format!("{t} model time"),
+        None => format!("{} steps", s.steps),
+    };
+    format!(
+        "below {} K and {} slower for {window}, woken above {}",
+        s.temperature, s.speed, s.wake_force
+    )
 }

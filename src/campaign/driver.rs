@@ -48,7 +48,7 @@ pub fn run_campaign(
     let digest = checkpoint::digest(&scene.source);
     let (mut dem, mut total, mut reports, first, mut resume) = if opts.resume {
         let c = Checkpoint::load(&ckpt_path)?;
-        c.check_scene(&scene.source, &ckpt_path, "rerun without --resume")?;
+        c.check_scene(scene, &ckpt_path, "rerun without --resume")?;
         (
             c.dem,
             c.total_thickness,
@@ -103,12 +103,7 @@ pub fn run_campaign(
                     dem: dem.clone(),
                     total_thickness: total.clone(),
                     reports: reports.clone(),
-                    in_progress: Some(InProgress {
-                        sim: sim.snapshot(),
-                        emitter: emitter.clone(),
-                        wall_s,
-                        timeline: timeline.to_vec(),
-                    }),
+                    in_progress: Some(InProgress::of(sim, emitter, wall_s, timeline)),
                     spacing_m: units.length_m,
                     t_max: sim.params.t_max,
                 }

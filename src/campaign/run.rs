@@ -411,7 +411,7 @@ pub fn restore_eruption(
     ckpt: crate::campaign::checkpoint::Checkpoint,
     path: &Path,
 ) -> Result<(Simulation, Emitter)> {
-    ckpt.check_scene(&scene.source, path, "save one with this scene")?;
+    ckpt.check_scene(scene, path, "save one with this scene")?;
     let Some(state) = ckpt.in_progress else {
         return Err(Error::format(
             path,
