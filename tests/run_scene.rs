@@ -314,6 +314,32 @@ fn bad_scenes_fail_before_any_work() {
             },
             "the DEM's horizontal unit is the Foot_US (0.3048006096012192 m)",
         ),
+        (
+            // The same grid with no .prj, its CRS given as an EPSG code alone.
+            {
+                let mut grid =
+                    "ncols 20\nnrows 20\nxllcorner 6000000\nyllcorner 2000000\ncellsize 3\n"
+                        .to_string();
+                grid.push_str(&"0 ".repeat(400));
+                write("ftcode.asc", &grid);
+                write(
+                    "ftcode.toml",
+                    "[terrain]\ndem = \"ftcode.asc\"\nepsg = 2227\n[[eruption]]\nvent_cell = [5, 5]\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 100\n",
+                )
+            },
+            "the DEM's horizontal unit is the US survey foot (0.30480060960121924 m)",
+        ),
+        (
+            // GDA2020, a geographic CRS outside EPSG's 4000s.
+            write(
+                "gda.toml",
+                &format!(
+                    "[terrain]\ndem = {:?}\nepsg = 7844\n[[eruption]]\nvent_cell = [5, 5]\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 100\n",
+                    concat!(env!("CARGO_MANIFEST_DIR"), "/terrains/plane.tif")
+                ),
+            ),
+            "the DEM is in degrees (EPSG:7844",
+        ),
     ];
     for (path, what) in cases {
         let out = dir.path().join("out");

@@ -199,3 +199,93 @@ fn remove_flow_refuses_bad_masks_and_writes_nothing() {
         assert!(!out.exists(), "nothing written");
     }
 }
+
+/// lavascape's EPSG lists (`terrain::epsg`, from PROJ 9.5's database) against GDAL's own
+/// database (GDAL 3.6 on CI, an older EPSG release): for every fifth range of each list, the
+/// codes at its ends and just outside them, GDAL's WKT2 says geographic exactly where the
+/// list does, and a projected CRS's axes are in the list's unit (by its length in metres) or
+/// in metres where the list has none. Codes this GDAL does not know are skipped (most of
+/// those just outside a range are no code at all); it knows nine in ten of the listed ones.
+#[test]
+fn the_epsg_lists_agree_with_gdal() {
+    use lavascape::terrain::epsg::{GEOGRAPHIC, NOT_METRES, is_geographic, unit_not_metre};
+    if !common::have_gdal() {
+        return;
+    }
+    let ends = |a: u16, b: u16| [a - 1, a, b, b + 1];
+    let mut codes: Vec<u16> = GEOGRAPHIC
+        .iter()
+        .step_by(5)
+        .flat_map(|&(a, b)| ends(a, b))
+        .collect();
+    codes.extend(
+        NOT_METRES
+            .iter()
+            .step_by(5)
+            .flat_map(|&(a, b, _)| ends(a, b)),
+    );
+    codes.sort_unstable();
+    codes.dedup();
+    let wkt_of = |c: u16| {
+        let o = std::process::Command::new("gdalsrsinfo")
+            .args(["-o", "wkt2_2019", &format!("EPSG:{c}")])
+            // A deprecated code as itself, not its replacement.
+            .env("OSR_USE_NON_DEPRECATED", "NO")
+            .output()
+            .expect("gdalsrsinfo runs");
+        let wkt = String::from_utf8_lossy(&o.stdout).trim().to_string();
+        (c, (o.status.success() && !wkt.is_empty()).then_some(wkt))
+    };
+    let wkts: Vec<(u16, Option<String>)> = std::thread::scope(|s| {
+        let threads: Vec<_> = codes
+            .chunks(codes.len().div_ceil(4))
+            .map(|chunk| s.spawn(move || chunk.iter().map(|&c| wkt_of(c)).collect::<Vec<_>>()))
+            .collect();
+        threads
+            .into_iter()
+            .flat_map(|h| h.join().expect("thread"))
+            .collect()
+    });
+    // The metres per unit of a WKT2 CRS's axes: the first LENGTHUNIT of its top-level CS.
+    let axis_metres = |wkt: &str| -> Option<f64> {
+        let cs = &wkt[wkt.find("\n    CS[")?..];
+        let unit = &cs[cs.find("LENGTHUNIT[\"")? + 12..];
+        let value = &unit[unit.find("\",")? + 2..];
+        value[..value.find([',', ']'])?].trim().parse().ok()
+    };
+    let listed = |c: u32| is_geographic(c) || unit_not_metre(c).is_some();
+    let in_lists = wkts.iter().filter(|(c, _)| listed(u32::from(*c))).count();
+    let (mut known, mut geographic, mut feet) = (0, 0, 0);
+    for (code, wkt) in &wkts {
+        let code = u32::from(*code);
+        let Some(wkt) = wkt else { continue };
+        known += usize::from(listed(code));
+        let gdal_geographic = wkt.starts_with("GEOGCRS[");
+        assert_eq!(is_geographic(code), gdal_geographic, "EPSG:{code}: {wkt}");
+        geographic += usize::from(gdal_geographic);
+        if !wkt.starts_with("PROJCRS[") {
+            assert_eq!(unit_not_metre(code), None, "EPSG:{code}: {wkt}");
+            continue;
+        }
+        let metres = axis_metres(wkt).unwrap_or_else(|| panic!("EPSG:{code}: no unit in {wkt}"));
+        match unit_not_metre(code) {
+            Some((_, ours)) => {
+                // GDAL writes 15 significant digits.
+                assert!(
+                    (ours / metres - 1.0).abs() < 1e-12,
+                    "EPSG:{code}: {ours} m against {wkt}"
+                );
+                feet += usize::from((metres - 0.3048).abs() < 1e-5);
+            }
+            None => assert_eq!(metres, 1.0, "EPSG:{code}: {wkt}"),
+        }
+    }
+    assert!(
+        known * 10 >= in_lists * 9,
+        "GDAL knows {known} of the {in_lists} listed codes"
+    );
+    assert!(
+        geographic > 50 && feet > 50,
+        "{geographic} geographic, {feet} in feet"
+    );
+}

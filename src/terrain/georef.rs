@@ -123,7 +123,7 @@ impl GeoKeys {
     /// A minimal directory for an EPSG code: model type, PixelIsArea, and the CRS key.
     pub fn for_epsg(epsg: u32) -> Option<Self> {
         let code = u16::try_from(epsg).ok()?;
-        let geographic = is_geographic_epsg(epsg);
+        let geographic = crate::terrain::epsg::is_geographic(epsg);
         let (model, crs_key) = if geographic {
             (2, key::GEOGRAPHIC_TYPE)
         } else {
@@ -225,10 +225,11 @@ fn length_unit_of_code(code: u16) -> Option<(String, f64)> {
     Some((name.to_string(), metres))
 }
 
-/// True where a unit of `metres_per_unit` metres is the metre (to a part in a million, as a
-/// WKT's `UNIT["metre",1.0000001]` may say).
+/// True where a unit of `metres_per_unit` metres is the metre to a part in ten thousand: a
+/// WKT's `UNIT["metre",1.0000001]`, and the German legal metre (1.0000136 m) of old German
+/// and Namibian grids, a scale far below what the model resolves.
 pub fn is_metre(metres_per_unit: f64) -> bool {
-    (metres_per_unit - 1.0).abs() <= 1e-6
+    (metres_per_unit - 1.0).abs() <= 1e-4
 }
 
 /// The WGS 84 / UTM zone (EPSG:326zz north, 327zz south) of a point in degrees: where a
@@ -240,11 +241,6 @@ pub fn utm_epsg_of(lon: f64, lat: f64) -> u32 {
     } else {
         32700 + zone
     }
-}
-
-/// EPSG codes in 4000..5000 are geographic 2-D CRSs (4326 WGS 84, 4269 NAD83, ...).
-pub fn is_geographic_epsg(epsg: u32) -> bool {
-    (4000..5000).contains(&epsg)
 }
 
 /// The coordinate reference system of a DEM, as far as it is known.
@@ -350,7 +346,7 @@ impl Crs {
     /// keys of the geographic model type, or a geographic WKT.
     pub fn is_geographic(&self) -> bool {
         if let Some(e) = self.epsg {
-            return is_geographic_epsg(e);
+            return crate::terrain::epsg::is_geographic(e);
         }
         if self
             .geokeys
@@ -369,8 +365,9 @@ impl Crs {
     }
 
     /// The horizontal length unit where the CRS states one, as (name, metres per unit):
-    /// GeoTIFF's ProjLinearUnitsGeoKey, else a WKT's top-level unit. None for geographic
-    /// CRSs, for codes lavascape does not know, and where nothing says.
+    /// GeoTIFF's ProjLinearUnitsGeoKey, else a WKT's top-level unit, else the unit of the
+    /// EPSG code where it is not the metre ([`crate::terrain::epsg`]). None for geographic
+    /// CRSs and where nothing says (a code in metres, or one lavascape does not know).
     pub fn linear_unit(&self) -> Option<(String, f64)> {
         if self.is_geographic() {
             return None;
@@ -380,11 +377,16 @@ impl Crs {
             .as_ref()
             .and_then(|k| k.short(key::PROJ_LINEAR_UNITS))
             .and_then(length_unit_of_code);
-        from_keys.or_else(|| {
-            self.wkt
-                .as_deref()
-                .and_then(crate::terrain::wkt::linear_unit_of_wkt)
-        })
+        from_keys
+            .or_else(|| {
+                self.wkt
+                    .as_deref()
+                    .and_then(crate::terrain::wkt::linear_unit_of_wkt)
+            })
+            .or_else(|| {
+                let (name, metres) = crate::terrain::epsg::unit_not_metre(self.epsg?)?;
+                Some((name.to_string(), metres))
+            })
     }
 
     /// The unit of the heights where the GeoTIFF keys state one, as (name, metres per unit):
@@ -440,6 +442,22 @@ mod tests {
         assert!(Crs::from_wkt(r#"GEOGCS["WGS 84",DATUM["WGS_1984"]]"#).is_geographic());
         assert!(!Crs::local_metres("x").is_geographic());
         assert!(!Crs::default().is_geographic());
+        // Geographic outside EPSG's 4000s (GDA2020, NAD83(2011)), projected inside them (WGS 84
+        // / World Equidistant Cylindrical, MOLDREF99 / Moldova TM), by EPSG's own lists.
+        for code in [7844, 6318] {
+            assert!(Crs::from_epsg(code).is_geographic(), "{code}");
+            assert_eq!(
+                GeoKeys::for_epsg(code).and_then(|k| k.short(key::GT_MODEL_TYPE)),
+                Some(2)
+            );
+        }
+        for code in [4087, 4026] {
+            assert!(!Crs::from_epsg(code).is_geographic(), "{code}");
+            assert_eq!(
+                GeoKeys::for_epsg(code).and_then(|k| k.short(key::GT_MODEL_TYPE)),
+                Some(1)
+            );
+        }
         let mut keys = GeoKeys::for_epsg(4326).expect("keys");
         // Geographic by the model type alone (a user-defined geographic CRS).
         keys.directory[15] = 32767;
@@ -459,6 +477,20 @@ mod tests {
         let ft = Crs::from_geokeys(keys).linear_unit().expect("a unit");
         assert_eq!(ft.0, "US survey foot");
         assert!((ft.1 - 0.304_800_609_6).abs() < 1e-10);
+        // The code alone says it too (EPSG's unit for it), as does one in feet (2222, Arizona
+        // East (ft)); a code in metres and one lavascape does not know say nothing.
+        let by_code = Crs::from_epsg(2227).linear_unit().expect("a unit");
+        assert_eq!(by_code.0, "US survey foot");
+        assert!((by_code.1 - ft.1).abs() < 1e-12);
+        assert_eq!(
+            Crs::from_epsg(2222).linear_unit(),
+            Some(("foot".to_string(), 0.3048))
+        );
+        assert_eq!(Crs::from_epsg(26910).linear_unit(), None);
+        assert_eq!(Crs::from_epsg(65000).linear_unit(), None);
+        // The German legal metre is the metre to the model.
+        let glm = Crs::from_epsg(29373).linear_unit();
+        assert!(glm.is_some_and(|(n, m)| n == "German legal metre" && is_metre(m)));
         let keys = GeoKeys {
             directory: vec![1, 1, 0, 2, 3072, 0, 1, 32610, 4099, 0, 1, 9002],
             ..Default::default()

@@ -1,6 +1,7 @@
 //! The terrain stage: the [`Heightfield`] with its georeferencing, synthetic terrains, and
 //! the removal of a mapped flow from a post-eruption DEM.
 
+pub mod epsg;
 pub mod flow_removal;
 pub mod georef;
 pub mod heightfield;
