@@ -225,6 +225,11 @@ fn bad_scenes_fail_before_any_work() {
         p
     };
     let base = "[terrain]\nsynthetic = \"plane\"\nsize = 20\n";
+    // A flat grid at State Plane coordinates, 3 units a cell.
+    let state_plane_grid = format!(
+        "ncols 20\nnrows 20\nxllcorner 6000000\nyllcorner 2000000\ncellsize 3\n{}",
+        "0 ".repeat(400)
+    );
     let cases = [
         (
             write(
@@ -298,11 +303,7 @@ fn bad_scenes_fail_before_any_work() {
         (
             {
                 // A State Plane grid in US survey feet, its CRS in an ESRI .prj.
-                let mut grid =
-                    "ncols 20\nnrows 20\nxllcorner 6000000\nyllcorner 2000000\ncellsize 3\n"
-                        .to_string();
-                grid.push_str(&"0 ".repeat(400));
-                write("ft.asc", &grid);
+                write("ft.asc", &state_plane_grid);
                 write(
                     "ft.prj",
                     r#"PROJCS["NAD_1983_StatePlane_California_III_FIPS_0403_Feet",GEOGCS["GCS_North_American_1983",UNIT["Degree",0.0174532925199433]],PROJECTION["Lambert_Conformal_Conic"],UNIT["Foot_US",0.3048006096012192]]"#,
@@ -317,11 +318,7 @@ fn bad_scenes_fail_before_any_work() {
         (
             // The same grid with no .prj, its CRS given as an EPSG code alone.
             {
-                let mut grid =
-                    "ncols 20\nnrows 20\nxllcorner 6000000\nyllcorner 2000000\ncellsize 3\n"
-                        .to_string();
-                grid.push_str(&"0 ".repeat(400));
-                write("ftcode.asc", &grid);
+                write("ftcode.asc", &state_plane_grid);
                 write(
                     "ftcode.toml",
                     "[terrain]\ndem = \"ftcode.asc\"\nepsg = 2227\n[[eruption]]\nvent_cell = [5, 5]\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 100\n",
