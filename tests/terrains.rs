@@ -289,3 +289,40 @@ fn the_epsg_lists_agree_with_gdal() {
         "{geographic} geographic, {feet} in feet"
     );
 }
+
+/// `info` says the unit of a DEM's cells and, where `run` refuses the DEM as not in metres,
+/// why and what to do: here the bundled plane told it is in a State Plane CRS in US survey
+/// feet, and in GDA2020 (degrees), by their EPSG codes alone.
+#[test]
+fn info_says_the_units_and_whether_run_takes_the_dem() {
+    let plane = concat!(env!("CARGO_MANIFEST_DIR"), "/terrains/plane.tif");
+    let info = |extra: &[&str]| {
+        let mut args = vec!["info", "--json", plane];
+        args.extend_from_slice(extra);
+        let o = common::lavascape(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).expect("info --json")
+    };
+    let own = info(&[]);
+    assert_eq!(own["horizontal_unit"], "metre");
+    assert_eq!(own["run_refuses"], serde_json::Value::Null);
+    let feet = info(&["--epsg", "2227"]);
+    assert_eq!(feet["horizontal_unit"], "US survey foot");
+    let why = feet["run_refuses"].as_str().expect("refused");
+    assert!(
+        why.contains("horizontal unit is the US survey foot") && why.contains("gdalwarp"),
+        "{why}"
+    );
+    let degrees = info(&["--epsg", "7844"]);
+    assert_eq!(degrees["horizontal_unit"], "degree");
+    let why = degrees["run_refuses"].as_str().expect("refused");
+    assert!(why.contains("the DEM is in degrees (EPSG:7844"), "{why}");
+    // The text output says it too.
+    let o = common::lavascape(&["info", plane, "--epsg", "2227"]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("cell size  1 x 1 (US survey foot)"), "{text}");
+    assert!(
+        text.contains("run        refuses it as a scene's terrain"),
+        "{text}"
+    );
+}

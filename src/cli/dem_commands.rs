@@ -108,7 +108,26 @@ struct InfoJson {
     max: Option<f64>,
     mean: Option<f64>,
     format: String,
+    /// The unit of the cell size and origin: "metre", "degree", a CRS's own unit ("US survey
+    /// foot"), or "unknown, taken as metres" without a CRS.
+    horizontal_unit: String,
+    /// Why `run` refuses this DEM as a scene's terrain (not in metres), with what to do;
+    /// None where it takes it.
+    run_refuses: Option<String>,
     warnings: Vec<String>,
+}
+
+/// The unit of a DEM's map coordinates, for `info`.
+fn horizontal_unit(crs: &lavascape::terrain::Crs) -> String {
+    if crs.is_geographic() {
+        return "degree".to_string();
+    }
+    match crs.linear_unit() {
+        Some((_, m)) if lavascape::terrain::georef::is_metre(m) => "metre".to_string(),
+        Some((name, _)) => name,
+        None if crs.is_unknown() => "unknown, taken as metres".to_string(),
+        None => "metre".to_string(),
+    }
 }
 
 /// A CRS in a few words, for `info`.
@@ -144,6 +163,10 @@ pub fn info(path: &Path, json: bool, read: &ReadArgs) -> Result<()> {
         max: mm.map(|m| m.1),
         mean: d.mean(),
         format: format!("{:?}", loaded.format),
+        horizontal_unit: horizontal_unit(&d.crs),
+        run_refuses: lavascape::campaign::scene::check_metres(path, d)
+            .err()
+            .map(|e| e.to_string()),
         warnings: loaded.warnings.iter().map(|w| w.with_flags()).collect(),
     };
     if json {
@@ -153,7 +176,10 @@ pub fn info(path: &Path, json: bool, read: &ReadArgs) -> Result<()> {
     println!("{}", path.display());
     println!("  format     {}", info.format);
     println!("  size       {} cols x {} rows", info.cols, info.rows);
-    println!("  cell size  {} x {}", t.cell_width, t.cell_height);
+    println!(
+        "  cell size  {} x {} ({})",
+        t.cell_width, t.cell_height, info.horizontal_unit
+    );
     println!(
         "  origin     ({}, {}) (top-left corner)",
         t.origin_x, t.origin_y
@@ -163,12 +189,20 @@ pub fn info(path: &Path, json: bool, read: &ReadArgs) -> Result<()> {
         Some(v) => println!("  nodata     {v} ({} cells)", info.nodata_cells),
         None => println!("  nodata     none ({} cells)", info.nodata_cells),
     }
+    let z_unit = d
+        .crs
+        .vertical_unit()
+        .filter(|(_, m)| !lavascape::terrain::georef::is_metre(*m))
+        .map_or("m".to_string(), |(name, _)| name);
     match mm {
         Some((lo, hi)) => println!(
-            "  elevation  min {lo:.3}  max {hi:.3}  mean {:.3} m",
+            "  elevation  min {lo:.3}  max {hi:.3}  mean {:.3} {z_unit}",
             info.mean.unwrap_or(f64::NAN)
         ),
         None => println!("  elevation  every cell is nodata"),
+    }
+    if let Some(why) = &info.run_refuses {
+        println!("  run        refuses it as a scene's terrain: {why}");
     }
     Ok(())
 }

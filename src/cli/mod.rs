@@ -30,7 +30,8 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Describe a DEM: size, cell size, origin, CRS, nodata, elevation range.
+    /// Describe a DEM: size, cell size and its unit, origin, CRS, nodata, elevation range, and
+    /// why `run` would refuse it as a scene's terrain (not in metres).
     Info {
         /// The DEM file (.tif, .asc or .png).
         dem: PathBuf,
