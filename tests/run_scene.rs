@@ -251,6 +251,36 @@ fn bad_scenes_fail_before_any_work() {
         ),
         (write("e.toml", base), "no [[eruption]]"),
         (
+            // Particles of nothing: it ran and deposited 0 m^3.
+            write(
+                "tiny.toml",
+                &format!(
+                    "{base}[model]\nspacing_m = 1e-300\n[[eruption]]\nvent_cell = [5, 5]\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 100\n"
+                ),
+            ),
+            "spacing_m = 1e-300 m is under a ten-thousandth of the DEM's 1 m cells",
+        ),
+        (
+            // Particles of a third of the DEM: ten of them made a pile over half of it.
+            write(
+                "huge.toml",
+                &format!(
+                    "{base}[model]\nspacing_m = 6.0\n[[eruption]]\nvent_cell = [5, 5]\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 100\n"
+                ),
+            ),
+            "spacing_m = 6 m: the DEM is 20 m across, not 4 particles",
+        ),
+        (
+            // A run that would never end (it ran until killed).
+            write(
+                "dt.toml",
+                &format!(
+                    "{base}[time]\ndt = 1e-12\n[[eruption]]\nvent_cell = [5, 5]\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 100\n"
+                ),
+            ),
+            "[time] dt = 1e-12 would take 1.000e14 steps for its 100 model units",
+        ),
+        (
             write(
                 "k.toml",
                 &format!(

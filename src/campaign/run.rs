@@ -367,10 +367,24 @@ pub fn preflight(scene: &Scene, dem: &Heightfield) -> Result<()> {
     }
     let params = scene.model_params()?;
     let units = units(scene, dem)?;
+    check_spacing(units.length_m, dem)?;
     let ground = GroundModel::new(dem.clone(), units.length_m, params.ground.spacing);
     let dem_bytes = crate::dem::dem_bytes((dem.rows() * dem.cols()) as u64);
     for (k, e) in scene.eruption.iter().enumerate() {
         emitter(e, &ground, &units, params.t_max, k)?;
+        if let TimeStep::Fixed(dt) = scene.time_step()? {
+            let steps = e.run_length(&units) / dt;
+            if steps > MAX_FIXED_STEPS {
+                return Err(Error::invalid(format!(
+                    "eruption {}: [time] dt = {} would take {steps:.3e} steps for its {} model \
+                     units, more than {MAX_FIXED_STEPS:.0e} (the paper's whole run is 2e6 at dt = \
+                     0.5); use dt = \"auto\" or 0.5",
+                    k + 1,
+                    number(dt),
+                    number(e.run_length(&units))
+                )));
+            }
+        }
         let n = max_particles(e, &units);
         let need = n * BYTES_PER_PARTICLE as f64 + dem_bytes as f64;
         if let Some(avail) = crate::dem::available_memory()
@@ -386,6 +400,45 @@ pub fn preflight(scene: &Scene, dem: &Heightfield) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The most steps a fixed `[time] dt` may take for one eruption: 500 times the paper's whole
+/// run (about 2e6 steps), weeks of computing for the smallest scene.
+const MAX_FIXED_STEPS: f64 = 1e9;
+
+/// The particle spacing (m) must suit the DEM: at least a ten-thousandth of a cell (finer,
+/// and the particles' volumes go to nothing: 1e-300 m ran and deposited 0 m^3) and at most
+/// a quarter of the DEM's width and height (coarser, and no flow fits on it: a particle
+/// larger than the DEM ended in a NaN elevation).
+fn check_spacing(spacing_m: f64, dem: &Heightfield) -> Result<()> {
+    let t = &dem.transform;
+    let cell = t.cell_width.min(t.cell_height);
+    let across = (dem.cols() as f64 * t.cell_width).min(dem.rows() as f64 * t.cell_height);
+    if spacing_m < 1e-4 * cell {
+        return Err(Error::invalid(format!(
+            "[model] spacing_m = {} m is under a ten-thousandth of the DEM's {cell} m cells; \
+             give a spacing near the cell size (the default is the cell size)",
+            number(spacing_m)
+        )));
+    }
+    if spacing_m > across / 4.0 {
+        return Err(Error::invalid(format!(
+            "[model] spacing_m = {} m: the DEM is {across} m across, not 4 particles; give a \
+             spacing near the cell size ({cell} m, the default) or a larger DEM",
+            number(spacing_m)
+        )));
+    }
+    Ok(())
+}
+
+/// A number for a message: as written in a scene where it is of everyday size, else in
+/// exponent form (1e-300, not three hundred zeros).
+fn number(x: f64) -> String {
+    if x == 0.0 || (1e-4..1e7).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
 }
 
 /// Eruption `index` of the scene on `dem`, before its first step: the simulation and its
