@@ -377,6 +377,24 @@ fn corpus() -> Vec<(Case, &'static str, Vec<u8>)> {
         ),
         (
             Case {
+                name: "bench: more particles than the machine's memory",
+                args: &["bench", "--particles", "100000000000"],
+                error: "100000000000 particles need about 23841.9 GiB",
+            },
+            "toml",
+            scene(ERUPTION),
+        ),
+        (
+            Case {
+                name: "bench: a DEM larger than a synthetic terrain",
+                args: &["bench", "--particles", "10", "--dem-size", "30000"],
+                error: "on a plane of 30000 x 30000 1 m cells: more than the 20000",
+            },
+            "toml",
+            scene(ERUPTION),
+        ),
+        (
+            Case {
                 name: "resume: no checkpoint in the folder",
                 args: &["run", "{IN}", "--out", "{OUT_DIR}", "--resume"],
                 error: "nothing to resume: no checkpoint.bin here",

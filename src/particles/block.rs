@@ -35,6 +35,16 @@ pub fn hot_block(spec: BlockSpec) -> Result<Simulation> {
     let solid_side = (spec.solid as f64).sqrt().ceil() as usize;
     let needed = (side as f64 * SPACING) as usize + solid_side + 60;
     let size = spec.dem_size.unwrap_or(needed).max(needed);
+    if size > synthetic::MAX_SIZE {
+        return Err(Error::invalid(format!(
+            "{} fluid and {} solid particles on a plane of {size} x {size} 1 m cells: more \
+             than the {} a synthetic terrain may have; give fewer particles, or a --dem-size of at \
+             most that",
+            spec.fluid,
+            spec.solid,
+            synthetic::MAX_SIZE
+        )));
+    }
     let p = ModelParams::paper();
     // At 1 m (not 0) so that the heightfield's pages are really written: the benchmark's
     // peak memory then includes the whole DEM.

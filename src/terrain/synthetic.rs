@@ -84,10 +84,13 @@ impl PaperCone {
     }
 }
 
+/// The most nodes along a side of a synthetic terrain.
+pub const MAX_SIZE: usize = 20_000;
+
 fn check_size(n: usize) -> Result<()> {
-    if !(2..=20_000).contains(&n) {
+    if !(2..=MAX_SIZE).contains(&n) {
         return Err(Error::invalid(format!(
-            "terrain size must be 2..=20000 nodes, got {n}"
+            "terrain size must be 2..={MAX_SIZE} nodes, got {n}"
         )));
     }
     Ok(())
