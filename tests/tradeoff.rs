@@ -93,6 +93,75 @@ fn tradeoff_keeps_the_volume_and_compares_with_the_finest_run() {
     assert!(coloured > 6 * 50, "{coloured} coloured pixels");
 }
 
+/// `--noise N` runs the reference N more times, k x 1e-6 K hotter: rows with perturbed_k
+/// 1e-6 .. N x 1e-6 at the reference's setting, the same cubic metres, a flow that the
+/// perturbation did move, and the noise floor (their lowest and highest Jaccard) printed.
+#[test]
+fn tradeoff_measures_the_noise_floor_of_its_reference() {
+    let (_dir, out, header, rows) =
+        run_tradeoff(&["--levels", "1", "--dts", "0.5", "--noise", "3"]);
+    let col = |name: &str| header.iter().position(|h| h == name).expect(name);
+    let f = |r: &Vec<String>, name: &str| -> f64 { r[col(name)].parse().expect(name) };
+    assert_eq!(rows.len(), 4, "the reference and 3 copies");
+    assert_eq!(f(&rows[0], "perturbed_k"), 0.0);
+    assert_eq!(f(&rows[0], "footprint_jaccard"), 1.0);
+    let mut moved = 0;
+    for (k, r) in rows.iter().enumerate().skip(1) {
+        assert_eq!(f(r, "perturbed_k"), k as f64 * 1e-6);
+        for same in ["level", "spacing_m", "dt", "kernel", "particles", "steps"] {
+            assert_eq!(r[col(same)], rows[0][col(same)], "{same}");
+        }
+        assert!(f(r, "volume_error") < 1e-9, "the same eruption");
+        let j = f(r, "footprint_jaccard");
+        assert!((0.0..=1.0).contains(&j), "{j}");
+        moved += usize::from(f(r, "thickness_rmse_m") > 0.0);
+    }
+    assert!(
+        moved >= 2,
+        "the perturbation moved {moved} of 3 copies' lava"
+    );
+    assert!(out.join("runs/noise3/thickness.tif").is_file());
+    // The text output names the floor: the copies' lowest and highest Jaccard.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = dir.path().join("s.toml");
+    std::fs::write(&scene, SCENE).expect("write");
+    let o = lavascape(&[
+        "tradeoff",
+        scene.to_str().expect("u"),
+        "--out",
+        dir.path().join("to").to_str().expect("u"),
+        "--levels",
+        "1",
+        "--dts",
+        "0.5",
+        "--noise",
+        "3",
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    let js: Vec<f64> = rows[1..]
+        .iter()
+        .map(|r| f(r, "footprint_jaccard"))
+        .collect();
+    let (lo, hi) = js
+        .iter()
+        .fold((f64::INFINITY, 0f64), |(lo, hi), &j| (lo.min(j), hi.max(j)));
+    assert!(
+        text.contains(&format!(
+            "noise floor: the reference's 3 perturbed copies agree with it at Jaccard {lo:.4}-{hi:.4}"
+        )),
+        "{text}"
+    );
+    let o = lavascape(&[
+        "tradeoff",
+        scene.to_str().expect("u"),
+        "--out",
+        "x",
+        "--noise",
+        "17",
+    ]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--noise must be 0..=16"));
+}
+
 /// `lavascape bench --particles 4000 --steps 5 --json` with `extra` arguments, parsed.
 fn bench_json(extra: &[&str]) -> serde_json::Value {
     let mut args = vec!["bench", "--particles", "4000", "--steps", "5", "--json"];

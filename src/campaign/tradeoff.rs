@@ -19,6 +19,12 @@
 //! (relative) and flow-length error (relative, largest over the eruptions: the deposit's
 //! reach from its vent, [`crate::deposit::flow_length_m`], which one stray particle does not
 //! set as it sets the runout).
+//!
+//! The noise floor: with `noise = N` the reference's setting runs N more times, its vents
+//! [`NOISE_KELVIN`] x k hotter (k = 1..N). These flows are chaotic (a change in the sixth
+//! decimal of one input moves their lobes), so the Jaccard of those runs against the
+//! reference is the agreement two equally good runs have: a setting within it is as good as
+//! the reference.
 
 use std::path::{Path, PathBuf};
 
@@ -44,7 +50,13 @@ pub struct TradeoffPlan {
     pub max_model_time: Option<f64>,
     /// How the parameters follow the spacing; the first is the reference's.
     pub similarities: Vec<Similarity>,
+    /// Perturbed copies of the reference to run (the noise floor); 0 for none.
+    pub noise: usize,
 }
+
+/// The step of the noise floor's perturbation: copy k of the reference erupts this many
+/// kelvin x k hotter.
+pub const NOISE_KELVIN: f64 = 1e-6;
 
 /// How a level's model parameters follow its spacing.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -91,6 +103,7 @@ impl Default for TradeoffPlan {
             kernels: vec![PairKernel::Exact],
             max_model_time: None,
             similarities: vec![Similarity::Particle],
+            noise: 0,
         }
     }
 }
@@ -118,6 +131,9 @@ pub struct TradeoffRow {
     /// the report) and its relative error.
     pub flow_length_m: f64,
     pub flow_length_error: f64,
+    /// How much hotter (K) this run's vents were than the scene's: non-zero for the
+    /// reference's perturbed copies (the noise floor), zero for the settings.
+    pub perturbed_k: f64,
 }
 
 /// One setting of the plan.
@@ -163,6 +179,8 @@ struct Done {
     similarity: Similarity,
     /// The rescaling the run had (none where it is the identity: at the finest level).
     similar_to_m: Option<f64>,
+    /// Kelvin added to every vent's temperature (the noise floor's copies).
+    perturbed_k: f64,
     report: RunReport,
     thickness: Heightfield,
 }
@@ -189,7 +207,8 @@ pub fn run_tradeoff(
     let scene = &scene.with_run_lengths_in_steps(&units0);
     let spacing_of = |level: usize| base * 2f64.powf(-(level as f64) / 3.0);
     let finest = spacing_of(plan.levels - 1);
-    let total = plan.levels * plan.dts.len() * plan.kernels.len() * plan.similarities.len();
+    let total =
+        plan.levels * plan.dts.len() * plan.kernels.len() * plan.similarities.len() + plan.noise;
     let mut done = Vec::with_capacity(total);
     // The caller has seen the DEM reader's warnings once; the runs keep quiet about them.
     let opts = CampaignOptions {
@@ -254,9 +273,7 @@ pub fn run_tradeoff(
             let run_dir: PathBuf = dir
                 .join("runs")
                 .join(format!("level{level}_dt{dt}{suffix}"));
-            std::fs::create_dir_all(&run_dir).map_err(|e| Error::io(&run_dir, e))?;
-            let report = run_campaign(&v, &run_dir, &opts, &mut |_, _| {})?;
-            let thickness = dem::read_dem(&run_dir.join("thickness.tif"), &Default::default())?.dem;
+            let (report, thickness) = run_one(&v, &run_dir, &opts)?;
             done.push(Done {
                 level,
                 spacing_m: spacing,
@@ -264,6 +281,7 @@ pub fn run_tradeoff(
                 kernel,
                 similarity,
                 similar_to_m,
+                perturbed_k: 0.0,
                 report,
                 thickness,
             });
@@ -282,6 +300,35 @@ pub fn run_tradeoff(
         })
         .min_by(|a, b| fixed(&a.dt).total_cmp(&fixed(&b.dt)))
         .ok_or_else(|| Error::invalid("no reference run"))?;
+    let t_max = scene.model_params()?.t_max;
+    let mut noise = Vec::with_capacity(plan.noise);
+    for k in 1..=plan.noise {
+        let perturbed_k = k as f64 * NOISE_KELVIN;
+        progress(
+            done.len() + noise.len(),
+            total,
+            &format!("the reference, {perturbed_k:e} K hotter (noise floor)"),
+        );
+        let setting = Setting {
+            spacing_m: reference.spacing_m,
+            dt: reference.dt.clone(),
+            kernel: reference.kernel,
+            similar_to_m: reference.similar_to_m,
+        };
+        let mut v = variant(scene, base, &setting, plan.max_model_time);
+        for e in &mut v.eruption {
+            e.temperature = Some(e.temperature.unwrap_or(t_max) + perturbed_k);
+        }
+        v.source
+            .push_str(&format!("\n# noise floor: vents {perturbed_k:e} K hotter"));
+        let (report, thickness) = run_one(&v, &dir.join("runs").join(format!("noise{k}")), &opts)?;
+        noise.push(Done {
+            perturbed_k,
+            report,
+            thickness,
+            ..reference.clone()
+        });
+    }
     let threshold = 0.01 * base;
     let footprint = ScoreOptions {
         sim_threshold: threshold,
@@ -309,6 +356,7 @@ pub fn run_tradeoff(
     );
     let rows = done
         .iter()
+        .chain(&noise)
         .map(|d| {
             // Both rasters are on the DEM's grid: the cells line up.
             let (s, cells) = score_cells(&d.thickness, &reference.thickness, &footprint)?;
@@ -352,20 +400,45 @@ pub fn run_tradeoff(
                 volume_error: (volume(d) - ref_volume).abs() / ref_volume.max(1e-12),
                 flow_length_m: flow_length(d),
                 flow_length_error: (flow_length(d) - ref_flow).abs() / ref_flow.max(1e-12),
+                perturbed_k: d.perturbed_k,
             })
         })
         .collect::<Result<Vec<_>>>()?;
     Ok(rows)
 }
 
+/// One run of the plan in `run_dir`: its report and its thickness raster.
+fn run_one(
+    scene: &Scene,
+    run_dir: &Path,
+    opts: &CampaignOptions,
+) -> Result<(RunReport, Heightfield)> {
+    std::fs::create_dir_all(run_dir).map_err(|e| Error::io(run_dir, e))?;
+    let report = run_campaign(scene, run_dir, opts, &mut |_, _| {})?;
+    let thickness = dem::read_dem(&run_dir.join("thickness.tif"), &Default::default())?.dem;
+    Ok((report, thickness))
+}
+
+/// The Jaccards of the reference's perturbed copies against it (the noise floor): the
+/// lowest and the highest, None without copies.
+pub fn noise_floor(rows: &[TradeoffRow]) -> Option<(f64, f64)> {
+    rows.iter()
+        .filter(|r| r.perturbed_k > 0.0)
+        .map(|r| r.footprint_jaccard)
+        .fold(None, |acc, j| match acc {
+            None => Some((j, j)),
+            Some((lo, hi)) => Some((lo.min(j), hi.max(j))),
+        })
+}
+
 /// The CSV of `rows` (a header line, then one line per setting).
 pub fn to_csv(rows: &[TradeoffRow]) -> String {
     let mut s = String::from(
-        "level,spacing_m,dt,kernel,similarity,particles,steps,wall_s,speedup,footprint_jaccard,runout_m,runout_error,thickness_rmse_m,volume_m3,volume_error,flow_length_m,flow_length_error\n",
+        "level,spacing_m,dt,kernel,similarity,particles,steps,wall_s,speedup,footprint_jaccard,runout_m,runout_error,thickness_rmse_m,volume_m3,volume_error,flow_length_m,flow_length_error,perturbed_k\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "{},{:.4},{},{},{},{},{},{:.3},{:.2},{:.4},{:.3},{:.4},{:.4},{:.3},{:.5},{:.3},{:.4}\n",
+            "{},{:.4},{},{},{},{},{},{:.3},{:.2},{:.4},{:.3},{:.4},{:.4},{:.3},{:.5},{:.3},{:.4},{}\n",
             r.level,
             r.spacing_m,
             r.dt,
@@ -382,30 +455,36 @@ pub fn to_csv(rows: &[TradeoffRow]) -> String {
             r.volume_m3,
             r.volume_error,
             r.flow_length_m,
-            r.flow_length_error
+            r.flow_length_error,
+            if r.perturbed_k == 0.0 {
+                "0".to_string()
+            } else {
+                format!("{:e}", r.perturbed_k)
+            }
         ));
     }
     s
 }
 
 /// The plot: wall time (log) against footprint Jaccard, one colour per dt setting and
-/// kernel, each point labelled with its particle count.
+/// kernel, each point labelled with its particle count; the noise floor's runs in grey.
 pub fn plot(rows: &[TradeoffRow], title: &str) -> image::RgbImage {
     use crate::render::plot::{Axes, Series, scatter_log_x};
-    const COLOURS: [[u8; 3]; 6] = [
+    const COLOURS: [[u8; 3]; 5] = [
         [215, 48, 39],
         [69, 117, 180],
         [26, 152, 80],
         [152, 78, 163],
         [255, 127, 0],
-        [120, 120, 120],
     ];
+    const NOISE_GREY: [u8; 3] = [120, 120, 120];
     // One colour per dt and kernel; the physical similarity in rings of the same colour.
     let colour_name = |r: &TradeoffRow| match r.kernel {
         PairKernel::Exact => format!("DT {}", r.dt),
         k => format!("DT {} {}", r.dt, k.name().to_uppercase()),
     };
     let name = |r: &TradeoffRow| match r.similarity {
+        _ if r.perturbed_k > 0.0 => "NOISE FLOOR".to_string(),
         Similarity::Particle => colour_name(r),
         m => format!("{} {}", colour_name(r), m.name().to_uppercase()),
     };
@@ -418,13 +497,18 @@ pub fn plot(rows: &[TradeoffRow], title: &str) -> image::RgbImage {
             continue;
         }
         let c = colour_name(r);
-        let k = colours.iter().position(|x| *x == c).unwrap_or_else(|| {
-            colours.push(c);
-            colours.len() - 1
-        });
+        let colour = if r.perturbed_k > 0.0 {
+            NOISE_GREY
+        } else {
+            let k = colours.iter().position(|x| *x == c).unwrap_or_else(|| {
+                colours.push(c);
+                colours.len() - 1
+            });
+            COLOURS[k % COLOURS.len()]
+        };
         series.push(Series {
             name: name(r),
-            colour: COLOURS[k % COLOURS.len()],
+            colour,
             hollow: r.similarity != Similarity::Particle,
             points: vec![point],
         });

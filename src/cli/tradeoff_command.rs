@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use lavascape::campaign::Scene;
 use lavascape::campaign::scene::DtSpec;
-use lavascape::campaign::tradeoff::{TradeoffPlan, plot, run_tradeoff, to_csv};
+use lavascape::campaign::tradeoff::{TradeoffPlan, noise_floor, plot, run_tradeoff, to_csv};
 
 use crate::cli::progress::Progress;
 use crate::cli::run_command::QUICK_MODEL_TIME;
@@ -37,6 +37,11 @@ pub struct TradeoffArgs {
     /// Cap each eruption at 5000 model time units of the scene's own spacing.
     #[arg(long)]
     quick: bool,
+    /// Also run the reference N more times, its vents k x 1e-6 K hotter (k = 1..N): their
+    /// footprint Jaccard against it is the noise floor, the agreement of two equally good
+    /// runs of a chaotic flow (rows with perturbed_k > 0; grey in the plot).
+    #[arg(long, default_value_t = 0)]
+    noise: usize,
 }
 
 fn parse_dt(s: &str) -> Result<DtSpec> {
@@ -58,6 +63,9 @@ pub fn tradeoff(a: &TradeoffArgs, quiet: bool) -> Result<()> {
         .collect::<Result<Vec<_>>>()?;
     if a.levels == 0 || a.levels > 8 {
         anyhow::bail!("--levels must be 1..=8, got {}", a.levels);
+    }
+    if a.noise > 16 {
+        anyhow::bail!("--noise must be 0..=16 perturbed copies, got {}", a.noise);
     }
     if a.out.is_file() {
         anyhow::bail!(
@@ -92,8 +100,10 @@ pub fn tradeoff(a: &TradeoffArgs, quiet: bool) -> Result<()> {
         kernels: a.kernels.clone(),
         max_model_time: a.quick.then_some(QUICK_MODEL_TIME),
         similarities: a.similarity.clone(),
+        noise: a.noise,
     };
-    let runs = plan.levels * plan.dts.len() * plan.kernels.len() * plan.similarities.len();
+    let runs =
+        plan.levels * plan.dts.len() * plan.kernels.len() * plan.similarities.len() + plan.noise;
     let mut progress = Progress::new(
         quiet,
         runs as u64,
@@ -124,6 +134,12 @@ pub fn tradeoff(a: &TradeoffArgs, quiet: bool) -> Result<()> {
     )?;
     if !quiet {
         print!("{text}");
+        if let Some((lo, hi)) = noise_floor(&rows) {
+            println!(
+                "noise floor: the reference's {} perturbed copies agree with it at Jaccard {lo:.4}-{hi:.4}",
+                a.noise
+            );
+        }
         println!("wrote {} and {}", csv.display(), png.display());
     }
     Ok(())
