@@ -595,7 +595,7 @@ fn a_checkpoint_under_other_laws_is_refused() {
     for (edit, says) in [
         (
             &rule as &dyn Fn(&mut Checkpoint),
-            "the solidification rule (saved below 850 K and 0.004 slower for 200 steps",
+            "the solidification rule (saved colder than 850 and slower than 0.004 for 200 steps",
         ),
         (&model, "the model parameters"),
     ] {

@@ -188,7 +188,7 @@ fn describe(s: &SolidParams) -> String {
         None => format!("{} steps", s.steps),
     };
     format!(
-        "below {} K and {} slower for {window}, woken above {}",
+        "colder than {} and slower than {} for {window}, woken by a push above {}",
         s.temperature, s.speed, s.wake_force
     )
 }
