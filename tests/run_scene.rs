@@ -682,7 +682,7 @@ fn every_example_scene_loads_and_passes_preflight() {
         }
         let dem = lavascape::campaign::run::load_terrain(&scene)
             .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        lavascape::campaign::run::preflight(&scene, &dem)
+        lavascape::campaign::run::preflight(&scene, &dem, None)
             .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         if path.ends_with("fuji_heightmap.toml") {
             // The scene's vertical scale gives the real summit; its cell size the 48 km square.
@@ -845,4 +845,23 @@ fn the_fuji_heightmap_scene_runs_in_metres() {
         cx < 190.0 && cy < 195.0,
         "deposit centred at col {cx:.1}, row {cy:.1}"
     );
+}
+
+/// A fixed dt's steps are counted over the eruption as it will run: the whole of it, or the
+/// part `--quick` (`RunOptions::max_model_time`) keeps.
+#[test]
+fn a_fixed_dt_is_judged_by_the_steps_the_run_will_take() {
+    let scene = lavascape::campaign::Scene::from_toml(
+        "[terrain]\nsynthetic = \"plane\"\nsize = 20\n[time]\ndt = 1e-4\n[[eruption]]\nvent_cell = [5, 5]\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 1000000\n",
+        std::path::Path::new("."),
+    )
+    .expect("scene");
+    let dem = lavascape::campaign::run::load_terrain(&scene).expect("terrain");
+    let whole = lavascape::campaign::run::preflight(&scene, &dem, None);
+    let err = whole.expect_err("1e10 steps").to_string();
+    assert!(
+        err.contains("dt = 0.0001 would take 1.000e10 steps"),
+        "{err}"
+    );
+    assert!(lavascape::campaign::run::preflight(&scene, &dem, Some(5000.0)).is_ok());
 }

@@ -61,7 +61,7 @@ pub fn run_campaign(
         let n = dem.rows() * dem.cols();
         (dem, vec![0.0f32; n], Vec::new(), 0, None)
     };
-    crate::campaign::run::preflight(scene, &dem)?;
+    crate::campaign::run::preflight(scene, &dem, opts.run.max_model_time)?;
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let units = units(scene, &dem)?;
     let model = Some(scene.model_params()?);

@@ -356,8 +356,10 @@ pub fn max_particles(e: &EruptionSpec, units: &Units) -> f64 {
 }
 
 /// Everything that can be checked before any work starts: a DEM of at least 2 x 2 nodes,
-/// every eruption's vent on data, and enough memory for the largest eruption.
-pub fn preflight(scene: &Scene, dem: &Heightfield) -> Result<()> {
+/// a particle spacing that suits it, every eruption's vent on data, a fixed dt's steps, and
+/// enough memory for the largest eruption; `max_model_time` caps the eruptions as
+/// [`RunOptions::max_model_time`] does.
+pub fn preflight(scene: &Scene, dem: &Heightfield, max_model_time: Option<f64>) -> Result<()> {
     if dem.cols() < 2 || dem.rows() < 2 {
         return Err(Error::invalid(format!(
             "the DEM is {} x {} nodes; lava needs at least 2 x 2 to flow on",
@@ -373,7 +375,8 @@ pub fn preflight(scene: &Scene, dem: &Heightfield) -> Result<()> {
     for (k, e) in scene.eruption.iter().enumerate() {
         emitter(e, &ground, &units, params.t_max, k)?;
         if let TimeStep::Fixed(dt) = scene.time_step()? {
-            let steps = e.run_length(&units) / dt;
+            let run = max_model_time.map_or(e.run_length(&units), |m| e.run_length(&units).min(m));
+            let steps = run / dt;
             if steps > MAX_FIXED_STEPS {
                 return Err(Error::invalid(format!(
                     "eruption {}: [time] dt = {} would take {steps:.3e} steps for its {} model \
@@ -381,7 +384,7 @@ pub fn preflight(scene: &Scene, dem: &Heightfield) -> Result<()> {
                      0.5); use dt = \"auto\" or 0.5",
                     k + 1,
                     number(dt),
-                    number(e.run_length(&units))
+                    number(run)
                 )));
             }
         }
