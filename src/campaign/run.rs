@@ -372,10 +372,11 @@ pub fn preflight(scene: &Scene, dem: &Heightfield, max_model_time: Option<f64>) 
     check_spacing(units.length_m, dem)?;
     let ground = GroundModel::new(dem.clone(), units.length_m, params.ground.spacing);
     let dem_bytes = crate::dem::dem_bytes((dem.rows() * dem.cols()) as u64);
+    let time_step = scene.time_step()?;
     for (k, e) in scene.eruption.iter().enumerate() {
         emitter(e, &ground, &units, params.t_max, k)?;
-        if let TimeStep::Fixed(dt) = scene.time_step()? {
-            let run = max_model_time.map_or(e.run_length(&units), |m| e.run_length(&units).min(m));
+        if let TimeStep::Fixed(dt) = time_step {
+            let run = max_model_time.map_or(e.run_length(&units), |m| m.min(e.run_length(&units)));
             let steps = run / dt;
             if steps > MAX_FIXED_STEPS {
                 return Err(Error::invalid(format!(
@@ -390,15 +391,10 @@ pub fn preflight(scene: &Scene, dem: &Heightfield, max_model_time: Option<f64>) 
         }
         let n = max_particles(e, &units);
         let need = n * BYTES_PER_PARTICLE as f64 + dem_bytes as f64;
-        if let Some(avail) = crate::dem::available_memory()
-            && need > avail as f64
-        {
-            let gib = |b: f64| b / (1u64 << 30) as f64;
+        if let Some((need, avail)) = crate::dem::memory_short(need) {
             return Err(Error::invalid(format!(
-                "eruption {}: its schedule emits up to {n:.0} particles and needs about {:.1} GiB, the machine has {:.1} GiB available; lower particles_per_burst or steps, raise burst_interval_steps, or raise [model] spacing_m",
-                k + 1,
-                gib(need),
-                gib(avail as f64)
+                "eruption {}: its schedule emits up to {n:.0} particles and needs about {need:.1} GiB, the machine has {avail:.1} GiB available; lower particles_per_burst or steps, raise burst_interval_steps, or raise [model] spacing_m",
+                k + 1
             )));
         }
     }

@@ -323,10 +323,15 @@ pub fn run_tradeoff(
             .push_str(&format!("\n# noise floor: vents {perturbed_k:e} K hotter"));
         let (report, thickness) = run_one(&v, &dir.join("runs").join(format!("noise{k}")), &opts)?;
         noise.push(Done {
+            level: reference.level,
+            spacing_m: reference.spacing_m,
+            dt: reference.dt.clone(),
+            kernel: reference.kernel,
+            similarity: reference.similarity,
+            similar_to_m: reference.similar_to_m,
             perturbed_k,
             report,
             thickness,
-            ..reference.clone()
         });
     }
     let threshold = 0.01 * base;

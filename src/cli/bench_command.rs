@@ -131,14 +131,9 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
         _ => {
             let particles = (a.particles + a.solid) as f64;
             let need = particles * lavascape::campaign::run::BYTES_PER_PARTICLE as f64;
-            if let Some(avail) = lavascape::dem::available_memory()
-                && need > avail as f64
-            {
-                let gib = |b: f64| b / (1u64 << 30) as f64;
+            if let Some((need, avail)) = lavascape::dem::memory_short(need) {
                 anyhow::bail!(
-                    "{particles:.0} particles need about {:.1} GiB and the machine has {:.1} GiB available; give fewer --particles or --solid",
-                    gib(need),
-                    gib(avail as f64)
+                    "{particles:.0} particles need about {need:.1} GiB and the machine has {avail:.1} GiB available; give fewer --particles or --solid"
                 );
             }
             let sim = hot_block(BlockSpec {

@@ -308,6 +308,14 @@ pub fn available_memory() -> Option<u64> {
     Some(kb * 1024)
 }
 
+/// Where `need` bytes are more than the machine has available: (need, available) in GiB,
+/// for the messages that refuse such work; None where they fit or the memory is not known.
+pub fn memory_short(need: f64) -> Option<(f64, f64)> {
+    let avail = available_memory()? as f64;
+    let gib = |b: f64| b / (1u64 << 30) as f64;
+    (need > avail).then(|| (gib(need), gib(avail)))
+}
+
 /// Bytes a DEM of `cells` cells needs while being read and used (decoded samples up to 8
 /// bytes each, the f32 heightfield, a working copy).
 pub fn dem_bytes(cells: u64) -> u64 {
@@ -335,15 +343,11 @@ pub(crate) fn check_size(path: &Path, cols: u64, rows: u64, opts: &ReadOptions) 
             ),
         ));
     }
-    if let Some(avail) = available_memory()
-        && dem_bytes(cells) > avail
-    {
+    if let Some((need, avail)) = memory_short(dem_bytes(cells) as f64) {
         return Err(Error::format(
             path,
             format!(
-                "the header claims {cols} x {rows} cells: reading it needs {:.1} GiB, the machine has {:.1} GiB available; crop it (gdal_translate -srcwin) or resample it (gdalwarp -tr)",
-                gib(dem_bytes(cells)),
-                gib(avail)
+                "the header claims {cols} x {rows} cells: reading it needs {need:.1} GiB, the machine has {avail:.1} GiB available; crop it (gdal_translate -srcwin) or resample it (gdalwarp -tr)"
             ),
         ));
     }
