@@ -3,6 +3,7 @@
 
 pub mod checkpoint;
 pub mod driver;
+pub mod ensemble;
 pub mod outputs;
 pub mod overrides;
 pub mod rescale;

@@ -80,6 +80,14 @@ pub fn write_deposit_map(
     write_png(&dir.join("deposits.png"), &img)
 }
 
+/// A fraction per node (an ensemble's inundation) as a map over `dem`'s hillshade.
+pub fn write_fraction_map(path: &Path, dem: &Heightfield, fraction: &[f32]) -> Result<()> {
+    write_png(
+        path,
+        &render::maps::fraction_map(dem, fraction, map_scale(dem)),
+    )
+}
+
 fn map_scale(dem: &Heightfield) -> u32 {
     (1200 / dem.cols().max(dem.rows())).clamp(1, 4) as u32
 }

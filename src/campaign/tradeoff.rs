@@ -29,6 +29,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::campaign::driver::{CampaignOptions, run_campaign};
+use crate::campaign::ensemble::hotter;
 use crate::campaign::run::{EruptionReport, RunReport, load_terrain, units};
 use crate::campaign::scene::{DtSpec, Scene};
 use crate::dem;
@@ -300,7 +301,6 @@ pub fn run_tradeoff(
         })
         .min_by(|a, b| fixed(&a.dt).total_cmp(&fixed(&b.dt)))
         .ok_or_else(|| Error::invalid("no reference run"))?;
-    let t_max = scene.model_params()?.t_max;
     let mut noise = Vec::with_capacity(plan.noise);
     for k in 1..=plan.noise {
         let perturbed_k = k as f64 * NOISE_KELVIN;
@@ -315,12 +315,10 @@ pub fn run_tradeoff(
             kernel: reference.kernel,
             similar_to_m: reference.similar_to_m,
         };
-        let mut v = variant(scene, base, &setting, plan.max_model_time);
-        for e in &mut v.eruption {
-            e.temperature = Some(e.temperature.unwrap_or(t_max) + perturbed_k);
-        }
-        v.source
-            .push_str(&format!("\n# noise floor: vents {perturbed_k:e} K hotter"));
+        let v = hotter(
+            &variant(scene, base, &setting, plan.max_model_time),
+            perturbed_k,
+        )?;
         let (report, thickness) = run_one(&v, &dir.join("runs").join(format!("noise{k}")), &opts)?;
         noise.push(Done {
             level: reference.level,

@@ -3,6 +3,7 @@
 mod bench_command;
 mod calibrate_command;
 mod dem_commands;
+mod ensemble_command;
 mod progress;
 mod render_command;
 mod run_command;
@@ -64,20 +65,8 @@ enum Command {
         /// Continue from DIR/checkpoint.bin.
         #[arg(long)]
         resume: bool,
-        /// Lava pair kernel instead of the scene's `[model] kernel`: exact or fast (f32
-        /// SIMD, 1.3-1.7x per step; docs/tradeoff.md).
-        #[arg(long, value_name = "exact|fast")]
-        kernel: Option<lavascape::particles::PairKernel>,
-        /// Time step instead of the scene's `[time] dt`: auto or a number of model time
-        /// units (0.5 is the largest stable one at the paper's parameters).
-        #[arg(long, value_name = "auto|DT", value_parser = lavascape::campaign::Overrides::parse_dt)]
-        dt: Option<lavascape::campaign::scene::DtSpec>,
-        /// Run with F times fewer particles than the scene's: spacing x F^(1/3), the same
-        /// eruption in m^3 and seconds, the parameters physically similar to the scene's
-        /// (docs/tradeoff.md: 2.83 costs a tenth and keeps a footprint Jaccard of 0.9 on
-        /// 5,000 units of a finely resolved paper cone, not the outline of a whole run).
-        #[arg(long, value_name = "F", value_parser = lavascape::campaign::Overrides::parse_coarsen)]
-        coarsen: Option<f64>,
+        #[command(flatten)]
+        flags: run_command::SceneFlags,
     },
     /// Render a saved state (a run folder or a checkpoint) as a PNG.
     Render(render_command::RenderArgs),
@@ -86,6 +75,10 @@ enum Command {
     /// Run a scene at several particle spacings and time steps: wall time against error
     /// (DIR/tradeoff.csv, DIR/tradeoff.png).
     Tradeoff(tradeoff_command::TradeoffArgs),
+    /// Run a scene several times, each member's vents a millionth of a kelvin hotter than the
+    /// last: the fraction of members whose lava covers each node (DIR/inundation.tif), their
+    /// mean thickness and how well the members' footprints agree (DIR/ensemble.json).
+    Ensemble(ensemble_command::EnsembleArgs),
     /// Score a simulated footprint against a mapped lava flow: Jaccard, Dice, areas.
     Score(score_command::ScoreArgs),
     /// Search model parameters to match a mapped flow (Nelder-Mead on log-parameters).
@@ -116,6 +109,39 @@ enum Command {
         #[command(flatten)]
         opts: dem_commands::TerrainArgs,
     },
+}
+
+/// Refuses an output folder that is a file, or one where a command that writes many files
+/// (`tradeoff`, `ensemble`) would write over one of its inputs, the scene or its DEM:
+/// `written(input, out)` says whether it would, both paths canonical.
+fn refuse_writing_over_inputs(
+    scene_path: &std::path::Path,
+    scene: &lavascape::campaign::Scene,
+    out: &std::path::Path,
+    command: &str,
+    written: impl Fn(&std::path::Path, &std::path::Path) -> bool,
+) -> anyhow::Result<()> {
+    if out.is_file() {
+        anyhow::bail!(
+            "{}: the output folder is a file; choose another --out",
+            out.display()
+        );
+    }
+    let mut inputs = vec![scene_path.to_path_buf()];
+    inputs.extend(scene.terrain.dem.iter().map(|d| scene.base_dir.join(d)));
+    for input in &inputs {
+        let (Ok(i), Ok(o)) = (std::fs::canonicalize(input), std::fs::canonicalize(out)) else {
+            continue;
+        };
+        if written(&i, &o) {
+            anyhow::bail!(
+                "{}: {command} writes there over its input {}; choose another --out",
+                out.display(),
+                input.display()
+            );
+        }
+    }
+    Ok(())
 }
 
 /// A closed pipe ends the program quietly, as it ends other command-line tools
@@ -199,19 +225,13 @@ fn dispatch(command: Command, quiet: bool) -> anyhow::Result<()> {
             out,
             quick,
             resume,
-            kernel,
-            dt,
-            coarsen,
+            flags,
         } => run_command::run(
             &scene,
             out.as_ref(),
             quick,
             resume,
-            &lavascape::campaign::Overrides {
-                kernel,
-                dt,
-                coarsen,
-            },
+            &flags.overrides(),
             quiet,
         ),
         Command::Render(args) => render_command::render(&args, quiet),
@@ -219,6 +239,7 @@ fn dispatch(command: Command, quiet: bool) -> anyhow::Result<()> {
         Command::Score(args) => score_command::run(&args),
         Command::Calibrate(args) => calibrate_command::run(&args, quiet),
         Command::Tradeoff(args) => tradeoff_command::tradeoff(&args, quiet),
+        Command::Ensemble(args) => ensemble_command::ensemble(&args, quiet),
         Command::RemoveFlow {
             post,
             mask,

@@ -13,8 +13,45 @@ use crate::cli::progress::Progress;
 /// Model time that `--quick` caps each eruption at.
 pub const QUICK_MODEL_TIME: f64 = 5000.0;
 
+/// The flags that run a scene with other settings than its own, without editing it
+/// (`run`, `ensemble`).
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct SceneFlags {
+    /// Lava pair kernel instead of the scene's `[model] kernel`: exact or fast (f32
+    /// SIMD, 1.3-1.7x per step; docs/tradeoff.md).
+    #[arg(long, value_name = "exact|fast")]
+    kernel: Option<lavascape::particles::PairKernel>,
+    /// Time step instead of the scene's `[time] dt`: auto or a number of model time
+    /// units (0.5 is the largest stable one at the paper's parameters).
+    #[arg(long, value_name = "auto|DT", value_parser = Overrides::parse_dt)]
+    dt: Option<lavascape::campaign::scene::DtSpec>,
+    /// Run with F times fewer particles than the scene's: spacing x F^(1/3), the same
+    /// eruption in m^3 and seconds, the parameters physically similar to the scene's
+    /// (docs/tradeoff.md: 2.83 costs a tenth and keeps a footprint Jaccard of 0.9 on
+    /// 5,000 units of a finely resolved paper cone, not the outline of a whole run).
+    #[arg(long, value_name = "F", value_parser = Overrides::parse_coarsen)]
+    coarsen: Option<f64>,
+}
+
+impl SceneFlags {
+    pub fn overrides(&self) -> Overrides {
+        Overrides {
+            kernel: self.kernel,
+            dt: self.dt.clone(),
+            coarsen: self.coarsen,
+        }
+    }
+}
+
+/// The model time `--quick` caps each eruption at under `overrides`: 5,000 units of the
+/// scene's own spacing, the same seconds of lava at any --coarsen (whose time unit is
+/// F^(1/6) times shorter).
+pub fn quick_model_time(overrides: &Overrides) -> f64 {
+    QUICK_MODEL_TIME / overrides.coarsen.map_or(1.0, |f| f.powf(1.0 / 6.0))
+}
+
 /// A flag set by Ctrl-C (SIGINT) or SIGTERM; the campaign checks it after every step.
-fn interrupt_flag() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
+pub fn interrupt_flag() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
     let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let f = flag.clone();
     if let Err(e) = ctrlc::set_handler(move || f.store(true, std::sync::atomic::Ordering::Relaxed))
@@ -116,10 +153,7 @@ pub fn run(
     }
     let opts = CampaignOptions {
         run: RunOptions {
-            // --quick caps the same seconds of lava at any --coarsen: 5,000 units of the
-            // scene's own spacing, whose time unit is F^(1/6) times shorter.
-            max_model_time: quick
-                .then_some(QUICK_MODEL_TIME / overrides.coarsen.map_or(1.0, |f| f.powf(1.0 / 6.0))),
+            max_model_time: quick.then(|| quick_model_time(overrides)),
             quiet_terrain: false,
         },
         resume,

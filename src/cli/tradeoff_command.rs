@@ -67,32 +67,13 @@ pub fn tradeoff(a: &TradeoffArgs, quiet: bool) -> Result<()> {
     if a.noise > 16 {
         anyhow::bail!("--noise must be 0..=16 perturbed copies, got {}", a.noise);
     }
-    if a.out.is_file() {
-        anyhow::bail!(
-            "{}: the output folder is a file; choose another --out",
-            a.out.display()
-        );
-    }
     // Its runs go in runs/LABEL/, its table and plot at the top: none may be an input.
-    let mut inputs = vec![a.scene.clone()];
-    inputs.extend(scene.terrain.dem.iter().map(|d| scene.base_dir.join(d)));
-    for input in &inputs {
-        let (Ok(i), Ok(o)) = (std::fs::canonicalize(input), std::fs::canonicalize(&a.out)) else {
-            continue;
-        };
-        // A run's folder is runs/LABEL/.
+    crate::cli::refuse_writing_over_inputs(&a.scene, &scene, &a.out, "tradeoff", |i, o| {
         let in_a_run = i
             .strip_prefix(o.join("runs"))
             .is_ok_and(|rel| rel.components().count() > 1);
-        let written = in_a_run || i == o.join("tradeoff.csv") || i == o.join("tradeoff.png");
-        if written {
-            anyhow::bail!(
-                "{}: tradeoff writes there over its input {}; choose another --out",
-                a.out.display(),
-                input.display()
-            );
-        }
-    }
+        in_a_run || i == o.join("tradeoff.csv") || i == o.join("tradeoff.png")
+    })?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let plan = TradeoffPlan {
         levels: a.levels,

@@ -154,6 +154,21 @@ pub fn thickness_map(dem: &Heightfield, thickness: &[f32], threshold: f32, scale
     legend::with_colour_bar(&img, 0.0, hi as f64, "m", legend::ramp)
 }
 
+/// A fraction per node (0-1: an ensemble's share of members covering it) in the ramp over
+/// the hillshade, zero left bare, with a colour bar from 0 to 1.
+pub fn fraction_map(dem: &Heightfield, fraction: &[f32], scale: u32) -> RgbImage {
+    let shade = hillshade(dem);
+    let img = node_image(dem, scale, |k| {
+        let f = fraction[k];
+        if f > 0.0 {
+            blend(legend::ramp(f), grey(shade[k]), 0.85)
+        } else {
+            grey(shade[k])
+        }
+    });
+    legend::with_colour_bar(&img, 0.0, 1.0, "", legend::ramp)
+}
+
 /// The footprint (thickness above `threshold`) in red over the hillshade.
 pub fn footprint_map(dem: &Heightfield, thickness: &[f32], threshold: f32, scale: u32) -> RgbImage {
     let shade = hillshade(dem);

@@ -1,0 +1,461 @@
+//! Ensembles: a scene run several times, member k with its vents k x `kelvin_step` hotter
+//! (member 0 is the scene itself), and what the members' deposits have in common: per node
+//! the fraction of members whose lava covers it (the inundation probability of a lava-flow
+//! hazard map), their mean thickness, and how well any two members' footprints agree.
+//!
+//! Why: over a long eruption the flow is chaotic. Four runs of the paper's whole eruption
+//! 1e-6 K apart agree pairwise at a footprint Jaccard of only 0.25-0.77 (docs/tradeoff.md,
+//! "Nine whole runs"), so one run's outline is one sample; an ensemble shows the
+//! distribution it is drawn from, and two ensembles (a fine and a coarse setting) can be
+//! compared where two single runs cannot.
+//!
+//! Reads: a [`Scene`] (with any `run` flags applied). Writes: `DIR/members/K/`, each a run
+//! folder as `lavascape run` writes it. Returns: an [`Ensemble`] (the rasters on the DEM's
+//! grid, fractions and metres, and the members' summaries); the caller writes it.
+
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+use serde::{Deserialize, Serialize};
+
+use crate::campaign::run::{RunOptions, load_terrain_logged, units};
+use crate::campaign::{CampaignOptions, Scene, run_campaign};
+use crate::dem;
+use crate::error::{Error, Result};
+use crate::terrain::Heightfield;
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct EnsemblePlan {
+    /// Members, at least 2.
+    pub members: usize,
+    /// Kelvin between consecutive members' vent temperatures.
+    pub kelvin_step: f64,
+    /// Lava thicker than this (m) covers a node; None: 1 % of the particle spacing, the
+    /// footprint threshold of a run's report.
+    pub threshold_m: Option<f64>,
+    /// Cap every eruption at this much model time (`--quick`).
+    pub max_model_time: Option<f64>,
+    /// Continue each member from its checkpoint where it has one (a finished member is
+    /// read back, not rerun).
+    pub resume: bool,
+    /// Set to stop: the running member saves a checkpoint and [`Error::Interrupted`] returns.
+    pub interrupt: Option<Arc<AtomicBool>>,
+}
+
+impl EnsemblePlan {
+    /// Refuses fewer than 2 members, a temperature step that is not a positive number of
+    /// kelvin and a negative or non-finite threshold.
+    pub fn check(&self) -> Result<()> {
+        if self.members < 2 {
+            return Err(Error::invalid(format!(
+                "an ensemble needs at least 2 members, got {}",
+                self.members
+            )));
+        }
+        if !(self.kelvin_step.is_finite() && self.kelvin_step > 0.0) {
+            return Err(Error::invalid(format!(
+                "the members' temperature step must be a positive number of kelvin, got {}",
+                self.kelvin_step
+            )));
+        }
+        if let Some(t) = self.threshold_m
+            && !(t.is_finite() && t >= 0.0)
+        {
+            return Err(Error::invalid(format!(
+                "the footprint threshold must be a thickness of 0 m or more, got {t}"
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// One member's outcome (over all of the scene's eruptions).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Member {
+    /// Kelvin added to every vent's temperature.
+    pub perturbed_k: f64,
+    pub deposited_volume_m3: f64,
+    /// Nodes its summed thickness covers (above the ensemble's threshold) x the cell area.
+    pub footprint_area_m2: f64,
+    /// The longest of its eruptions' flow lengths.
+    pub flow_length_m: f64,
+    pub particles_lost: u64,
+    pub wall_s: f64,
+}
+
+/// The ensemble's outcome.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EnsembleSummary {
+    pub members: Vec<Member>,
+    pub threshold_m: f64,
+    /// Footprint Jaccard of members a and b: `jaccard[a][b]` (1 on the diagonal; 0 for two
+    /// empty footprints, as `score` has it).
+    pub jaccard: Vec<Vec<f64>>,
+    pub jaccard_min: f64,
+    pub jaccard_mean: f64,
+    pub jaccard_max: f64,
+    /// Area covered by at least one member, by half of them or more, and by all, m^2.
+    pub area_any_m2: f64,
+    pub area_half_m2: f64,
+    pub area_all_m2: f64,
+    /// How its footprints compare with another ensemble's on the same terrain (`ensemble
+    /// --against DIR`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub against: Option<Comparison>,
+}
+
+/// Two ensembles on one terrain compared by their footprints: how far a member of one is
+/// from a member of the other, against how far the other's members are from each other
+/// (its noise floor). A setting whose members agree with a reference's as well as the
+/// reference's agree among themselves is, for the outline, as good as the reference.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Comparison {
+    /// The other ensemble's folder, as given.
+    pub dir: String,
+    /// Footprint Jaccard of every member of this ensemble with every member of the other
+    /// (each footprint by its own ensemble's threshold).
+    pub cross_jaccard_min: f64,
+    pub cross_jaccard_mean: f64,
+    pub cross_jaccard_max: f64,
+    /// The other's members among themselves (its summary's).
+    pub their_jaccard_min: f64,
+    pub their_jaccard_mean: f64,
+    pub their_jaccard_max: f64,
+    /// Jaccard of the two ensembles' footprints covered by half of their members or more.
+    pub half_jaccard: f64,
+}
+
+/// The rasters and the summary.
+#[derive(Clone, Debug)]
+pub struct Ensemble {
+    /// Per node, the fraction of members whose lava covers it (0-1); nodata stays nodata.
+    pub inundation: Heightfield,
+    /// Per node, the members' mean summed thickness, m.
+    pub mean_thickness: Heightfield,
+    pub summary: EnsembleSummary,
+}
+
+/// `scene` with every vent `kelvin` hotter than its own temperature (the preset's eruption
+/// temperature where a vent gives none); the scene itself for 0. The perturbation is
+/// written into the scene's source, so a checkpoint of one member does not resume another.
+pub fn hotter(scene: &Scene, kelvin: f64) -> Result<Scene> {
+    if kelvin == 0.0 {
+        return Ok(scene.clone());
+    }
+    let t_max = scene.model_params()?.t_max;
+    let mut s = scene.clone();
+    for e in &mut s.eruption {
+        e.temperature = Some(e.temperature.unwrap_or(t_max) + kelvin);
+    }
+    s.source
+        .push_str(&format!("\n# vents {kelvin:e} K hotter (ensemble member)"));
+    Ok(s)
+}
+
+/// Runs the members in order (each on all of the threads, so that every member is the run
+/// `lavascape run` would make of its scene) into `DIR/members/K/`; `progress(k, f)` gets
+/// the member and its fraction done.
+pub fn run_ensemble(
+    scene: &Scene,
+    dir: &Path,
+    plan: &EnsemblePlan,
+    progress: &mut dyn FnMut(usize, f64),
+) -> Result<Ensemble> {
+    plan.check()?;
+    let dem = load_terrain_logged(scene, true)?;
+    let threshold = match plan.threshold_m {
+        Some(t) => t,
+        None => 0.01 * units(scene, &dem)?.length_m,
+    };
+    let eruptions = scene.eruption.len().max(1) as f64;
+    let mut members = Vec::with_capacity(plan.members);
+    let mut cover = Cover::new(dem.rows() * dem.cols(), plan.members);
+    for k in 0..plan.members {
+        let perturbed_k = k as f64 * plan.kelvin_step;
+        let member = hotter(scene, perturbed_k)?;
+        let member_dir = dir.join("members").join(k.to_string());
+        let opts = CampaignOptions {
+            run: RunOptions {
+                max_model_time: plan.max_model_time,
+                // The terrain's warnings were logged once above.
+                quiet_terrain: true,
+            },
+            resume: plan.resume && member_dir.join("checkpoint.bin").is_file(),
+            interrupt: plan.interrupt.clone(),
+        };
+        progress(k, 0.0);
+        let report = run_campaign(&member, &member_dir, &opts, &mut |e, f| {
+            progress(k, (e as f64 + f.clamp(0.0, 1.0)) / eruptions)
+        })?;
+        let thickness = dem::read_dem(&member_dir.join("thickness.tif"), &Default::default())?.dem;
+        if thickness.values().len() != cover.nodes {
+            return Err(Error::format(
+                &member_dir.join("thickness.tif"),
+                "its grid is not the scene's terrain's",
+            ));
+        }
+        let area = cover.add(k, thickness.values(), threshold) as f64 * cell_area(&dem);
+        members.push(Member {
+            perturbed_k,
+            deposited_volume_m3: report.eruptions.iter().map(|e| e.deposited_volume_m3).sum(),
+            footprint_area_m2: area,
+            flow_length_m: report
+                .eruptions
+                .iter()
+                .map(|e| e.flow_length_m)
+                .fold(0.0, f64::max),
+            particles_lost: report.eruptions.iter().map(|e| e.particles_lost).sum(),
+            wall_s: report.eruptions.iter().map(|e| e.wall_s + e.fit_s).sum(),
+        });
+        progress(k, 1.0);
+    }
+    cover.into_ensemble(&dem, members, threshold)
+}
+
+/// Jaccard of two bit sets (0 where both are empty, as `score` has it).
+fn set_jaccard(a: &[u64], b: &[u64]) -> f64 {
+    let (mut both, mut either) = (0u64, 0u64);
+    for (x, y) in a.iter().zip(b) {
+        both += (x & y).count_ones() as u64;
+        either += (x | y).count_ones() as u64;
+    }
+    if either == 0 {
+        0.0
+    } else {
+        both as f64 / either as f64
+    }
+}
+
+/// The lowest, the mean and the highest of `v` (NaN for none).
+fn min_mean_max(v: &[f64]) -> (f64, f64, f64) {
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN, f64::NAN);
+    }
+    (
+        v.iter().copied().fold(f64::INFINITY, f64::min),
+        v.iter().sum::<f64>() / v.len() as f64,
+        v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    )
+}
+
+/// The summary of the ensemble in `dir` (its ensemble.json).
+pub fn read_summary(dir: &Path) -> Result<EnsembleSummary> {
+    let json = dir.join("ensemble.json");
+    let text = std::fs::read_to_string(&json).map_err(|e| Error::io(&json, e))?;
+    serde_json::from_str(&text).map_err(|e| {
+        Error::format(
+            &json,
+            format!("not an ensemble's summary ({e}); give a folder `lavascape ensemble` wrote"),
+        )
+    })
+}
+
+/// Checks, before any run, that the ensemble in `other` can be compared with one on
+/// `terrain`: its summary reads and its members' rasters are on the terrain's grid.
+pub fn check_comparable(other: &Path, terrain: &Heightfield) -> Result<()> {
+    let theirs = read_summary(other)?;
+    Cover::read(other, theirs.members.len(), theirs.threshold_m, terrain).map(|_| ())
+}
+
+/// The ensemble written in `dir` (its summary `ours`, its members' thickness.tif) against
+/// the one in `other` (its ensemble.json and members), both on the grid of `terrain`.
+pub fn compare(
+    dir: &Path,
+    ours: &EnsembleSummary,
+    other: &Path,
+    terrain: &Heightfield,
+) -> Result<Comparison> {
+    let theirs = read_summary(other)?;
+    let (m, n) = (ours.members.len(), theirs.members.len());
+    let a = Cover::read(dir, m, ours.threshold_m, terrain)?;
+    let b = Cover::read(other, n, theirs.threshold_m, terrain)?;
+    let cross: Vec<f64> = (0..m)
+        .flat_map(|i| (0..n).map(move |j| (i, j)))
+        .map(|(i, j)| set_jaccard(&a.bits[i], &b.bits[j]))
+        .collect();
+    let (lo, mean, hi) = min_mean_max(&cross);
+    Ok(Comparison {
+        dir: other.display().to_string(),
+        cross_jaccard_min: lo,
+        cross_jaccard_mean: mean,
+        cross_jaccard_max: hi,
+        their_jaccard_min: theirs.jaccard_min,
+        their_jaccard_mean: theirs.jaccard_mean,
+        their_jaccard_max: theirs.jaccard_max,
+        half_jaccard: set_jaccard(&a.at_least(m.div_ceil(2)), &b.at_least(n.div_ceil(2))),
+    })
+}
+
+fn cell_area(dem: &Heightfield) -> f64 {
+    dem.transform.cell_width * dem.transform.cell_height
+}
+
+/// The members' footprints as bit sets and their summed thickness (nodata nodes, NaN in
+/// a member's thickness, add nothing; the rasters leave them nodata).
+struct Cover {
+    nodes: usize,
+    /// Member k's footprint: bit n of `bits[k][n / 64]`.
+    bits: Vec<Vec<u64>>,
+    thickness_sum: Vec<f64>,
+}
+
+impl Cover {
+    fn new(nodes: usize, members: usize) -> Cover {
+        Cover {
+            nodes,
+            bits: vec![vec![0u64; nodes.div_ceil(64)]; members],
+            thickness_sum: vec![0.0; nodes],
+        }
+    }
+
+    /// Member k's thickness; returns how many nodes it covers.
+    fn add(&mut self, k: usize, thickness: &[f32], threshold: f64) -> u64 {
+        let mut covered = 0;
+        for (n, &t) in thickness.iter().enumerate() {
+            if t.is_nan() {
+                continue;
+            }
+            self.thickness_sum[n] += t as f64;
+            if t as f64 > threshold {
+                self.bits[k][n / 64] |= 1 << (n % 64);
+                covered += 1;
+            }
+        }
+        covered
+    }
+
+    /// The footprints of the `members` runs in `DIR/members/K/` (their thickness.tif), on
+    /// the grid `like`'s.
+    fn read(dir: &Path, members: usize, threshold: f64, like: &Heightfield) -> Result<Cover> {
+        let mut cover = Cover::new(like.rows() * like.cols(), members);
+        for k in 0..members {
+            let path = dir
+                .join("members")
+                .join(k.to_string())
+                .join("thickness.tif");
+            let t = dem::read_dem(&path, &Default::default())?.dem;
+            if t.rows() != like.rows() || t.cols() != like.cols() || t.transform != like.transform {
+                return Err(Error::format(
+                    &path,
+                    format!(
+                        "its grid ({} x {} cells) is not this ensemble's terrain's ({} x {}, \
+                         the same corner and cells); compare ensembles of one terrain",
+                        t.cols(),
+                        t.rows(),
+                        like.cols(),
+                        like.rows()
+                    ),
+                ));
+            }
+            cover.add(k, t.values(), threshold);
+        }
+        Ok(cover)
+    }
+
+    /// The nodes covered by at least `at_least` members, as a bit set.
+    fn at_least(&self, at_least: usize) -> Vec<u64> {
+        let mut out = vec![0u64; self.nodes.div_ceil(64)];
+        for n in 0..self.nodes {
+            let c = (0..self.bits.len()).filter(|&k| self.covered(k, n)).count();
+            if c >= at_least.max(1) {
+                out[n / 64] |= 1 << (n % 64);
+            }
+        }
+        out
+    }
+
+    fn covered(&self, k: usize, n: usize) -> bool {
+        self.bits[k][n / 64] >> (n % 64) & 1 == 1
+    }
+
+    fn jaccard(&self, a: usize, b: usize) -> f64 {
+        set_jaccard(&self.bits[a], &self.bits[b])
+    }
+
+    fn into_ensemble(
+        self,
+        dem: &Heightfield,
+        members: Vec<Member>,
+        threshold_m: f64,
+    ) -> Result<Ensemble> {
+        let m = members.len();
+        let jaccard: Vec<Vec<f64>> = (0..m)
+            .map(|a| {
+                (0..m)
+                    .map(|b| if a == b { 1.0 } else { self.jaccard(a, b) })
+                    .collect()
+            })
+            .collect();
+        let pairs: Vec<f64> = (0..m)
+            .flat_map(|a| (a + 1..m).map(move |b| (a, b)))
+            .map(|(a, b)| jaccard[a][b])
+            .collect();
+        let count: Vec<usize> = (0..self.nodes)
+            .map(|n| (0..m).filter(|&k| self.covered(k, n)).count())
+            .collect();
+        let area = |at_least: usize| {
+            count.iter().filter(|&&c| c >= at_least.max(1)).count() as f64 * cell_area(dem)
+        };
+        let (jaccard_min, jaccard_mean, jaccard_max) = min_mean_max(&pairs);
+        let summary = EnsembleSummary {
+            threshold_m,
+            jaccard_min,
+            jaccard_mean,
+            jaccard_max,
+            jaccard,
+            area_any_m2: area(1),
+            area_half_m2: area(m.div_ceil(2)),
+            area_all_m2: area(m),
+            members,
+            against: None,
+        };
+        let cols = dem.cols();
+        let inundation = dem.raster_like(|c, r| (count[r * cols + c] as f64 / m as f64) as f32)?;
+        let mean_thickness =
+            dem.raster_like(|c, r| (self.thickness_sum[r * cols + c] / m as f64) as f32)?;
+        Ok(Ensemble {
+            inundation,
+            mean_thickness,
+            summary,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn footprints_count_and_agree_as_sets() {
+        // Three members on five nodes, the last nodata.
+        let mut c = Cover::new(5, 3);
+        assert_eq!(c.add(0, &[1.0, 1.0, 0.0, 0.0, f32::NAN], 0.5), 2);
+        assert_eq!(c.add(1, &[1.0, 0.0, 1.0, 0.0, f32::NAN], 0.5), 2);
+        assert_eq!(c.add(2, &[0.0, 0.0, 0.0, 0.5, f32::NAN], 0.5), 0);
+        // {0, 1} and {0, 2}: one node of three.
+        assert_eq!(c.jaccard(0, 1), 1.0 / 3.0);
+        assert_eq!(c.jaccard(0, 2), 0.0);
+        assert!(c.covered(1, 2) && !c.covered(2, 3));
+        assert_eq!(c.thickness_sum[3], 0.5);
+        assert_eq!(c.thickness_sum[4], 0.0);
+    }
+
+    #[test]
+    fn a_member_is_the_scene_with_hotter_vents() {
+        let scene = Scene::from_toml(
+            "[terrain]\nsynthetic = \"plane\"\nsize = 20\n[[eruption]]\nvent_cell = [5, 5]\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 100\n[[eruption]]\nvent_cell = [9, 9]\ntemperature = 1100.0\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 100\n",
+            Path::new("."),
+        )
+        .expect("scene");
+        let same = hotter(&scene, 0.0).expect("member 0");
+        assert_eq!(same.source, scene.source);
+        assert_eq!(same.eruption[0].temperature, None);
+        let warm = hotter(&scene, 2e-6).expect("member 2");
+        let t_max = scene.model_params().expect("params").t_max;
+        assert_eq!(warm.eruption[0].temperature, Some(t_max + 2e-6));
+        assert_eq!(warm.eruption[1].temperature, Some(1100.0 + 2e-6));
+        assert_ne!(warm.source, scene.source);
+    }
+}
