@@ -168,19 +168,7 @@ fn a_killed_campaign_resumes_to_the_same_dem() {
         values(&whole.join("dem_final.tif")),
         "resumed DEM differs"
     );
-    let strip = |p: &Path| {
-        let mut v: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(p).expect("report")).expect("json");
-        for e in v["eruptions"].as_array_mut().expect("list") {
-            let e = e.as_object_mut().expect("obj");
-            e.remove("wall_s");
-            e.remove("fit_s");
-            for sample in e["timeline"].as_array_mut().expect("timeline") {
-                sample.as_object_mut().expect("sample").remove("wall_s");
-            }
-        }
-        v
-    };
+    let strip = |p: &Path| common::report_without_wall_times(p);
     assert_eq!(
         strip(&killed.join("report.json")),
         strip(&whole.join("report.json"))

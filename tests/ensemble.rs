@@ -31,19 +31,9 @@ fn ensemble(out: &Path, threads: &str, extra: &[&str]) -> Value {
     serde_json::from_str(&text).expect("json")
 }
 
-/// A report without its wall times.
+/// A run folder's report without its wall times.
 fn report(dir: &Path) -> Value {
-    let text = std::fs::read_to_string(dir.join("report.json")).expect("report.json");
-    let mut v: Value = serde_json::from_str(&text).expect("json");
-    for e in v["eruptions"].as_array_mut().expect("eruptions") {
-        let e = e.as_object_mut().expect("object");
-        e.remove("wall_s");
-        e.remove("fit_s");
-        for s in e["timeline"].as_array_mut().expect("timeline") {
-            s.as_object_mut().expect("sample").remove("wall_s");
-        }
-    }
-    v
+    common::report_without_wall_times(&dir.join("report.json"))
 }
 
 fn without_wall(mut v: Value) -> Value {

@@ -40,16 +40,7 @@ fn run_with_stderr(
     args.extend_from_slice(extra);
     let o = lavascape(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let text = std::fs::read_to_string(out.join("report.json")).expect("report.json written");
-    let mut v: Value = serde_json::from_str(&text).expect("json");
-    for e in v["eruptions"].as_array_mut().expect("eruptions") {
-        let e = e.as_object_mut().expect("object");
-        e.remove("wall_s");
-        e.remove("fit_s");
-        for sample in e["timeline"].as_array_mut().expect("timeline") {
-            sample.as_object_mut().expect("sample").remove("wall_s");
-        }
-    }
+    let v = common::report_without_wall_times(&out.join("report.json"));
     (v, String::from_utf8_lossy(&o.stderr).into_owned())
 }
 

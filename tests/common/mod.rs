@@ -81,3 +81,19 @@ pub fn gdal_translate(args: &[&str], src: &Path, dst: &Path) {
             .env("GDAL_PAM_ENABLED", "NO"),
     );
 }
+
+/// A run's `report.json` without what differs from run to run of the same bits: the wall
+/// times of its eruptions, their fits and their timelines.
+pub fn report_without_wall_times(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).expect("report.json written");
+    let mut v: serde_json::Value = serde_json::from_str(&text).expect("json");
+    for e in v["eruptions"].as_array_mut().expect("eruptions") {
+        let e = e.as_object_mut().expect("object");
+        e.remove("wall_s");
+        e.remove("fit_s");
+        for sample in e["timeline"].as_array_mut().expect("timeline") {
+            sample.as_object_mut().expect("sample").remove("wall_s");
+        }
+    }
+    v
+}
