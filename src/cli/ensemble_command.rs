@@ -114,9 +114,9 @@ pub fn ensemble(a: &EnsembleArgs, quiet: bool) -> Result<()> {
         let tenth = (done * 10.0).floor() as u64;
         progress.update(
             (done * 1000.0 * n as f64) as u64,
-            || format!("member {}/{n}", k + 1),
+            || format!("member {k} ({} of {n})", k + 1),
             tenth,
-            || format!("ensemble: {} % (member {}/{n})", tenth * 10, k + 1),
+            || format!("ensemble: {} % (member {k}, {} of {n})", tenth * 10, k + 1),
         );
     })
     .map_err(|e| match e {
