@@ -25,10 +25,13 @@ use crate::dem;
 use crate::error::{Error, Result};
 use crate::terrain::Heightfield;
 
+/// The most members an ensemble may have.
+pub const MAX_MEMBERS: usize = 256;
+
 /// What to run.
 #[derive(Clone, Debug)]
 pub struct EnsemblePlan {
-    /// Members, at least 2.
+    /// Members, 2 to [`MAX_MEMBERS`].
     pub members: usize,
     /// Kelvin between consecutive members' vent temperatures.
     pub kelvin_step: f64,
@@ -48,9 +51,9 @@ impl EnsemblePlan {
     /// Refuses fewer than 2 members, a temperature step that is not a positive number of
     /// kelvin and a negative or non-finite threshold.
     pub fn check(&self) -> Result<()> {
-        if self.members < 2 {
+        if !(2..=MAX_MEMBERS).contains(&self.members) {
             return Err(Error::invalid(format!(
-                "an ensemble needs at least 2 members, got {}",
+                "an ensemble needs 2 to {MAX_MEMBERS} members, got {}",
                 self.members
             )));
         }
@@ -354,12 +357,18 @@ impl Cover {
         Ok(cover)
     }
 
+    /// How many members cover each node.
+    fn counts(&self) -> Vec<u16> {
+        (0..self.nodes)
+            .map(|n| (0..self.bits.len()).filter(|&k| self.covered(k, n)).count() as u16)
+            .collect()
+    }
+
     /// The nodes covered by at least `at_least` members, as a bit set.
     fn at_least(&self, at_least: usize) -> Vec<u64> {
         let mut out = vec![0u64; self.nodes.div_ceil(64)];
-        for n in 0..self.nodes {
-            let c = (0..self.bits.len()).filter(|&k| self.covered(k, n)).count();
-            if c >= at_least.max(1) {
+        for (n, &c) in self.counts().iter().enumerate() {
+            if c as usize >= at_least.max(1) {
                 out[n / 64] |= 1 << (n % 64);
             }
         }
@@ -392,11 +401,13 @@ impl Cover {
             .flat_map(|a| (a + 1..m).map(move |b| (a, b)))
             .map(|(a, b)| jaccard[a][b])
             .collect();
-        let count: Vec<usize> = (0..self.nodes)
-            .map(|n| (0..m).filter(|&k| self.covered(k, n)).count())
-            .collect();
+        let count = self.counts();
         let area = |at_least: usize| {
-            count.iter().filter(|&&c| c >= at_least.max(1)).count() as f64 * cell_area(dem)
+            count
+                .iter()
+                .filter(|&&c| c as usize >= at_least.max(1))
+                .count() as f64
+                * cell_area(dem)
         };
         let (jaccard_min, jaccard_mean, jaccard_max) = min_mean_max(&pairs);
         let summary = EnsembleSummary {

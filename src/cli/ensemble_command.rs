@@ -7,13 +7,12 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use lavascape::campaign::Scene;
-use lavascape::campaign::ensemble::{EnsemblePlan, check_comparable, compare, run_ensemble};
+use lavascape::campaign::ensemble::{
+    EnsemblePlan, MAX_MEMBERS, check_comparable, compare, run_ensemble,
+};
 
 use crate::cli::progress::Progress;
 use crate::cli::run_command::{SceneFlags, interrupt_flag, quick_model_time};
-
-/// The most members an ensemble may have.
-const MAX_MEMBERS: usize = 256;
 
 #[derive(Args, Debug)]
 pub struct EnsembleArgs {
