@@ -255,4 +255,21 @@ mod tests {
         );
         assert_eq!(img.get_pixel(0, 0).0, [g, g, g], "bare ground");
     }
+
+    #[test]
+    fn a_fraction_map_ramps_the_covered_nodes_and_leaves_the_rest_bare() {
+        let dem = synthetic::plane(4, 1.0, 0.0).expect("dem");
+        let mut f = vec![0.0f32; 16];
+        f[5] = 1.0;
+        f[6] = 0.25;
+        let img = fraction_map(&dem, &f, 2);
+        let g = (40.0 + 200.0 * 45f32.to_radians().sin()) as u8;
+        let blended = |t: f32| blend(legend::ramp(t), [g, g, g], 0.85);
+        assert_eq!(img.get_pixel(2, 2).0, blended(1.0), "every member");
+        assert_eq!(img.get_pixel(4, 2).0, blended(0.25), "a quarter of them");
+        assert_ne!(blended(1.0), blended(0.25));
+        assert_eq!(img.get_pixel(0, 0).0, [g, g, g], "no member");
+        // The colour bar to the right of the 8 x 8 map.
+        assert!(img.width() > 8);
+    }
 }
