@@ -168,6 +168,7 @@ pub fn run_ensemble(
 ) -> Result<Ensemble> {
     plan.check()?;
     let dem = load_terrain_logged(scene, true)?;
+    check_memory(dem.rows() * dem.cols(), plan.members)?;
     let threshold = match plan.threshold_m {
         Some(t) => t,
         None => 0.01 * units(scene, &dem)?.length_m,
@@ -289,6 +290,26 @@ pub fn compare(
         their_jaccard_max: theirs.jaccard_max,
         half_jaccard: set_jaccard(&a.at_least(m.div_ceil(2)), &b.at_least(n.div_ceil(2))),
     })
+}
+
+/// Bytes the ensemble's own sums take for `members` runs on a grid of `nodes`: a bit per
+/// member and node, the summed thickness (8 bytes), the counts (2) and one member's
+/// thickness read back (4) per node.
+fn ensemble_bytes(nodes: usize, members: usize) -> f64 {
+    nodes as f64 * (members as f64 / 8.0 + 14.0)
+}
+
+/// Refuses, before any run, an ensemble whose sums the machine's memory cannot hold beside
+/// the runs.
+fn check_memory(nodes: usize, members: usize) -> Result<()> {
+    match dem::memory_short(ensemble_bytes(nodes, members)) {
+        Some((need, avail)) => Err(Error::invalid(format!(
+            "{members} members on {nodes} DEM nodes need about {need:.1} GiB for the \
+             ensemble's sums and the machine has {avail:.1} GiB available; give fewer \
+             --members or crop the DEM"
+        ))),
+        None => Ok(()),
+    }
 }
 
 fn cell_area(dem: &Heightfield) -> f64 {
@@ -451,6 +472,23 @@ mod tests {
         assert!(c.covered(1, 2) && !c.covered(2, 3));
         assert_eq!(c.thickness_sum[3], 0.5);
         assert_eq!(c.thickness_sum[4], 0.0);
+    }
+
+    #[test]
+    fn an_ensemble_the_memory_cannot_hold_is_refused() {
+        assert!(
+            check_memory(40_000, 8).is_ok(),
+            "the paper cone's 200 x 200"
+        );
+        if dem::available_memory().is_some() {
+            let e = check_memory(1 << 40, 256).expect_err("a trillion nodes");
+            assert!(
+                e.to_string()
+                    .contains("give fewer --members or crop the DEM"),
+                "{e}"
+            );
+        }
+        assert_eq!(ensemble_bytes(1000, 8), 15_000.0);
     }
 
     #[test]
