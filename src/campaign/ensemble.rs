@@ -13,13 +13,13 @@
 //! folder as `lavascape run` writes it. Returns: an [`Ensemble`] (the rasters on the DEM's
 //! grid, fractions and metres, and the members' summaries); the caller writes it.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use serde::{Deserialize, Serialize};
 
-use crate::campaign::run::{RunOptions, load_terrain_logged, units};
+use crate::campaign::run::{RunOptions, units};
 use crate::campaign::{CampaignOptions, Scene, run_campaign};
 use crate::dem;
 use crate::error::{Error, Result};
@@ -45,6 +45,9 @@ pub struct EnsemblePlan {
     pub resume: bool,
     /// Set to stop: the running member saves a checkpoint and [`Error::Interrupted`] returns.
     pub interrupt: Option<Arc<AtomicBool>>,
+    /// Another ensemble's folder to compare with ([`Comparison`]); read before the first
+    /// member runs, so that one that cannot be compared is refused before any work.
+    pub against: Option<PathBuf>,
 }
 
 impl EnsemblePlan {
@@ -158,20 +161,28 @@ pub fn hotter(scene: &Scene, kelvin: f64) -> Result<Scene> {
 }
 
 /// Runs the members in order (each on all of the threads, so that every member is the run
-/// `lavascape run` would make of its scene) into `DIR/members/K/`; `progress(k, f)` gets
-/// the member and its fraction done.
+/// `lavascape run` would make of its scene) into `DIR/members/K/`, on `dem`, the scene's
+/// terrain as the caller loaded it; `progress(k, f)` gets the member and its fraction done.
 pub fn run_ensemble(
     scene: &Scene,
+    dem: &Heightfield,
     dir: &Path,
     plan: &EnsemblePlan,
     progress: &mut dyn FnMut(usize, f64),
 ) -> Result<Ensemble> {
     plan.check()?;
-    let dem = load_terrain_logged(scene, true)?;
     check_memory(dem.rows() * dem.cols(), plan.members)?;
+    let theirs = match &plan.against {
+        Some(other) => {
+            let summary = read_summary(other)?;
+            let cover = Cover::read(other, summary.members.len(), summary.threshold_m, dem)?;
+            Some((other, summary, cover))
+        }
+        None => None,
+    };
     let threshold = match plan.threshold_m {
         Some(t) => t,
-        None => 0.01 * units(scene, &dem)?.length_m,
+        None => 0.01 * units(scene, dem)?.length_m,
     };
     let eruptions = scene.eruption.len().max(1) as f64;
     let mut members = Vec::with_capacity(plan.members);
@@ -183,7 +194,7 @@ pub fn run_ensemble(
         let opts = CampaignOptions {
             run: RunOptions {
                 max_model_time: plan.max_model_time,
-                // The terrain's warnings were logged once above.
+                // The caller has logged the terrain's warnings once.
                 quiet_terrain: true,
             },
             resume: plan.resume && member_dir.join("checkpoint.bin").is_file(),
@@ -193,14 +204,8 @@ pub fn run_ensemble(
         let report = run_campaign(&member, &member_dir, &opts, &mut |e, f| {
             progress(k, (e as f64 + f.clamp(0.0, 1.0)) / eruptions)
         })?;
-        let thickness = dem::read_dem(&member_dir.join("thickness.tif"), &Default::default())?.dem;
-        if thickness.values().len() != cover.nodes {
-            return Err(Error::format(
-                &member_dir.join("thickness.tif"),
-                "its grid is not the scene's terrain's",
-            ));
-        }
-        let area = cover.add(k, thickness.values(), threshold) as f64 * cell_area(&dem);
+        let thickness = read_member(dir, k, dem)?;
+        let area = cover.add(k, thickness.values(), threshold) as f64 * cell_area(dem);
         members.push(Member {
             perturbed_k,
             deposited_volume_m3: report.eruptions.iter().map(|e| e.deposited_volume_m3).sum(),
@@ -215,7 +220,34 @@ pub fn run_ensemble(
         });
         progress(k, 1.0);
     }
-    cover.into_ensemble(&dem, members, threshold)
+    let against = theirs.map(|(other, summary, b)| compare(&cover, other, &summary, &b));
+    let mut ensemble = cover.into_ensemble(dem, members, threshold)?;
+    ensemble.summary.against = against;
+    Ok(ensemble)
+}
+
+/// Member k's thickness.tif in `DIR/members/K/`, refused unless on `terrain`'s grid.
+fn read_member(dir: &Path, k: usize, terrain: &Heightfield) -> Result<Heightfield> {
+    let path = dir
+        .join("members")
+        .join(k.to_string())
+        .join("thickness.tif");
+    let t = dem::read_dem(&path, &Default::default())?.dem;
+    if t.rows() != terrain.rows() || t.cols() != terrain.cols() || t.transform != terrain.transform
+    {
+        return Err(Error::format(
+            &path,
+            format!(
+                "its grid ({} x {} cells) is not this ensemble's terrain's ({} x {}, \
+                 the same corner and cells); compare ensembles of one terrain",
+                t.cols(),
+                t.rows(),
+                terrain.cols(),
+                terrain.rows()
+            ),
+        ));
+    }
+    Ok(t)
 }
 
 /// Jaccard of two bit sets (0 where both are empty, as `score` has it).
@@ -256,31 +288,16 @@ pub fn read_summary(dir: &Path) -> Result<EnsembleSummary> {
     })
 }
 
-/// Checks, before any run, that the ensemble in `other` can be compared with one on
-/// `terrain`: its summary reads and its members' rasters are on the terrain's grid.
-pub fn check_comparable(other: &Path, terrain: &Heightfield) -> Result<()> {
-    let theirs = read_summary(other)?;
-    Cover::read(other, theirs.members.len(), theirs.threshold_m, terrain).map(|_| ())
-}
-
-/// The ensemble written in `dir` (its summary `ours`, its members' thickness.tif) against
-/// the one in `other` (its ensemble.json and members), both on the grid of `terrain`.
-pub fn compare(
-    dir: &Path,
-    ours: &EnsembleSummary,
-    other: &Path,
-    terrain: &Heightfield,
-) -> Result<Comparison> {
-    let theirs = read_summary(other)?;
-    let (m, n) = (ours.members.len(), theirs.members.len());
-    let a = Cover::read(dir, m, ours.threshold_m, terrain)?;
-    let b = Cover::read(other, n, theirs.threshold_m, terrain)?;
+/// This ensemble's footprints `a` against those `b` of the ensemble in `other` (its
+/// summary `theirs`).
+fn compare(a: &Cover, other: &Path, theirs: &EnsembleSummary, b: &Cover) -> Comparison {
+    let (m, n) = (a.bits.len(), b.bits.len());
     let cross: Vec<f64> = (0..m)
         .flat_map(|i| (0..n).map(move |j| (i, j)))
         .map(|(i, j)| set_jaccard(&a.bits[i], &b.bits[j]))
         .collect();
     let (lo, mean, hi) = min_mean_max(&cross);
-    Ok(Comparison {
+    Comparison {
         dir: other.display().to_string(),
         cross_jaccard_min: lo,
         cross_jaccard_mean: mean,
@@ -289,7 +306,7 @@ pub fn compare(
         their_jaccard_mean: theirs.jaccard_mean,
         their_jaccard_max: theirs.jaccard_max,
         half_jaccard: set_jaccard(&a.at_least(m.div_ceil(2)), &b.at_least(n.div_ceil(2))),
-    })
+    }
 }
 
 /// Bytes the ensemble's own sums take for `members` runs on a grid of `nodes`: a bit per
@@ -351,29 +368,11 @@ impl Cover {
     }
 
     /// The footprints of the `members` runs in `DIR/members/K/` (their thickness.tif), on
-    /// the grid `like`'s.
-    fn read(dir: &Path, members: usize, threshold: f64, like: &Heightfield) -> Result<Cover> {
-        let mut cover = Cover::new(like.rows() * like.cols(), members);
+    /// `terrain`'s grid.
+    fn read(dir: &Path, members: usize, threshold: f64, terrain: &Heightfield) -> Result<Cover> {
+        let mut cover = Cover::new(terrain.rows() * terrain.cols(), members);
         for k in 0..members {
-            let path = dir
-                .join("members")
-                .join(k.to_string())
-                .join("thickness.tif");
-            let t = dem::read_dem(&path, &Default::default())?.dem;
-            if t.rows() != like.rows() || t.cols() != like.cols() || t.transform != like.transform {
-                return Err(Error::format(
-                    &path,
-                    format!(
-                        "its grid ({} x {} cells) is not this ensemble's terrain's ({} x {}, \
-                         the same corner and cells); compare ensembles of one terrain",
-                        t.cols(),
-                        t.rows(),
-                        like.cols(),
-                        like.rows()
-                    ),
-                ));
-            }
-            cover.add(k, t.values(), threshold);
+            cover.add(k, read_member(dir, k, terrain)?.values(), threshold);
         }
         Ok(cover)
     }

@@ -4,12 +4,10 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
 use lavascape::campaign::Scene;
-use lavascape::campaign::ensemble::{
-    EnsemblePlan, MAX_MEMBERS, check_comparable, compare, run_ensemble,
-};
+use lavascape::campaign::ensemble::{EnsemblePlan, MAX_MEMBERS, run_ensemble};
 
 use crate::cli::progress::Progress;
 use crate::cli::run_command::{SceneFlags, interrupt_flag, quick_model_time};
@@ -77,15 +75,7 @@ pub fn ensemble(a: &EnsembleArgs, quiet: bool) -> Result<()> {
     crate::cli::refuse_writing_over_inputs(&a.scene, &scene, &a.out, "ensemble", |i, o| {
         i.starts_with(o.join("members")) || TOP.iter().any(|f| i == o.join(f))
     })?;
-    let plan = EnsemblePlan {
-        members: a.members,
-        kelvin_step: a.kelvin_step,
-        threshold_m: a.threshold,
-        max_model_time: a.quick.then(|| quick_model_time(&overrides)),
-        resume: a.resume,
-        interrupt: Some(interrupt_flag()),
-    };
-    // The plan's own check, with the flags' names.
+    // The plan's own check (`EnsemblePlan::check`), with the flags' names.
     if !(a.kelvin_step.is_finite() && a.kelvin_step > 0.0) {
         anyhow::bail!(
             "--kelvin-step must be a positive number of kelvin, got {}",
@@ -95,12 +85,16 @@ pub fn ensemble(a: &EnsembleArgs, quiet: bool) -> Result<()> {
     if let Some(t) = a.threshold.filter(|t| !(t.is_finite() && *t >= 0.0)) {
         anyhow::bail!("--threshold must be a thickness of 0 m or more, got {t}");
     }
-    plan.check()?;
-    let dem = lavascape::campaign::run::load_terrain_logged(&scene, false)?;
-    if let Some(other) = &a.against {
-        check_comparable(other, &dem)?;
-    }
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let plan = EnsemblePlan {
+        members: a.members,
+        kelvin_step: a.kelvin_step,
+        threshold_m: a.threshold,
+        max_model_time: a.quick.then(|| quick_model_time(&overrides)),
+        resume: a.resume,
+        interrupt: Some(interrupt_flag()),
+        against: a.against.clone(),
+    };
+    let dem = lavascape::campaign::run::load_terrain(&scene)?;
     let mut progress = Progress::new(
         quiet,
         (a.members * 1000) as u64,
@@ -108,7 +102,8 @@ pub fn ensemble(a: &EnsembleArgs, quiet: bool) -> Result<()> {
     )?
     .with_time_left(" in this ensemble");
     let n = a.members;
-    let result = run_ensemble(&scene, &a.out, &plan, &mut |k, f| {
+    // The members' runs create the folder, after the plan's checks.
+    let result = run_ensemble(&scene, &dem, &a.out, &plan, &mut |k, f| {
         let done = (k as f64 + f.clamp(0.0, 1.0)) / n as f64;
         let tenth = (done * 10.0).floor() as u64;
         progress.update(
@@ -123,7 +118,7 @@ pub fn ensemble(a: &EnsembleArgs, quiet: bool) -> Result<()> {
         other => other,
     });
     progress.finish();
-    let mut ens = result?;
+    let ens = result?;
     lavascape::dem::write_dem(&ens.inundation, &a.out.join("inundation.tif"))?;
     lavascape::dem::write_dem(&ens.mean_thickness, &a.out.join("mean_thickness.tif"))?;
     lavascape::campaign::outputs::write_fraction_map(
@@ -131,9 +126,6 @@ pub fn ensemble(a: &EnsembleArgs, quiet: bool) -> Result<()> {
         &dem,
         ens.inundation.values(),
     )?;
-    if let Some(other) = &a.against {
-        ens.summary.against = Some(compare(&a.out, &ens.summary, other, &dem)?);
-    }
     let json = serde_json::to_string_pretty(&ens.summary)?;
     lavascape::dem::atomic::write_bytes_atomic(&a.out.join("ensemble.json"), json.as_bytes())?;
     if !quiet {
