@@ -249,12 +249,18 @@ fn an_ensemble_counts_its_members_footprints_and_keeps_their_volume() {
 fn an_ensemble_is_the_same_at_any_thread_count_and_when_resumed() {
     let dir = tempfile::tempdir().expect("tempdir");
     let (one, two) = (dir.path().join("one"), dir.path().join("two"));
+    let after = dir.path().join("after");
     let a = ensemble(&one, "1", &["--members", "2"]);
+    // Two threads: the members side by side, one thread each (the default), and one after
+    // the other on both threads.
     let b = ensemble(&two, "2", &["--members", "2"]);
+    let c = ensemble(&after, "2", &["--members", "2", "--side-by-side", "1"]);
     assert_eq!(without_wall(a), without_wall(b.clone()));
+    assert_eq!(without_wall(c), without_wall(b.clone()));
     let bytes = |d: &Path, f: &str| std::fs::read(d.join(f)).expect(f);
     for f in ["inundation.tif", "mean_thickness.tif", "inundation.png"] {
         assert_eq!(bytes(&one, f), bytes(&two, f), "{f}");
+        assert_eq!(bytes(&after, f), bytes(&two, f), "{f}");
     }
     let before = bytes(&two, "inundation.tif");
     let resumed = ensemble(&two, "2", &["--members", "2", "--resume"]);
@@ -281,7 +287,7 @@ fn bad_ensembles_are_refused_before_any_work() {
     let ens = dir.path().join("ens");
     let fresh = dir.path().join("fresh");
     let s = |p: &Path| p.to_str().expect("utf8").to_string();
-    let cases: [(Vec<String>, &str); 6] = [
+    let cases: [(Vec<String>, &str); 8] = [
         (
             vec![PAPER_SCENE.into(), "--members".into(), "1".into()],
             "--members must be 2..=",
@@ -297,6 +303,14 @@ fn bad_ensembles_are_refused_before_any_work() {
         (
             vec![PAPER_SCENE.into(), "--threshold".into(), "-1".into()],
             "--threshold must be a thickness of 0 m or more, got -1",
+        ),
+        (
+            vec![PAPER_SCENE.into(), "--side-by-side".into(), "0".into()],
+            "--side-by-side must be 1..=",
+        ),
+        (
+            vec![PAPER_SCENE.into(), "--side-by-side".into(), "100000".into()],
+            "--side-by-side must be 1..=",
         ),
         (
             vec![PAPER_SCENE.into(), "--out".into(), s(&file)],
@@ -321,4 +335,46 @@ fn bad_ensembles_are_refused_before_any_work() {
         assert!(!err.contains("panicked"), "{err}");
         assert!(!fresh.exists(), "{args:?} created the output folder");
     }
+}
+
+#[test]
+fn a_member_that_fails_stops_the_one_beside_it_which_resumes() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (out, whole) = (dir.path().join("ens"), dir.path().join("whole"));
+    // Member 1 cannot write its folder (a file is in the way): it fails at once, and
+    // member 0, running beside it, stops at its next step and saves its state.
+    std::fs::create_dir_all(out.join("members")).expect("mkdir");
+    std::fs::write(out.join("members/1"), "x").expect("write");
+    let out_s = out.to_str().expect("utf8");
+    let o = lavascape(&[
+        "--threads",
+        "2",
+        "ensemble",
+        PAPER_SCENE,
+        "--quick",
+        "--members",
+        "2",
+        "--out",
+        out_s,
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("members/1"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(out.join("members/0/checkpoint.bin").is_file(), "{err}");
+    assert!(
+        !out.join("members/0/report.json").exists(),
+        "member 0 was stopped"
+    );
+    assert!(
+        !out.join("ensemble.json").exists(),
+        "no summary of a failed ensemble"
+    );
+    // With the file gone, --resume finishes both: the ensemble of an uninterrupted run.
+    std::fs::remove_file(out.join("members/1")).expect("rm");
+    let resumed = ensemble(&out, "2", &["--members", "2", "--resume"]);
+    let straight = ensemble(&whole, "2", &["--members", "2"]);
+    assert_eq!(without_wall(resumed), without_wall(straight));
+    let bytes = |d: &Path| std::fs::read(d.join("inundation.tif")).expect("inundation.tif");
+    assert_eq!(bytes(&out), bytes(&whole));
 }

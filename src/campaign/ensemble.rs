@@ -17,10 +17,12 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
+mod members;
+
 use serde::{Deserialize, Serialize};
 
-use crate::campaign::run::{RunOptions, units};
-use crate::campaign::{CampaignOptions, Scene, run_campaign};
+use crate::campaign::Scene;
+use crate::campaign::run::units;
 use crate::dem;
 use crate::error::{Error, Result};
 use crate::terrain::Heightfield;
@@ -48,6 +50,11 @@ pub struct EnsemblePlan {
     /// Another ensemble's folder to compare with ([`Comparison`]); read before the first
     /// member runs, so that one that cannot be compared is refused before any work.
     pub against: Option<PathBuf>,
+    /// Members run at once, each on the pool's threads / this many of them; None: one
+    /// member per thread ([`EnsemblePlan::side_by_side_on`]). The members' outcomes are the
+    /// same bits either way (a run does not depend on its thread count); their wall times
+    /// are not.
+    pub side_by_side: Option<usize>,
 }
 
 impl EnsemblePlan {
@@ -73,8 +80,61 @@ impl EnsemblePlan {
                 "the footprint threshold must be a thickness of 0 m or more, got {t}"
             )));
         }
+        if self.side_by_side == Some(0) {
+            return Err(Error::invalid(
+                "at least one member must run at a time, got 0 side by side",
+            ));
+        }
         Ok(())
     }
+
+    /// How many members run at once on `threads` threads, each on `threads / n` of them:
+    /// by default one member per thread (a member's step on one thread has no team to wait
+    /// for: on two threads 1.10-1.44x sooner, docs/tradeoff.md, "Members side by side"),
+    /// never more than the members. More side by side than threads is refused (a member
+    /// would get less than a thread).
+    ///
+    /// ```
+    /// use lavascape::campaign::ensemble::EnsemblePlan;
+    /// let plan = EnsemblePlan {
+    ///     members: 8,
+    ///     kelvin_step: 1e-6,
+    ///     threshold_m: None,
+    ///     max_model_time: None,
+    ///     resume: false,
+    ///     interrupt: None,
+    ///     against: None,
+    ///     side_by_side: None,
+    /// };
+    /// assert_eq!(plan.side_by_side_on(2).unwrap(), 2);
+    /// assert_eq!(plan.side_by_side_on(16).unwrap(), 8);
+    /// let one = EnsemblePlan { side_by_side: Some(1), ..plan.clone() };
+    /// assert_eq!(one.side_by_side_on(16).unwrap(), 1);
+    /// let three = EnsemblePlan { side_by_side: Some(3), ..plan };
+    /// assert!(three.side_by_side_on(2).is_err());
+    /// ```
+    pub fn side_by_side_on(&self, threads: usize) -> Result<usize> {
+        let threads = threads.max(1);
+        match self.side_by_side {
+            Some(n) if n > threads => Err(Error::invalid(format!(
+                "{n} members side by side need {n} threads or more, and this run has \
+                 {threads}; give at most {threads} or more threads"
+            ))),
+            Some(n) => Ok(n.clamp(1, self.members.max(1))),
+            None => Ok(threads.min(self.members.max(1))),
+        }
+    }
+}
+
+/// Where an ensemble stands, for a progress bar.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnsembleProgress {
+    /// The fraction of the whole ensemble done (0-1): the members' fractions summed over
+    /// the members.
+    pub done: f64,
+    /// The members running now, in order.
+    pub running: Vec<usize>,
+    pub members: usize,
 }
 
 /// One member's outcome (over all of the scene's eruptions).
@@ -160,18 +220,24 @@ pub fn hotter(scene: &Scene, kelvin: f64) -> Result<Scene> {
     Ok(s)
 }
 
-/// Runs the members in order (each on all of the threads, so that every member is the run
-/// `lavascape run` would make of its scene) into `DIR/members/K/`, on `dem`, the scene's
-/// terrain as the caller loaded it; `progress(k, f)` gets the member and its fraction done.
+/// Runs the members into `DIR/members/K/`, [`EnsemblePlan::side_by_side_on`] of them at a
+/// time, each on its share of the current pool's threads (one at a time: each on all of
+/// them, as `lavascape run` runs its scene), on `dem`, the scene's terrain as the caller
+/// loaded it; `progress` gets where the ensemble stands whenever a member moves. A member
+/// that fails stops the others as Ctrl-C does (each saves its checkpoint), and its error
+/// returns. The members' footprints are summed in member order once all have run, so the
+/// rasters and the summary are the same bits however many ran at once.
 pub fn run_ensemble(
     scene: &Scene,
     dem: &Heightfield,
     dir: &Path,
     plan: &EnsemblePlan,
-    progress: &mut dyn FnMut(usize, f64),
+    progress: &mut (dyn FnMut(&EnsembleProgress) + Send),
 ) -> Result<Ensemble> {
     plan.check()?;
-    check_memory(dem.rows() * dem.cols(), plan.members)?;
+    let threads = rayon::current_num_threads();
+    let side_by_side = plan.side_by_side_on(threads)?;
+    check_memory(dem.rows() * dem.cols(), plan.members, side_by_side)?;
     let theirs = match &plan.against {
         Some(other) => {
             let summary = read_summary(other)?;
@@ -184,30 +250,14 @@ pub fn run_ensemble(
         Some(t) => t,
         None => 0.01 * units(scene, dem)?.length_m,
     };
-    let eruptions = scene.eruption.len().max(1) as f64;
+    let reports = members::run_all(scene, dir, plan, side_by_side, threads, progress)?;
     let mut members = Vec::with_capacity(plan.members);
     let mut cover = Cover::new(dem.rows() * dem.cols(), plan.members);
-    for k in 0..plan.members {
-        let perturbed_k = k as f64 * plan.kelvin_step;
-        let member = hotter(scene, perturbed_k)?;
-        let member_dir = dir.join("members").join(k.to_string());
-        let opts = CampaignOptions {
-            run: RunOptions {
-                max_model_time: plan.max_model_time,
-                // The caller has logged the terrain's warnings once.
-                quiet_terrain: true,
-            },
-            resume: plan.resume && member_dir.join("checkpoint.bin").is_file(),
-            interrupt: plan.interrupt.clone(),
-        };
-        progress(k, 0.0);
-        let report = run_campaign(&member, &member_dir, &opts, &mut |e, f| {
-            progress(k, (e as f64 + f.clamp(0.0, 1.0)) / eruptions)
-        })?;
+    for (k, report) in reports.iter().enumerate() {
         let thickness = read_member(dir, k, dem)?;
         let area = cover.add(k, thickness.values(), threshold) as f64 * cell_area(dem);
         members.push(Member {
-            perturbed_k,
+            perturbed_k: k as f64 * plan.kelvin_step,
             deposited_volume_m3: report.eruptions.iter().map(|e| e.deposited_volume_m3).sum(),
             footprint_area_m2: area,
             flow_length_m: report
@@ -218,7 +268,6 @@ pub fn run_ensemble(
             particles_lost: report.eruptions.iter().map(|e| e.particles_lost).sum(),
             wall_s: report.eruptions.iter().map(|e| e.wall_s + e.fit_s).sum(),
         });
-        progress(k, 1.0);
     }
     let against = theirs.map(|(other, summary, b)| compare(&cover, other, &summary, &b));
     let mut ensemble = cover.into_ensemble(dem, members, threshold)?;
@@ -311,19 +360,22 @@ fn compare(a: &Cover, other: &Path, theirs: &EnsembleSummary, b: &Cover) -> Comp
 
 /// Bytes the ensemble's own sums take for `members` runs on a grid of `nodes`: a bit per
 /// member and node, the summed thickness (8 bytes), the counts (2) and one member's
-/// thickness read back (4) per node.
-fn ensemble_bytes(nodes: usize, members: usize) -> f64 {
+/// thickness read back (4) per node; and each of the `side_by_side` running members'
+/// terrain as it reads it ([`dem::dem_bytes`]).
+fn ensemble_bytes(nodes: usize, members: usize, side_by_side: usize) -> f64 {
     nodes as f64 * (members as f64 / 8.0 + 14.0)
+        + side_by_side as f64 * dem::dem_bytes(nodes as u64) as f64
 }
 
-/// Refuses, before any run, an ensemble whose sums the machine's memory cannot hold beside
-/// the runs.
-fn check_memory(nodes: usize, members: usize) -> Result<()> {
-    match dem::memory_short(ensemble_bytes(nodes, members)) {
+/// Refuses, before any run, an ensemble whose sums and running members' terrains the
+/// machine's memory cannot hold.
+fn check_memory(nodes: usize, members: usize, side_by_side: usize) -> Result<()> {
+    match dem::memory_short(ensemble_bytes(nodes, members, side_by_side)) {
         Some((need, avail)) => Err(Error::invalid(format!(
-            "{members} members on {nodes} DEM nodes need about {need:.1} GiB for the \
-             ensemble's sums and the machine has {avail:.1} GiB available; give fewer \
-             --members or crop the DEM"
+            "{members} members on {nodes} DEM nodes, {side_by_side} running at a time, need \
+             about {need:.1} GiB for the ensemble's sums and the members' terrains and the \
+             machine has {avail:.1} GiB available; give fewer --members or --side-by-side, \
+             or crop the DEM"
         ))),
         None => Ok(()),
     }
@@ -476,18 +528,20 @@ mod tests {
     #[test]
     fn an_ensemble_the_memory_cannot_hold_is_refused() {
         assert!(
-            check_memory(40_000, 8).is_ok(),
+            check_memory(40_000, 8, 2).is_ok(),
             "the paper cone's 200 x 200"
         );
         if dem::available_memory().is_some() {
-            let e = check_memory(1 << 40, 256).expect_err("a trillion nodes");
+            let e = check_memory(1 << 40, 256, 1).expect_err("a trillion nodes");
             assert!(
                 e.to_string()
-                    .contains("give fewer --members or crop the DEM"),
+                    .contains("give fewer --members or --side-by-side, or crop the DEM"),
                 "{e}"
             );
         }
-        assert_eq!(ensemble_bytes(1000, 8), 15_000.0);
+        // A bit per member and 14 bytes a node, and 16 bytes a node per running member.
+        assert_eq!(ensemble_bytes(1000, 8, 1), 31_000.0);
+        assert_eq!(ensemble_bytes(1000, 8, 2), 47_000.0);
     }
 
     #[test]

@@ -48,6 +48,10 @@ pub struct EnsembleArgs {
     /// say): every member against every one of its members, beside its own members' spread.
     #[arg(long, value_name = "DIR")]
     against: Option<PathBuf>,
+    /// Members run at once, each on --threads / N threads (default: one member per thread).
+    /// The outcome is the same bits for any N; the members' wall times are not.
+    #[arg(long, value_name = "N")]
+    side_by_side: Option<usize>,
     #[command(flatten)]
     flags: SceneFlags,
 }
@@ -85,6 +89,13 @@ pub fn ensemble(a: &EnsembleArgs, quiet: bool) -> Result<()> {
     if let Some(t) = a.threshold.filter(|t| !(t.is_finite() && *t >= 0.0)) {
         anyhow::bail!("--threshold must be a thickness of 0 m or more, got {t}");
     }
+    let threads = rayon::current_num_threads();
+    if let Some(n) = a.side_by_side.filter(|&n| n == 0 || n > threads) {
+        anyhow::bail!(
+            "--side-by-side must be 1..={threads} (members run at once, each on at least one \
+             of the {threads} threads), got {n}"
+        );
+    }
     let plan = EnsemblePlan {
         members: a.members,
         kelvin_step: a.kelvin_step,
@@ -93,6 +104,7 @@ pub fn ensemble(a: &EnsembleArgs, quiet: bool) -> Result<()> {
         resume: a.resume,
         interrupt: Some(interrupt_flag()),
         against: a.against.clone(),
+        side_by_side: a.side_by_side,
     };
     let dem = lavascape::campaign::run::load_terrain(&scene)?;
     let mut progress = Progress::new(
@@ -103,14 +115,14 @@ pub fn ensemble(a: &EnsembleArgs, quiet: bool) -> Result<()> {
     .with_time_left(" in this ensemble");
     let n = a.members;
     // The members' runs create the folder, after the plan's checks.
-    let result = run_ensemble(&scene, &dem, &a.out, &plan, &mut |k, f| {
-        let done = (k as f64 + f.clamp(0.0, 1.0)) / n as f64;
-        let tenth = (done * 10.0).floor() as u64;
+    let result = run_ensemble(&scene, &dem, &a.out, &plan, &mut |p| {
+        let tenth = (p.done * 10.0).floor() as u64;
+        let running = running_members(&p.running, n);
         progress.update(
-            (done * 1000.0 * n as f64) as u64,
-            || format!("member {k} ({} of {n})", k + 1),
+            (p.done * 1000.0 * n as f64) as u64,
+            || running.clone(),
             tenth,
-            || format!("ensemble: {} % (member {k}, {} of {n})", tenth * 10, k + 1),
+            || format!("ensemble: {} % ({running})", tenth * 10),
         );
     })
     .map_err(|e| match e {
@@ -179,4 +191,33 @@ pub fn ensemble(a: &EnsembleArgs, quiet: bool) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// "member 3 (4 of 8)", "members 2, 3 (3 and 4 of 8)" for a progress line.
+fn running_members(running: &[usize], n: usize) -> String {
+    match running {
+        [] => format!("{n} members"),
+        [k] => format!("member {k} ({} of {n})", k + 1),
+        ks => {
+            let names: Vec<String> = ks.iter().map(usize::to_string).collect();
+            let ordinals: Vec<String> = ks.iter().map(|k| (k + 1).to_string()).collect();
+            format!(
+                "members {} ({} of {n})",
+                names.join(", "),
+                ordinals.join(" and ")
+            )
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::running_members;
+
+    #[test]
+    fn the_progress_line_names_the_running_members() {
+        assert_eq!(running_members(&[3], 8), "member 3 (4 of 8)");
+        assert_eq!(running_members(&[2, 3], 8), "members 2, 3 (3 and 4 of 8)");
+        assert_eq!(running_members(&[], 8), "8 members");
+    }
 }
