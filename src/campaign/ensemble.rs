@@ -22,7 +22,7 @@ mod members;
 use serde::{Deserialize, Serialize};
 
 use crate::campaign::Scene;
-use crate::campaign::run::units;
+use crate::campaign::run::{BYTES_PER_PARTICLE, max_particles, units};
 use crate::dem;
 use crate::error::{Error, Result};
 use crate::terrain::Heightfield;
@@ -237,7 +237,18 @@ pub fn run_ensemble(
     plan.check()?;
     let threads = rayon::current_num_threads();
     let side_by_side = plan.side_by_side_on(threads)?;
-    check_memory(dem.rows() * dem.cols(), plan.members, side_by_side)?;
+    let units = units(scene, dem)?;
+    let particles = scene
+        .eruption
+        .iter()
+        .map(|e| max_particles(e, &units))
+        .fold(0.0, f64::max);
+    check_memory(
+        dem.rows() * dem.cols(),
+        plan.members,
+        side_by_side,
+        particles,
+    )?;
     let theirs = match &plan.against {
         Some(other) => {
             let summary = read_summary(other)?;
@@ -246,10 +257,7 @@ pub fn run_ensemble(
         }
         None => None,
     };
-    let threshold = match plan.threshold_m {
-        Some(t) => t,
-        None => 0.01 * units(scene, dem)?.length_m,
-    };
+    let threshold = plan.threshold_m.unwrap_or(0.01 * units.length_m);
     let reports = members::run_all(scene, dir, plan, side_by_side, threads, progress)?;
     let mut members = Vec::with_capacity(plan.members);
     let mut cover = Cover::new(dem.rows() * dem.cols(), plan.members);
@@ -358,24 +366,26 @@ fn compare(a: &Cover, other: &Path, theirs: &EnsembleSummary, b: &Cover) -> Comp
     }
 }
 
-/// Bytes the ensemble's own sums take for `members` runs on a grid of `nodes`: a bit per
+/// Bytes an ensemble of `members` runs on a grid of `nodes` needs: its own sums (a bit per
 /// member and node, the summed thickness (8 bytes), the counts (2) and one member's
-/// thickness read back (4) per node; and each of the `side_by_side` running members'
-/// terrain as it reads it ([`dem::dem_bytes`]).
-fn ensemble_bytes(nodes: usize, members: usize, side_by_side: usize) -> f64 {
+/// thickness read back (4) per node), and for each of the `side_by_side` members running at
+/// a time what `run`'s preflight counts for one run: its terrain as it reads it
+/// ([`dem::dem_bytes`]) and its largest eruption's `particles` at
+/// [`BYTES_PER_PARTICLE`].
+fn ensemble_bytes(nodes: usize, members: usize, side_by_side: usize, particles: f64) -> f64 {
     nodes as f64 * (members as f64 / 8.0 + 14.0)
-        + side_by_side as f64 * dem::dem_bytes(nodes as u64) as f64
+        + side_by_side as f64
+            * (dem::dem_bytes(nodes as u64) as f64 + particles * BYTES_PER_PARTICLE as f64)
 }
 
-/// Refuses, before any run, an ensemble whose sums and running members' terrains the
-/// machine's memory cannot hold.
-fn check_memory(nodes: usize, members: usize, side_by_side: usize) -> Result<()> {
-    match dem::memory_short(ensemble_bytes(nodes, members, side_by_side)) {
+/// Refuses, before any run, an ensemble whose sums and running members the machine's
+/// memory cannot hold.
+fn check_memory(nodes: usize, members: usize, side_by_side: usize, particles: f64) -> Result<()> {
+    match dem::memory_short(ensemble_bytes(nodes, members, side_by_side, particles)) {
         Some((need, avail)) => Err(Error::invalid(format!(
-            "{members} members on {nodes} DEM nodes, {side_by_side} running at a time, need \
-             about {need:.1} GiB for the ensemble's sums and the members' terrains and the \
-             machine has {avail:.1} GiB available; give fewer --members or --side-by-side, \
-             or crop the DEM"
+            "{members} members on {nodes} DEM nodes, {side_by_side} running at a time with up \
+             to {particles:.0} particles each, need about {need:.1} GiB and the machine has \
+             {avail:.1} GiB available; give fewer --members or --side-by-side, or crop the DEM"
         ))),
         None => Ok(()),
     }
@@ -528,20 +538,23 @@ mod tests {
     #[test]
     fn an_ensemble_the_memory_cannot_hold_is_refused() {
         assert!(
-            check_memory(40_000, 8, 2).is_ok(),
-            "the paper cone's 200 x 200"
+            check_memory(40_000, 8, 2, 100_600.0).is_ok(),
+            "the paper cone's 200 x 200, its whole run two at a time"
         );
         if dem::available_memory().is_some() {
-            let e = check_memory(1 << 40, 256, 1).expect_err("a trillion nodes");
+            let e = check_memory(1 << 40, 256, 1, 0.0).expect_err("a trillion nodes");
             assert!(
                 e.to_string()
                     .contains("give fewer --members or --side-by-side, or crop the DEM"),
                 "{e}"
             );
+            let e = check_memory(40_000, 8, 8, 1e9).expect_err("8 x 1e9 particles");
+            assert!(e.to_string().contains("8 running at a time"), "{e}");
         }
-        // A bit per member and 14 bytes a node, and 16 bytes a node per running member.
-        assert_eq!(ensemble_bytes(1000, 8, 1), 31_000.0);
-        assert_eq!(ensemble_bytes(1000, 8, 2), 47_000.0);
+        // A bit per member and 14 bytes a node; 16 bytes a node and 256 a particle per
+        // running member.
+        assert_eq!(ensemble_bytes(1000, 8, 1, 0.0), 31_000.0);
+        assert_eq!(ensemble_bytes(1000, 8, 2, 10.0), 47_000.0 + 2.0 * 2560.0);
     }
 
     #[test]
