@@ -193,19 +193,14 @@ pub fn ensemble(a: &EnsembleArgs, quiet: bool) -> Result<()> {
     Ok(())
 }
 
-/// "member 3 (4 of 8)", "members 2, 3 (3 and 4 of 8)" for a progress line.
+/// "member 3 (4 of 8)", "members 2, 3 (of 8)" for a progress line.
 fn running_members(running: &[usize], n: usize) -> String {
     match running {
         [] => format!("{n} members"),
         [k] => format!("member {k} ({} of {n})", k + 1),
         ks => {
             let names: Vec<String> = ks.iter().map(usize::to_string).collect();
-            let ordinals: Vec<String> = ks.iter().map(|k| (k + 1).to_string()).collect();
-            format!(
-                "members {} ({} of {n})",
-                names.join(", "),
-                ordinals.join(" and ")
-            )
+            format!("members {} (of {n})", names.join(", "))
         }
     }
 }
@@ -217,7 +212,7 @@ mod tests {
     #[test]
     fn the_progress_line_names_the_running_members() {
         assert_eq!(running_members(&[3], 8), "member 3 (4 of 8)");
-        assert_eq!(running_members(&[2, 3], 8), "members 2, 3 (3 and 4 of 8)");
+        assert_eq!(running_members(&[2, 3], 8), "members 2, 3 (of 8)");
         assert_eq!(running_members(&[], 8), "8 members");
     }
 }
