@@ -36,10 +36,15 @@ fn report(dir: &Path) -> Value {
     common::report_without_wall_times(&dir.join("report.json"))
 }
 
+/// The summary without what depends on how the members ran: their wall times and the
+/// record of how many ran at a time on how many threads.
 fn without_wall(mut v: Value) -> Value {
     for m in v["members"].as_array_mut().expect("members") {
         m.as_object_mut().expect("member").remove("wall_s");
     }
+    let top = v.as_object_mut().expect("summary");
+    top.remove("side_by_side");
+    top.remove("threads_per_member");
     v
 }
 
@@ -255,6 +260,10 @@ fn an_ensemble_is_the_same_at_any_thread_count_and_when_resumed() {
     // the other on both threads.
     let b = ensemble(&two, "2", &["--members", "2"]);
     let c = ensemble(&after, "2", &["--members", "2", "--side-by-side", "1"]);
+    let how = |v: &Value| (v["side_by_side"].as_u64(), v["threads_per_member"].as_u64());
+    assert_eq!(how(&a), (Some(1), Some(1)));
+    assert_eq!(how(&b), (Some(2), Some(1)));
+    assert_eq!(how(&c), (Some(1), Some(2)));
     assert_eq!(without_wall(a), without_wall(b.clone()));
     assert_eq!(without_wall(c), without_wall(b.clone()));
     let bytes = |d: &Path, f: &str| std::fs::read(d.join(f)).expect(f);

@@ -170,6 +170,13 @@ pub struct EnsembleSummary {
     /// --against DIR`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub against: Option<Comparison>,
+    /// How the members ran, which their `wall_s` depend on (and nothing else does): this
+    /// many at a time, each on `threads_per_member` threads (0 in summaries written before
+    /// members ran side by side).
+    #[serde(default)]
+    pub side_by_side: usize,
+    #[serde(default)]
+    pub threads_per_member: usize,
 }
 
 /// Two ensembles on one terrain compared by their footprints: how far a member of one is
@@ -280,6 +287,8 @@ pub fn run_ensemble(
     let against = theirs.map(|(other, summary, b)| compare(&cover, other, &summary, &b));
     let mut ensemble = cover.into_ensemble(dem, members, threshold)?;
     ensemble.summary.against = against;
+    ensemble.summary.side_by_side = side_by_side;
+    ensemble.summary.threads_per_member = members::threads_per_member(threads, side_by_side);
     Ok(ensemble)
 }
 
@@ -502,7 +511,10 @@ impl Cover {
             area_half_m2: area(m.div_ceil(2)),
             area_all_m2: area(m),
             members,
+            // The caller's to fill in.
             against: None,
+            side_by_side: 0,
+            threads_per_member: 0,
         };
         let cols = dem.cols();
         let inundation = dem.raster_like(|c, r| (count[r * cols + c] as f64 / m as f64) as f32)?;

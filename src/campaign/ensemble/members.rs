@@ -73,7 +73,7 @@ pub(super) fn run_all(
     if side_by_side <= 1 {
         worker();
     } else {
-        let per_member = (threads / side_by_side).max(1);
+        let per_member = threads_per_member(threads, side_by_side);
         std::thread::scope(|s| {
             for _ in 0..side_by_side {
                 s.spawn(|| {
@@ -122,6 +122,11 @@ pub(super) fn run_all(
         });
     }
     Ok(reports)
+}
+
+/// The threads each member runs on when `side_by_side` of them share `threads`.
+pub(super) fn threads_per_member(threads: usize, side_by_side: usize) -> usize {
+    (threads / side_by_side.max(1)).max(1)
 }
 
 /// Member k: the scene `k x kelvin_step` hotter, into `DIR/members/K/`.
