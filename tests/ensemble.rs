@@ -296,7 +296,7 @@ fn bad_ensembles_are_refused_before_any_work() {
     let ens = dir.path().join("ens");
     let fresh = dir.path().join("fresh");
     let s = |p: &Path| p.to_str().expect("utf8").to_string();
-    let cases: [(Vec<String>, &str); 8] = [
+    let cases: [(Vec<String>, &str); 10] = [
         (
             vec![PAPER_SCENE.into(), "--members".into(), "1".into()],
             "--members must be 2..=",
@@ -320,6 +320,15 @@ fn bad_ensembles_are_refused_before_any_work() {
         (
             vec![PAPER_SCENE.into(), "--side-by-side".into(), "100000".into()],
             "--side-by-side must be 1..=",
+        ),
+        (
+            vec![PAPER_SCENE.into(), "--vent-spread".into(), "-1".into()],
+            "--vent-spread must be a distance of 0 m or more, got -1",
+        ),
+        (
+            // The paper cone is 200 m across: member 1's vents would leave it.
+            vec![PAPER_SCENE.into(), "--vent-spread".into(), "500".into()],
+            "is outside the DEM or on nodata; give a smaller --vent-spread",
         ),
         (
             vec![PAPER_SCENE.into(), "--out".into(), s(&file)],
@@ -386,4 +395,76 @@ fn a_member_that_fails_stops_the_one_beside_it_which_resumes() {
     assert_eq!(without_wall(resumed), without_wall(straight));
     let bytes = |d: &Path| std::fs::read(d.join("inundation.tif")).expect("inundation.tif");
     assert_eq!(bytes(&out), bytes(&whole));
+}
+
+/// The thickness-weighted centre (map x, y) of a member's deposit.
+fn deposit_centre(path: &Path) -> [f64; 2] {
+    let t = read_dem(path, &Default::default()).expect("thickness").dem;
+    let (mut w, mut x, mut y) = (0.0, 0.0, 0.0);
+    for r in 0..t.rows() {
+        for c in 0..t.cols() {
+            let h = t.values()[r * t.cols() + c] as f64;
+            if h.is_finite() && h > 0.0 {
+                let (mx, my) = t.transform.cell_center(c as f64, r as f64);
+                w += h;
+                x += h * mx;
+                y += h * my;
+            }
+        }
+    }
+    [x / w, y / w]
+}
+
+#[test]
+fn a_vent_spread_moves_each_members_lava_by_its_offset() {
+    // Lava on a flat plane spreads round its vent, so a member's deposit is member 0's moved
+    // by the member's vent offset.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = dir.path().join("plane.toml");
+    std::fs::write(
+        &scene,
+        "[terrain]\nsynthetic = \"plane\"\nsize = 40\n[[eruption]]\nvent_cell = [20, 20]\n\
+         particles_per_burst = 5\nburst_interval_steps = 100\nsteps = 1500\n[output]\nviews = []\n",
+    )
+    .expect("write");
+    let out = dir.path().join("ens");
+    let o = lavascape(&[
+        "--threads",
+        "2",
+        "ensemble",
+        scene.to_str().expect("utf8"),
+        "--members",
+        "4",
+        "--vent-spread",
+        "6",
+        "--out",
+        out.to_str().expect("utf8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(out.join("ensemble.json")).expect("ensemble.json");
+    let summary: Value = serde_json::from_str(&text).expect("json");
+    assert_eq!(summary["vent_spread_m"].as_f64(), Some(6.0));
+    let base = deposit_centre(&out.join("members/0/thickness.tif"));
+    for k in 0..4 {
+        let off = &summary["members"][k]["vent_offset_m"];
+        let off = [
+            off[0].as_f64().expect("east"),
+            off[1].as_f64().expect("north"),
+        ];
+        let r = off[0].hypot(off[1]);
+        if k == 0 {
+            assert_eq!(r, 0.0);
+        } else {
+            assert!(r > 0.5 && r <= 6.0, "member {k}: offset {off:?}");
+        }
+        let c = deposit_centre(&out.join(format!("members/{k}/thickness.tif")));
+        let moved = [c[0] - base[0], c[1] - base[1]];
+        // To about a particle spacing (1 m): new lava fills the ground lattice's nodes
+        // (half a spacing apart) within the vent's radius, the fit cells are 1 m, and the
+        // flow is not quite round (0.3-1.0 m over 7 members of an 8-member ensemble).
+        assert!(
+            (moved[0] - off[0]).hypot(moved[1] - off[1]) < 1.25,
+            "member {k}: its lava moved {moved:?}, its vent {off:?}"
+        );
+    }
 }

@@ -18,6 +18,9 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 mod members;
+mod vent_spread;
+
+pub use vent_spread::{moved, vent_offset};
 
 use serde::{Deserialize, Serialize};
 
@@ -55,6 +58,9 @@ pub struct EnsemblePlan {
     /// same bits either way (a run does not depend on its thread count); their wall times
     /// are not.
     pub side_by_side: Option<usize>,
+    /// Metres: members 1.. erupt from the scene's vents moved by [`vent_offset`] over a disc
+    /// of this radius (the vent's place uncertain); 0: every member at the scene's vents.
+    pub vent_spread_m: f64,
 }
 
 impl EnsemblePlan {
@@ -78,6 +84,12 @@ impl EnsemblePlan {
         {
             return Err(Error::invalid(format!(
                 "the footprint threshold must be a thickness of 0 m or more, got {t}"
+            )));
+        }
+        if !(self.vent_spread_m.is_finite() && self.vent_spread_m >= 0.0) {
+            return Err(Error::invalid(format!(
+                "the vents' spread must be a distance of 0 m or more, got {}",
+                self.vent_spread_m
             )));
         }
         if self.side_by_side == Some(0) {
@@ -105,6 +117,7 @@ impl EnsemblePlan {
     ///     interrupt: None,
     ///     against: None,
     ///     side_by_side: None,
+    ///     vent_spread_m: 0.0,
     /// };
     /// assert_eq!(plan.side_by_side_on(2).unwrap(), 2);
     /// assert_eq!(plan.side_by_side_on(16).unwrap(), 8);
@@ -142,6 +155,9 @@ pub struct EnsembleProgress {
 pub struct Member {
     /// Kelvin added to every vent's temperature.
     pub perturbed_k: f64,
+    /// Metres (east, north) every vent was moved ([`vent_offset`]).
+    #[serde(default)]
+    pub vent_offset_m: [f64; 2],
     pub deposited_volume_m3: f64,
     /// Nodes its summed thickness covers (above the ensemble's threshold) x the cell area.
     pub footprint_area_m2: f64,
@@ -175,6 +191,9 @@ pub struct EnsembleSummary {
     /// members ran side by side).
     #[serde(default)]
     pub side_by_side: usize,
+    /// The radius of the disc the members' vents were spread over, m (0: the scene's).
+    #[serde(default)]
+    pub vent_spread_m: f64,
     #[serde(default)]
     pub threads_per_member: usize,
 }
@@ -265,7 +284,8 @@ pub fn run_ensemble(
         None => None,
     };
     let threshold = plan.threshold_m.unwrap_or(0.01 * units.length_m);
-    let reports = members::run_all(scene, dir, plan, side_by_side, threads, progress)?;
+    let scenes = member_scenes(scene, dem, plan)?;
+    let reports = members::run_all(&scenes, dir, plan, side_by_side, threads, progress)?;
     let mut members = Vec::with_capacity(plan.members);
     let mut cover = Cover::new(dem.rows() * dem.cols(), plan.members);
     for (k, report) in reports.iter().enumerate() {
@@ -273,6 +293,7 @@ pub fn run_ensemble(
         let area = cover.add(k, thickness.values(), threshold) as f64 * cell_area(dem);
         members.push(Member {
             perturbed_k: k as f64 * plan.kelvin_step,
+            vent_offset_m: vent_offset(k, plan.members, plan.vent_spread_m),
             deposited_volume_m3: report.eruptions.iter().map(|e| e.deposited_volume_m3).sum(),
             footprint_area_m2: area,
             flow_length_m: report
@@ -288,8 +309,37 @@ pub fn run_ensemble(
     let mut ensemble = cover.into_ensemble(dem, members, threshold)?;
     ensemble.summary.against = against;
     ensemble.summary.side_by_side = side_by_side;
+    ensemble.summary.vent_spread_m = plan.vent_spread_m;
     ensemble.summary.threads_per_member = members::threads_per_member(threads, side_by_side);
     Ok(ensemble)
+}
+
+/// Every member's scene: k x `kelvin_step` hotter ([`hotter`]) and, with a vent spread,
+/// moved ([`moved`]); a moved member whose vents or run the terrain cannot take is refused
+/// here, before any member runs, with run's own check.
+fn member_scenes(scene: &Scene, dem: &Heightfield, plan: &EnsemblePlan) -> Result<Vec<Scene>> {
+    (0..plan.members)
+        .map(|k| {
+            let offset = vent_offset(k, plan.members, plan.vent_spread_m);
+            let member = moved(
+                &hotter(scene, k as f64 * plan.kelvin_step)?,
+                &dem.transform,
+                offset,
+            );
+            if offset != [0.0, 0.0] {
+                crate::campaign::run::preflight(&member, dem, plan.max_model_time).map_err(
+                    |e| {
+                        Error::invalid(format!(
+                            "member {k}, its vents moved {:.1} m east and {:.1} m north: {e}; \
+                             give a smaller --vent-spread",
+                            offset[0], offset[1]
+                        ))
+                    },
+                )?;
+            }
+            Ok(member)
+        })
+        .collect()
 }
 
 /// Member k's thickness.tif in `DIR/members/K/`, refused unless on `terrain`'s grid.
@@ -515,6 +565,7 @@ impl Cover {
             against: None,
             side_by_side: 0,
             threads_per_member: 0,
+            vent_spread_m: 0.0,
         };
         let cols = dem.cols();
         let inundation = dem.raster_like(|c, r| (count[r * cols + c] as f64 / m as f64) as f32)?;

@@ -52,6 +52,15 @@ pub struct EnsembleArgs {
     /// The outcome is the same bits for any N; the members' wall times are not.
     #[arg(long, value_name = "N")]
     side_by_side: Option<usize>,
+    /// Metres: members 1.. erupt from the scene's vents moved over a disc of this radius,
+    /// evenly spread (member 0 at the scene's own), for a vent whose place is uncertain.
+    #[arg(
+        long,
+        value_name = "M",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    vent_spread: f64,
     #[command(flatten)]
     flags: SceneFlags,
 }
@@ -89,6 +98,12 @@ pub fn ensemble(a: &EnsembleArgs, quiet: bool) -> Result<()> {
     if let Some(t) = a.threshold.filter(|t| !(t.is_finite() && *t >= 0.0)) {
         anyhow::bail!("--threshold must be a thickness of 0 m or more, got {t}");
     }
+    if !(a.vent_spread.is_finite() && a.vent_spread >= 0.0) {
+        anyhow::bail!(
+            "--vent-spread must be a distance of 0 m or more, got {}",
+            a.vent_spread
+        );
+    }
     let threads = rayon::current_num_threads();
     if let Some(n) = a.side_by_side.filter(|&n| n == 0 || n > threads) {
         anyhow::bail!(
@@ -105,6 +120,7 @@ pub fn ensemble(a: &EnsembleArgs, quiet: bool) -> Result<()> {
         interrupt: Some(interrupt_flag()),
         against: a.against.clone(),
         side_by_side: a.side_by_side,
+        vent_spread_m: a.vent_spread,
     };
     let dem = lavascape::campaign::run::load_terrain(&scene)?;
     let mut progress = Progress::new(
@@ -143,10 +159,14 @@ pub fn ensemble(a: &EnsembleArgs, quiet: bool) -> Result<()> {
     if !quiet {
         let s = &ens.summary;
         for (k, m) in s.members.iter().enumerate() {
-            let vents = if m.perturbed_k == 0.0 {
-                "the scene's vents".to_string()
-            } else {
-                format!("vents +{:.3e} K", m.perturbed_k)
+            let [east, north] = m.vent_offset_m;
+            let vents = match (m.perturbed_k == 0.0, east == 0.0 && north == 0.0) {
+                (true, true) => "the scene's vents".to_string(),
+                (false, true) => format!("vents +{:.3e} K", m.perturbed_k),
+                (_, false) => format!(
+                    "vents +{:.3e} K, moved {east:.1} m east and {north:.1} m north",
+                    m.perturbed_k
+                ),
             };
             println!(
                 "member {k}: {vents}, {:.1} m^3 over {:.0} m^2, flow length {:.1} m, {} lost, {:.1} s",

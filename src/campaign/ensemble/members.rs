@@ -8,7 +8,7 @@ use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 
-use super::{EnsemblePlan, EnsembleProgress, hotter};
+use super::{EnsemblePlan, EnsembleProgress};
 use crate::campaign::run::{RunOptions, RunReport};
 use crate::campaign::{CampaignOptions, Scene, run_campaign};
 use crate::error::{Error, Result};
@@ -32,20 +32,20 @@ impl Board<'_> {
     }
 }
 
-/// Runs every member, `side_by_side` at a time on `threads` threads, and returns their
+/// Runs every member (`scenes[k]`: member k's scene), `side_by_side` at a time on `threads` threads, and returns their
 /// reports in member order. A member that fails sets the stop flag the others poll (the
 /// plan's interrupt where it has one), so that they save their checkpoints and return;
 /// the error of the lowest-numbered member that failed for another reason than the stop
 /// is returned, else the first interruption.
 pub(super) fn run_all(
-    scene: &Scene,
+    scenes: &[Scene],
     dir: &Path,
     plan: &EnsemblePlan,
     side_by_side: usize,
     threads: usize,
     progress: &mut (dyn FnMut(&EnsembleProgress) + Send),
 ) -> Result<Vec<RunReport>> {
-    let n = plan.members;
+    let n = scenes.len();
     let stop = plan
         .interrupt
         .clone()
@@ -63,7 +63,7 @@ pub(super) fn run_all(
             if k >= n {
                 break;
             }
-            let r = run_member(scene, dir, plan, k, &stop, &board);
+            let r = run_member(&scenes[k], dir, plan, k, &stop, &board);
             if r.is_err() {
                 stop.store(true, Ordering::SeqCst);
             }
@@ -129,9 +129,9 @@ pub(super) fn threads_per_member(threads: usize, side_by_side: usize) -> usize {
     (threads / side_by_side.max(1)).max(1)
 }
 
-/// Member k: the scene `k x kelvin_step` hotter, into `DIR/members/K/`.
+/// Member k, `member` (its scene), into `DIR/members/K/`.
 fn run_member(
-    scene: &Scene,
+    member: &Scene,
     dir: &Path,
     plan: &EnsemblePlan,
     k: usize,
@@ -139,7 +139,6 @@ fn run_member(
     board: &Mutex<Board>,
 ) -> Result<RunReport> {
     let lock = || board.lock().unwrap_or_else(PoisonError::into_inner);
-    let member = hotter(scene, k as f64 * plan.kelvin_step)?;
     let member_dir = dir.join("members").join(k.to_string());
     let opts = CampaignOptions {
         run: RunOptions {
@@ -156,8 +155,8 @@ fn run_member(
         b.running.sort_unstable();
         b.tell();
     }
-    let eruptions = scene.eruption.len().max(1) as f64;
-    let report = run_campaign(&member, &member_dir, &opts, &mut |e, f| {
+    let eruptions = member.eruption.len().max(1) as f64;
+    let report = run_campaign(member, &member_dir, &opts, &mut |e, f| {
         let mut b = lock();
         b.done[k] = (e as f64 + f.clamp(0.0, 1.0)) / eruptions;
         b.tell();
