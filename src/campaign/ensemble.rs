@@ -147,7 +147,6 @@ pub struct EnsembleProgress {
     pub done: f64,
     /// The members running now, in order.
     pub running: Vec<usize>,
-    pub members: usize,
 }
 
 /// One member's outcome (over all of the scene's eruptions).
@@ -191,11 +190,11 @@ pub struct EnsembleSummary {
     /// members ran side by side).
     #[serde(default)]
     pub side_by_side: usize,
+    #[serde(default)]
+    pub threads_per_member: usize,
     /// The radius of the disc the members' vents were spread over, m (0: the scene's).
     #[serde(default)]
     pub vent_spread_m: f64,
-    #[serde(default)]
-    pub threads_per_member: usize,
 }
 
 /// Two ensembles on one terrain compared by their footprints: how far a member of one is

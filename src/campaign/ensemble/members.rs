@@ -1,7 +1,7 @@
 //! Running an ensemble's members: one after another on all of the pool's threads, or
 //! several side by side, each in a pool of its own share of them.
 //!
-//! Reads: the scene and the plan. Writes: `DIR/members/K/`, each member's run folder.
+//! Reads: the members' scenes and the plan. Writes: `DIR/members/K/`, each member's run folder.
 //! Returns: the members' reports, in member order.
 
 use std::path::Path;
@@ -26,14 +26,13 @@ impl Board<'_> {
         let p = EnsembleProgress {
             done: self.done.iter().sum::<f64>() / members.max(1) as f64,
             running: self.running.clone(),
-            members,
         };
         (self.report)(&p);
     }
 }
 
-/// Runs every member (`scenes[k]`: member k's scene), `side_by_side` at a time on `threads` threads, and returns their
-/// reports in member order. A member that fails sets the stop flag the others poll (the
+/// Runs every member (`scenes[k]`: member k's scene), `side_by_side` at a time on
+/// `threads` threads, and returns their reports in member order. A member that fails sets the stop flag the others poll (the
 /// plan's interrupt where it has one), so that they save their checkpoints and return;
 /// the error of the lowest-numbered member that failed for another reason than the stop
 /// is returned, else the first interruption.
