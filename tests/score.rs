@@ -301,3 +301,41 @@ fn an_unplaced_mask_is_placed_by_the_readers_flags() {
     assert!(lava > 1000, "{lava} lava cells");
     assert_eq!(v["true_positive"].as_u64(), Some(lava as u64));
 }
+
+/// A threshold that is not a number is refused before any file is read; a negative one
+/// under every value makes the whole grid lava, and the score says so.
+#[test]
+fn score_refuses_a_threshold_that_is_not_a_number_and_warns_of_one_below_every_value() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let real = asc(0.0, 0.0, 10.0, &["100", "110"]);
+    let sim = asc(0.0, 0.0, 10.0, &["100", "000"]);
+    let (rp, sp) = (dir.path().join("real.asc"), dir.path().join("sim.asc"));
+    std::fs::write(&rp, real).expect("write");
+    std::fs::write(&sp, sim).expect("write");
+    let (s, r) = (sp.to_str().expect("u"), rp.to_str().expect("u"));
+    for (flag, value) in [("--sim-threshold", "NaN"), ("--real-threshold", "inf")] {
+        let o = lavascape(&["score", s, r, flag, value]);
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(&format!("{flag} {value}")), "{err}");
+        assert!(err.contains("must be a number"), "{err}");
+    }
+    // -1 on the simulated 0/1 grid: all 6 cells simulated lava, 3 of them mapped.
+    let v = score_json(&sp, &rp, "-1", &[]);
+    assert_eq!(v["true_positive"], 3);
+    assert_eq!(v["false_positive"], 3);
+    assert_eq!(v["jaccard"].as_f64(), Some(0.5));
+    let o = lavascape(&["score", s, r, "--sim-threshold", "-1"]);
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains(
+            "every one of the 6 cells compared counts as simulated lava: --sim-threshold -1"
+        ),
+        "{err}"
+    );
+    assert!(!err.contains("mapped lava:"), "{err}");
+    // The default threshold: no warning.
+    let o = lavascape(&["score", s, r]);
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("warning"));
+}

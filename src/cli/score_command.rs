@@ -40,6 +40,16 @@ pub struct ScoreArgs {
 }
 
 pub fn run(a: &ScoreArgs) -> Result<()> {
+    for (flag, value) in [
+        ("--sim-threshold", a.sim_threshold),
+        ("--real-threshold", a.real_threshold),
+    ] {
+        if !value.is_finite() {
+            anyhow::bail!(
+                "{flag} {value}: a cell is lava where its value exceeds the threshold, which must be a number (0, the default, for a thickness or a 0/1 mask)"
+            );
+        }
+    }
     if let Some(map) = &a.map {
         crate::cli::render_command::check_png_output(map, &[&a.sim, &a.real])?;
     }
@@ -62,6 +72,30 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
         };
         anyhow::anyhow!("{} vs {}: {e}{hint}", a.sim.display(), a.real.display())
     })?;
+    if s.cells_compared > 0 {
+        let every = |lava: u64, flag: &str, value: f64, raster: &str| {
+            // A negative threshold under every value: no lava thickness or 0/1 mask means
+            // that (a positive one that every cell exceeds can be a flow that fills the grid).
+            if value < 0.0 && lava == s.cells_compared {
+                eprintln!(
+                    "warning: every one of the {} cells compared counts as {raster} lava: {flag} {value} is below every value of that raster, so its footprint is the whole grid; a thickness or a 0/1 mask takes 0 (the default)",
+                    s.cells_compared
+                );
+            }
+        };
+        every(
+            s.true_positive + s.false_positive,
+            "--sim-threshold",
+            a.sim_threshold,
+            "simulated",
+        );
+        every(
+            s.true_positive + s.false_negative,
+            "--real-threshold",
+            a.real_threshold,
+            "mapped",
+        );
+    }
     if let Some(path) = &a.map {
         let img = agreement_map(&cells, real.cols(), 900);
         lavascape::campaign::outputs::write_png(path, &img)?;
