@@ -615,3 +615,56 @@ fn the_fuji_heightmap_scene_runs_in_metres() {
         "deposit centred at col {cx:.1}, row {cy:.1}"
     );
 }
+
+/// Lava carried off the DEM is counted, the report names the edge its deposit reaches,
+/// and the run warns that the deposit lacks it; a flow that stays on the DEM does neither.
+#[test]
+fn lava_that_leaves_the_dem_is_warned_about_with_the_edge_it_reached() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let run = |vent_col: u32, slope: u32| {
+        let scene = dir.path().join(format!("s{vent_col}.toml"));
+        let out = dir.path().join(format!("out{vent_col}"));
+        std::fs::write(
+            &scene,
+            format!(
+                "[terrain]\nsynthetic = \"incline\"\nsize = 30\nslope = {slope}\n\
+                 [[eruption]]\nvent_cell = [{vent_col}, 15]\nparticles_per_burst = 5\n\
+                 burst_interval_steps = 50\nsteps = 3000\n"
+            ),
+        )
+        .expect("write");
+        let o = lavascape(&[
+            "run",
+            scene.to_str().expect("utf8"),
+            "--out",
+            out.to_str().expect("utf8"),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let text = std::fs::read_to_string(out.join("report.json")).expect("report");
+        let v: Value = serde_json::from_str(&text).expect("json");
+        (
+            v["eruptions"][0].clone(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    // Near the east edge of a 30-degree incline that falls east.
+    let (e, err) = run(24, 30);
+    let (lost, emitted) = (
+        e["particles_lost"].as_u64().expect("lost"),
+        e["particles_emitted"].as_u64().expect("emitted"),
+    );
+    assert!(lost * 10 > emitted, "{lost} of {emitted} lost");
+    assert_eq!(e["edges_reached"], serde_json::json!(["east"]));
+    let share = 100.0 * lost as f64 / emitted as f64;
+    let want = format!(
+        "eruption 1: {lost} of its {emitted} particles ({share:.1} %, {:.0} of the {:.0} m^3 erupted) left the DEM (its deposit reaches the DEM's east edge) and are not in its deposit",
+        e["erupted_volume_m3"].as_f64().expect("m3") * lost as f64 / emitted as f64,
+        e["erupted_volume_m3"].as_f64().expect("m3")
+    );
+    assert!(err.contains(&want), "{err}\nwanted: {want}");
+    // On the flat plane's middle (an incline of 0 degrees) the lava stays.
+    let (e, err) = run(15, 0);
+    assert_eq!(e["particles_lost"], 0);
+    assert_eq!(e["edges_reached"], serde_json::json!([]));
+    assert!(!err.contains("left the DEM"), "{err}");
+}

@@ -19,7 +19,7 @@ use crate::terrain::Heightfield;
 
 const MAGIC: &[u8; 8] = b"LAVACKPT";
 /// Bumped whenever the layout below changes.
-pub const VERSION: u32 = 9;
+pub const VERSION: u32 = 10;
 
 /// An eruption interrupted mid-way.
 #[derive(Clone, Debug, Serialize, Deserialize)]

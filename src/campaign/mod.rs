@@ -6,6 +6,7 @@ pub mod driver;
 pub mod ensemble;
 pub mod outputs;
 pub mod overrides;
+pub mod report;
 pub mod rescale;
 pub mod run;
 pub mod scene;

@@ -63,6 +63,50 @@ pub fn interrupt_flag() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
 
 /// An earlier run of more eruptions into the same folder left `eruption_K/` folders this
 /// run will not write: say so (they are the user's files; nothing is deleted).
+/// The share of emitted lava that left the DEM past which the run warns that its deposit
+/// lacks it (Marcath's scene loses 1,648 of its particles as its mapped field leaves the DEM).
+const LOST_WARNING_SHARE: f64 = 0.01;
+
+/// Warns where an eruption's lava left the DEM (carried past its edge or into its nodata):
+/// the deposit, the evolved DEM and every volume from them lack that lava.
+fn warn_of_lava_lost(k: usize, e: &lavascape::campaign::run::EruptionReport) {
+    if e.particles_emitted == 0 {
+        return;
+    }
+    let share = e.particles_lost as f64 / e.particles_emitted as f64;
+    if share < LOST_WARNING_SHARE {
+        return;
+    }
+    let lost_m3 = e.erupted_volume_m3 * share;
+    let sides: Vec<&str> = e
+        .edges_reached
+        .iter()
+        .map(String::as_str)
+        .filter(|&s| s != "nodata")
+        .collect();
+    let mut reached = match sides.as_slice() {
+        [] => Vec::new(),
+        [one] => vec![format!("the DEM's {one} edge")],
+        [rest @ .., last] => vec![format!("the DEM's {} and {last} edges", rest.join(", "))],
+    };
+    if e.edges_reached.iter().any(|s| s == "nodata") {
+        reached.push("its nodata cells".to_string());
+    }
+    let where_ = match reached.as_slice() {
+        [] => String::new(),
+        r => format!(" (its deposit reaches {})", r.join(" and ")),
+    };
+    tracing::warn!(
+        "eruption {}: {} of its {} particles ({:.1} %, {:.0} of the {:.0} m^3 erupted) left the DEM{where_} and are not in its deposit; a DEM that reaches farther, or a vent farther from its end, keeps them",
+        k + 1,
+        e.particles_lost,
+        e.particles_emitted,
+        100.0 * share,
+        lost_m3,
+        e.erupted_volume_m3
+    );
+}
+
 fn warn_of_stale_eruptions(dir: &Path, eruptions: usize) {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return;
@@ -196,6 +240,7 @@ pub fn run(
                 e.max_thickness_m,
                 e.wall_s
             );
+            warn_of_lava_lost(k, e);
             if k > 0 {
                 let earlier = match k {
                     1 => "eruption 1".to_string(),

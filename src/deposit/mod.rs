@@ -110,6 +110,67 @@ impl Thickness {
             .count()
     }
 
+    /// Where the footprint (nodes thicker than `threshold`) meets the end of `dem`, the
+    /// grid this thickness is on: its north, south, east and west edges and its nodata, in
+    /// that order. Lava carried past them leaves the run,
+    /// so a deposit that reaches them may lack some of its lava.
+    ///
+    /// ```
+    /// use lavascape::deposit::Thickness;
+    /// use lavascape::terrain::{Heightfield, Window};
+    /// let dem = lavascape::terrain::synthetic::plane(4, 1.0, 0.0).unwrap();
+    /// // Lava on the last column of the second row: the grid's east edge.
+    /// let t = Thickness {
+    ///     window: Window { col0: 2, row0: 1, cols: 2, rows: 1 },
+    ///     values: vec![0.0, 0.5],
+    ///     volume_m3: 0.5,
+    ///     target_volume_m3: 0.5,
+    /// };
+    /// assert_eq!(t.edges_reached(0.1, &dem), vec!["east"]);
+    /// ```
+    pub fn edges_reached(&self, threshold: f64, dem: &Heightfield) -> Vec<&'static str> {
+        let (cols, rows) = (dem.cols(), dem.rows());
+        if cols < 2 || rows < 2 {
+            return Vec::new();
+        }
+        // Row 0 is the north edge and column 0 the west one (GeoTransform: the origin is
+        // the north-west corner, cells are positive in size).
+        let (mut north, mut south, mut east, mut west, mut nodata) =
+            (false, false, false, false, false);
+        let w = &self.window;
+        for r in 0..w.rows {
+            for c in 0..w.cols {
+                if self.values[r * w.cols + c] <= threshold {
+                    continue;
+                }
+                let (col, row) = (w.col0 + c, w.row0 + r);
+                north |= row == 0;
+                south |= row + 1 == rows;
+                west |= col == 0;
+                east |= col + 1 == cols;
+                let near = |dc: isize, dr: isize| {
+                    let (cc, rr) = (col as isize + dc, row as isize + dr);
+                    cc >= 0
+                        && rr >= 0
+                        && (cc as usize) < cols
+                        && (rr as usize) < rows
+                        && dem.get(cc as usize, rr as usize).is_none()
+                };
+                nodata |= near(-1, 0) || near(1, 0) || near(0, -1) || near(0, 1);
+            }
+        }
+        [
+            (north, "north"),
+            (south, "south"),
+            (east, "east"),
+            (west, "west"),
+            (nodata, "nodata"),
+        ]
+        .into_iter()
+        .filter_map(|(reached, name)| reached.then_some(name))
+        .collect()
+    }
+
     /// `dem` plus this thickness (nodata stays nodata).
     pub fn apply_to(&self, dem: &Heightfield) -> crate::Result<Heightfield> {
         let mut out = dem.clone();
@@ -196,4 +257,53 @@ pub fn splat(
         target[(r - r0) * window.cols + (c - c0)] += v / area;
     }
     Some((window, target, total))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::terrain::{Crs, GeoTransform};
+
+    fn deposit(cells: &[(usize, usize)], size: usize) -> Thickness {
+        let mut values = vec![0.0; size * size];
+        for &(c, r) in cells {
+            values[r * size + c] = 1.0;
+        }
+        Thickness {
+            window: Window {
+                col0: 0,
+                row0: 0,
+                cols: size,
+                rows: size,
+            },
+            values,
+            volume_m3: cells.len() as f64,
+            target_volume_m3: cells.len() as f64,
+        }
+    }
+
+    /// A 5 x 5 grid (rows north first, as GeoTIFF and ASCII grids have them) with one
+    /// nodata node at (2, 2).
+    fn dem() -> Heightfield {
+        let mut z = vec![0.0f32; 25];
+        z[2 * 5 + 2] = -9999.0;
+        let t = GeoTransform::new(100.0, 205.0, 1.0, 1.0).expect("transform");
+        Heightfield::new(5, 5, z, t, Crs::local_metres("test"), Some(-9999.0)).expect("dem")
+    }
+
+    #[test]
+    fn the_edges_a_deposit_reaches_are_named_and_nodata_counts() {
+        let d = dem();
+        assert!(d.node_xy(0, 0).1 > d.node_xy(0, 4).1, "row 0 is north");
+        let t = deposit(&[(0, 0)], 5);
+        assert_eq!(t.edges_reached(0.5, &d), vec!["north", "west"]);
+        let t = deposit(&[(4, 4)], 5);
+        assert_eq!(t.edges_reached(0.5, &d), vec!["south", "east"]);
+        // Next to the nodata node, inside the grid.
+        let t = deposit(&[(2, 1)], 5);
+        assert_eq!(t.edges_reached(0.5, &d), vec!["nodata"]);
+        // Inside, clear of both; and a thickness under the threshold is no footprint.
+        assert!(deposit(&[(1, 1)], 5).edges_reached(0.5, &d).is_empty());
+        assert!(deposit(&[(0, 0)], 5).edges_reached(1.5, &d).is_empty());
+    }
 }
