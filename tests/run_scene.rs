@@ -633,19 +633,9 @@ fn lava_that_leaves_the_dem_is_warned_about_with_the_edge_it_reached() {
             ),
         )
         .expect("write");
-        let o = lavascape(&[
-            "run",
-            scene.to_str().expect("utf8"),
-            "--out",
-            out.to_str().expect("utf8"),
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let text = std::fs::read_to_string(out.join("report.json")).expect("report");
-        let v: Value = serde_json::from_str(&text).expect("json");
-        (
-            v["eruptions"][0].clone(),
-            String::from_utf8_lossy(&o.stderr).to_string(),
-        )
+        // `--quick` caps at 5,000 model units: the whole eruption.
+        let (v, err) = run_with_stderr(scene.to_str().expect("utf8"), "2", &out, &[]);
+        (v["eruptions"][0].clone(), err)
     };
     // Near the east edge of a 30-degree incline that falls east.
     let (e, err) = run(24, 30);

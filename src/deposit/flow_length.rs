@@ -80,7 +80,8 @@ pub fn flow_length_m(t: &Thickness, threshold: f64, dem: &Heightfield, vents: &[
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::terrain::{GeoTransform, Window};
+    use crate::deposit::tests::thickness;
+    use crate::terrain::GeoTransform;
 
     fn grid(cols: usize, rows: usize, cell: f64) -> Heightfield {
         let origin_y = rows as f64 * cell;
@@ -91,24 +92,6 @@ mod tests {
             GeoTransform::new(0.0, origin_y, cell, cell).expect("transform"),
         )
         .expect("grid")
-    }
-
-    fn thickness(cols: usize, rows: usize, lava: &[(usize, usize)]) -> Thickness {
-        let mut values = vec![0.0; cols * rows];
-        for &(c, r) in lava {
-            values[r * cols + c] = 0.5;
-        }
-        Thickness {
-            window: Window {
-                col0: 0,
-                row0: 0,
-                cols,
-                rows,
-            },
-            values,
-            volume_m3: 1.0,
-            target_volume_m3: 1.0,
-        }
     }
 
     #[test]

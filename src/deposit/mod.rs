@@ -264,21 +264,22 @@ mod tests {
     use super::*;
     use crate::terrain::{Crs, GeoTransform};
 
-    fn deposit(cells: &[(usize, usize)], size: usize) -> Thickness {
-        let mut values = vec![0.0; size * size];
-        for &(c, r) in cells {
-            values[r * size + c] = 1.0;
+    /// A thickness of 0.5 m at the nodes `lava` of a `cols` x `rows` grid, 0 elsewhere.
+    pub(super) fn thickness(cols: usize, rows: usize, lava: &[(usize, usize)]) -> Thickness {
+        let mut values = vec![0.0; cols * rows];
+        for &(c, r) in lava {
+            values[r * cols + c] = 0.5;
         }
         Thickness {
             window: Window {
                 col0: 0,
                 row0: 0,
-                cols: size,
-                rows: size,
+                cols,
+                rows,
             },
             values,
-            volume_m3: cells.len() as f64,
-            target_volume_m3: cells.len() as f64,
+            volume_m3: 1.0,
+            target_volume_m3: 1.0,
         }
     }
 
@@ -295,15 +296,23 @@ mod tests {
     fn the_edges_a_deposit_reaches_are_named_and_nodata_counts() {
         let d = dem();
         assert!(d.node_xy(0, 0).1 > d.node_xy(0, 4).1, "row 0 is north");
-        let t = deposit(&[(0, 0)], 5);
-        assert_eq!(t.edges_reached(0.5, &d), vec!["north", "west"]);
-        let t = deposit(&[(4, 4)], 5);
-        assert_eq!(t.edges_reached(0.5, &d), vec!["south", "east"]);
+        let t = thickness(5, 5, &[(0, 0)]);
+        assert_eq!(t.edges_reached(0.25, &d), vec!["north", "west"]);
+        let t = thickness(5, 5, &[(4, 4)]);
+        assert_eq!(t.edges_reached(0.25, &d), vec!["south", "east"]);
         // Next to the nodata node, inside the grid.
-        let t = deposit(&[(2, 1)], 5);
-        assert_eq!(t.edges_reached(0.5, &d), vec!["nodata"]);
+        let t = thickness(5, 5, &[(2, 1)]);
+        assert_eq!(t.edges_reached(0.25, &d), vec!["nodata"]);
         // Inside, clear of both; and a thickness under the threshold is no footprint.
-        assert!(deposit(&[(1, 1)], 5).edges_reached(0.5, &d).is_empty());
-        assert!(deposit(&[(0, 0)], 5).edges_reached(1.5, &d).is_empty());
+        assert!(
+            thickness(5, 5, &[(1, 1)])
+                .edges_reached(0.25, &d)
+                .is_empty()
+        );
+        assert!(
+            thickness(5, 5, &[(0, 0)])
+                .edges_reached(0.75, &d)
+                .is_empty()
+        );
     }
 }
