@@ -27,7 +27,7 @@ mod pack;
 #[cfg(test)]
 mod tests;
 
-use lanes::{Occupied, Sums, pair_laws_avx2, pair_laws_lanes};
+use lanes::{Occupied, Sums, pair_laws_avx2, pair_laws_avx512, pair_laws_lanes};
 use pack::pack_scalar;
 #[cfg(target_arch = "x86_64")]
 use pack::{pack_avx2, pack_avx512};
@@ -78,10 +78,10 @@ pub(crate) struct FastPairs {
     same_exp: bool,
     r2max: f64,
     tv: Vec<[f32; 4]>,
-    /// Pass 2 with AVX2 ([`pair_laws_avx2`]), and pass 1 ([`pack_avx2`]) where AVX-512 is
+    /// Pass 2 ([`pair_laws_avx2`]) and pass 1 ([`pack_avx2`]) with AVX2 where AVX-512 is
     /// missing.
     avx2: bool,
-    /// Pass 1 with AVX-512 ([`pack_avx512`]).
+    /// Passes 1 and 2 with AVX-512 VL ([`pack_avx512`], [`pair_laws_avx512`]).
     avx512: bool,
 }
 
@@ -318,6 +318,13 @@ impl FastPairs {
     }
 
     fn pair_laws(&self, ti: f32, n: usize, s: &mut Scratch, sums: &mut Sums, occ: &mut Occupied) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx512 {
+            // SAFETY: `avx512` is set only where the CPU reports AVX-512 F and VL (and so
+            // AVX2: `avx512_available`).
+            unsafe { pair_laws_avx512(&self.k, self.same_exp, ti, n, s, sums, occ) };
+            return;
+        }
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: `avx2` is set only where the CPU reports AVX2 (`avx2_available`).

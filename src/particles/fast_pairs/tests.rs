@@ -142,7 +142,8 @@ fn the_strongest_solid_push_is_the_first_largest_of_the_solid_pushes() {
     assert_eq!((stronger.solid_j, stronger.solid_push), (42, 1e9));
 }
 
-/// The AVX2 build and the baseline build of pass 2 give the same bits.
+/// The AVX-512 and AVX2 builds (those the CPU has) and the baseline build of pass 2 give
+/// the same bits.
 #[test]
 fn lane_widths_agree_bit_for_bit() {
     let p = ModelParams::paper();
@@ -156,9 +157,8 @@ fn lane_widths_agree_bit_for_bit() {
         })
         .collect();
     let mut base_s = scratch_of(&pairs);
-    let mut wide_s = scratch_of(&pairs);
-    let (mut base, mut wide) = ([[0.0f32; LANES]; SUMS], [[0.0f32; LANES]; SUMS]);
-    let (mut base_occ, mut wide_occ) = ([0u32; LANES], [0u32; LANES]);
+    let mut base = [[0.0f32; LANES]; SUMS];
+    let mut base_occ = [0u32; LANES];
     pair_laws_lanes(
         &fast.k,
         true,
@@ -168,18 +168,34 @@ fn lane_widths_agree_bit_for_bit() {
         &mut base,
         &mut base_occ,
     );
-    fast.pair_laws(812.5, pairs.len(), &mut wide_s, &mut wide, &mut wide_occ);
-    assert_eq!(base_occ, wide_occ);
-    assert_eq!(
-        base.map(|q| q.map(f32::to_bits)),
-        wide.map(|q| q.map(f32::to_bits))
-    );
-    assert_eq!(base_s.fd.map(f32::to_bits), wide_s.fd.map(f32::to_bits));
     assert!(base.iter().flatten().any(|&x| x != 0.0));
+    let builds = [(true, true), (true, false)]
+        .into_iter()
+        .filter(|&(avx2, avx512)| avx2 && fast.avx2 && (!avx512 || fast.avx512));
+    for (avx2, avx512) in builds {
+        let mut wide_s = scratch_of(&pairs);
+        let mut wide = [[0.0f32; LANES]; SUMS];
+        let mut wide_occ = [0u32; LANES];
+        let mut f = FastPairs::new(&p, &Particles::default(), TvCopy::default(), &Team::new(1));
+        (f.avx2, f.avx512) = (avx2, avx512);
+        f.pair_laws(812.5, pairs.len(), &mut wide_s, &mut wide, &mut wide_occ);
+        let build = if avx512 { "AVX-512" } else { "AVX2" };
+        assert_eq!(base_occ, wide_occ, "{build}");
+        assert_eq!(
+            base.map(|q| q.map(f32::to_bits)),
+            wide.map(|q| q.map(f32::to_bits)),
+            "{build}"
+        );
+        assert_eq!(
+            base_s.fd.map(f32::to_bits),
+            wide_s.fd.map(f32::to_bits),
+            "{build}"
+        );
+    }
 }
 
 /// A whole particle's lava pairs give the same bits with every build the CPU allows
-/// (baseline; AVX2; AVX2 with the AVX-512 packing): 299 candidates, some
+/// (baseline; AVX2; AVX-512 in passes 1 and 2): 299 candidates, some
 /// solid, over more than one chunk.
 #[test]
 fn every_build_gives_a_particle_the_same_sums() {
@@ -215,7 +231,7 @@ fn every_build_gives_a_particle_the_same_sums() {
     assert!(sums(true, false) == base, "AVX2 against the baseline build");
     assert!(
         sums(true, true) == base,
-        "AVX2 and AVX-512 against the baseline build"
+        "AVX-512 against the baseline build"
     );
 }
 
