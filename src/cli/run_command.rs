@@ -61,10 +61,9 @@ pub fn interrupt_flag() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
     flag
 }
 
-/// An earlier run of more eruptions into the same folder left `eruption_K/` folders this
-/// run will not write: say so (they are the user's files; nothing is deleted).
 /// The share of emitted lava that left the DEM past which the run warns that its deposit
-/// lacks it (Marcath's scene loses 1,648 of its particles as its mapped field leaves the DEM).
+/// lacks it (the calibrated Marcath scene's `--quick` run loses 18 % past the DEM's south
+/// edge, as the mapped field leaves the DEM; a few particles shot off count for nothing).
 const LOST_WARNING_SHARE: f64 = 0.01;
 
 /// Warns where an eruption's lava left the DEM (carried past its edge or into its nodata):
@@ -107,6 +106,8 @@ fn warn_of_lava_lost(k: usize, e: &lavascape::campaign::run::EruptionReport) {
     );
 }
 
+/// An earlier run of more eruptions into the same folder left `eruption_K/` folders this
+/// run will not write: say so (they are the user's files; nothing is deleted).
 fn warn_of_stale_eruptions(dir: &Path, eruptions: usize) {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return;
