@@ -112,12 +112,12 @@ impl Thickness {
 
     /// Where the footprint (nodes thicker than `threshold`) meets the end of `dem`, the
     /// grid this thickness is on: its north, south, east and west edges and its nodata, in
-    /// that order. Lava carried past them leaves the run,
-    /// so a deposit that reaches them may lack some of its lava.
+    /// that order. Lava carried past them leaves the run, so a deposit that reaches them
+    /// may lack some of its lava.
     ///
     /// ```
     /// use lavascape::deposit::Thickness;
-    /// use lavascape::terrain::{Heightfield, Window};
+    /// use lavascape::terrain::Window;
     /// let dem = lavascape::terrain::synthetic::plane(4, 1.0, 0.0).unwrap();
     /// // Lava on the last column of the second row: the grid's east edge.
     /// let t = Thickness {
