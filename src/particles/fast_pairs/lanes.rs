@@ -25,9 +25,9 @@ pub(super) fn pair_laws_avx2(
 }
 
 /// [`pair_laws_avx2`] compiled for AVX-512 VL: the same 256-bit lanes with 32 registers,
-/// so that the constants stay in them (193 -> 147 instructions per group of 8; 16 % less
-/// time per pair alone, docs/performance_history.md, "A shorter chain in pass 2"). No FMA:
-/// the same bits.
+/// so that the constants stay in them (193 -> 147 instructions per group of 8; 6 % less
+/// time per pair alone, docs/performance_history.md, "A shorter chain in pass 2, tried").
+/// No FMA: the same bits.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,avx512f,avx512vl")]
 pub(super) fn pair_laws_avx512(
@@ -85,24 +85,22 @@ fn lanes<const SAME_EXP: bool>(
             let t = ((ti2 + tj * tj) * 0.5).sqrt();
             let e_d = exp_f32(-k.a_d * t);
             let e_v = if SAME_EXP { e_d } else { exp_f32(-k.a_v * t) };
+            let k2 = k.b_d * e_d;
             // Eq. 7.
             let w = k.b_w * exp_f32(-k.a_w * r);
             // Eq. 3 and its slope (as forces::pressure, forces::pressure_stiffness); r < R.
-            // k2 = b_d e_d: the factors of r are multiplied first and e_d, the end of the
-            // longest chain of dependent operations, last (measured: shorter pass 2).
             let a = r - k.c;
             let bb = k.r_cut - r;
             let q = bb * k.inv_rc;
             let q2 = q * q;
-            let cohesion = -(e_d * (k.b_d * (a * bb * (q2 * q2))));
+            let cohesion = -k2 * a * bb * (q2 * q2);
             let b2 = bb * bb;
-            let cohesion_slope = e_d * ((k.b_d * (b2 * b2) * (bb - 5.0 * a)).abs() * k.inv_rc4);
+            let cohesion_slope = (k2 * (b2 * b2) * (bb - 5.0 * a)).abs() * k.inv_rc4;
             let inside = r < k.c;
             let live = s.live[idx];
-            let inv_r = 1.0 / r;
             let fd = if inside { k.k1 * (k.c2 - r2) } else { cohesion };
-            let fdr = fd * inv_r;
-            let kw = e_v * (live * (k.b_v * w));
+            let fdr = fd / r;
+            let kw = live * (k.b_v * e_v * w);
             s.fd[idx] = fd;
             // The push's key for strongest_solid_push: positive f32 values order as their
             // bits do; 0 for fluid neighbours, pulls and the padding.
@@ -130,10 +128,9 @@ fn lanes<const SAME_EXP: bool>(
 }
 
 /// e^x in f32 for x <= 88 (clamped below at -87, where it is 1.6e-38): Cody-Waite reduction
-/// to |r| <= ln 2 / 2 and a degree-7 Taylor polynomial, evaluated by Estrin's scheme (four
-/// levels of dependent operations instead of Horner's fourteen: pass 2 waits on this
-/// chain); relative error below 3e-7 (tested). Only adds, multiplies and bit shifts, so it
-/// vectorises and gives the same bits in every lane width.
+/// to |r| <= ln 2 / 2 and a degree-7 Taylor polynomial; relative error below 3e-7 (tested).
+/// Only adds, multiplies and bit shifts, so it vectorises and gives the same bits in every
+/// lane width.
 #[inline(always)]
 pub(super) fn exp_f32(x: f32) -> f32 {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
@@ -146,9 +143,12 @@ pub(super) fn exp_f32(x: f32) -> f32 {
     let shifted = x * LOG2E + ROUND;
     let n = shifted - ROUND;
     let r = (x - n * LN2_HI) - n * LN2_LO;
-    let (r2, r4) = (r * r, (r * r) * (r * r));
-    let p = ((1.0 + r) + r2 * (0.5 + r * (1.0 / 6.0)))
-        + r4 * ((1.0 / 24.0 + r * (1.0 / 120.0)) + r2 * (1.0 / 720.0 + r * (1.0 / 5040.0)));
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0
+                    + r * (1.0 / 24.0
+                        + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
     // The low mantissa bits of `shifted` hold n (offset by those of ROUND): 2^n from them
     // with integer adds and a shift (a float-to-int cast would not vectorise).
     let n_bits = shifted.to_bits().wrapping_sub(ROUND.to_bits());

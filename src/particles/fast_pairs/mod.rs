@@ -13,8 +13,8 @@
 //!
 //! The partial sums have a fixed number of lanes and a fixed order, so the result is the
 //! same for any thread count and any vector width: each particle's passes are compiled for
-//! the baseline x86-64 (SSE2) and for AVX2, picked at run time, and neither uses FMA (tested
-//! bit for bit). What f32 costs in accuracy is measured in docs/tradeoff.md.
+//! the baseline x86-64 (SSE2) and for AVX2, passes 1 and 2 for AVX-512 VL too, picked at run
+//! time, and none uses FMA (tested bit for bit). What f32 costs in accuracy is measured in docs/tradeoff.md.
 
 use crate::particles::gather::Gather;
 use crate::particles::params::ModelParams;
