@@ -264,11 +264,7 @@ fn fill_deposit_fields(
         0.0
     };
     r.footprint_area_m2 = t.footprint_nodes(threshold) as f64 * area;
-    r.edges_reached = t
-        .edges_reached(threshold, before)
-        .into_iter()
-        .map(String::from)
-        .collect();
+    r.edges_reached = t.edges_reached(threshold, before);
     r.max_thickness_m = t.max();
 }
 

@@ -53,7 +53,7 @@ pub struct EruptionReport {
     /// "west" edges and its "nodata" ([`crate::deposit::Thickness::edges_reached`]); lava
     /// carried past them is in `particles_lost`, not in the deposit.
     #[serde(default)]
-    pub edges_reached: Vec<String>,
+    pub edges_reached: Vec<crate::deposit::DemEnd>,
     /// Wall time of the fit.
     pub fit_s: f64,
     /// The eruption's course: a sample every 1 % of its model time and one at its end.

@@ -77,18 +77,19 @@ fn warn_of_lava_lost(k: usize, e: &lavascape::campaign::run::EruptionReport) {
         return;
     }
     let lost_m3 = e.erupted_volume_m3 * share;
+    use lavascape::deposit::DemEnd;
     let sides: Vec<&str> = e
         .edges_reached
         .iter()
-        .map(String::as_str)
-        .filter(|&s| s != "nodata")
+        .filter(|&&end| end != DemEnd::Nodata)
+        .map(|end| end.name())
         .collect();
     let mut reached = match sides.as_slice() {
         [] => Vec::new(),
         [one] => vec![format!("the DEM's {one} edge")],
         [rest @ .., last] => vec![format!("the DEM's {} and {last} edges", rest.join(", "))],
     };
-    if e.edges_reached.iter().any(|s| s == "nodata") {
+    if e.edges_reached.contains(&DemEnd::Nodata) {
         reached.push("its nodata cells".to_string());
     }
     let where_ = match reached.as_slice() {

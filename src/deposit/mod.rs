@@ -15,7 +15,34 @@ mod flow_length;
 pub use fit::{FitOptions, FitSolver};
 pub use flow_length::flow_length_m;
 
+use serde::{Deserialize, Serialize};
+
 use crate::terrain::{Heightfield, Window};
+
+/// Where a deposit meets the end of its DEM ([`Thickness::edges_reached`]): one of the
+/// grid's edges, or its nodata. Written lowercase ("north", ..., "nodata") in reports.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DemEnd {
+    North,
+    South,
+    East,
+    West,
+    Nodata,
+}
+
+impl DemEnd {
+    /// The lowercase name, as in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            DemEnd::North => "north",
+            DemEnd::South => "south",
+            DemEnd::East => "east",
+            DemEnd::West => "west",
+            DemEnd::Nodata => "nodata",
+        }
+    }
+}
 
 /// A thickness (metres) over a window of a DEM grid.
 #[derive(Clone, Debug, PartialEq)]
@@ -116,7 +143,7 @@ impl Thickness {
     /// may lack some of its lava.
     ///
     /// ```
-    /// use lavascape::deposit::Thickness;
+    /// use lavascape::deposit::{DemEnd, Thickness};
     /// use lavascape::terrain::Window;
     /// let dem = lavascape::terrain::synthetic::plane(4, 1.0, 0.0).unwrap();
     /// // Lava on the last column of the second row: the grid's east edge.
@@ -126,9 +153,9 @@ impl Thickness {
     ///     volume_m3: 0.5,
     ///     target_volume_m3: 0.5,
     /// };
-    /// assert_eq!(t.edges_reached(0.1, &dem), vec!["east"]);
+    /// assert_eq!(t.edges_reached(0.1, &dem), vec![DemEnd::East]);
     /// ```
-    pub fn edges_reached(&self, threshold: f64, dem: &Heightfield) -> Vec<&'static str> {
+    pub fn edges_reached(&self, threshold: f64, dem: &Heightfield) -> Vec<DemEnd> {
         let (cols, rows) = (dem.cols(), dem.rows());
         if cols < 2 || rows < 2 {
             return Vec::new();
@@ -160,14 +187,14 @@ impl Thickness {
             }
         }
         [
-            (north, "north"),
-            (south, "south"),
-            (east, "east"),
-            (west, "west"),
-            (nodata, "nodata"),
+            (north, DemEnd::North),
+            (south, DemEnd::South),
+            (east, DemEnd::East),
+            (west, DemEnd::West),
+            (nodata, DemEnd::Nodata),
         ]
         .into_iter()
-        .filter_map(|(reached, name)| reached.then_some(name))
+        .filter_map(|(reached, end)| reached.then_some(end))
         .collect()
     }
 
@@ -297,12 +324,12 @@ mod tests {
         let d = dem();
         assert!(d.node_xy(0, 0).1 > d.node_xy(0, 4).1, "row 0 is north");
         let t = thickness(5, 5, &[(0, 0)]);
-        assert_eq!(t.edges_reached(0.25, &d), vec!["north", "west"]);
+        assert_eq!(t.edges_reached(0.25, &d), vec![DemEnd::North, DemEnd::West]);
         let t = thickness(5, 5, &[(4, 4)]);
-        assert_eq!(t.edges_reached(0.25, &d), vec!["south", "east"]);
+        assert_eq!(t.edges_reached(0.25, &d), vec![DemEnd::South, DemEnd::East]);
         // Next to the nodata node, inside the grid.
         let t = thickness(5, 5, &[(2, 1)]);
-        assert_eq!(t.edges_reached(0.25, &d), vec!["nodata"]);
+        assert_eq!(t.edges_reached(0.25, &d), vec![DemEnd::Nodata]);
         // Inside, clear of both; and a thickness under the threshold is no footprint.
         assert!(
             thickness(5, 5, &[(1, 1)])
