@@ -25,6 +25,7 @@ pub use vent_spread::{moved, vent_offset};
 use serde::{Deserialize, Serialize};
 
 use crate::campaign::Scene;
+use crate::campaign::lava_lost::LavaLost;
 use crate::campaign::run::{BYTES_PER_PARTICLE, max_particles, units};
 use crate::dem;
 use crate::error::{Error, Result};
@@ -163,6 +164,10 @@ pub struct Member {
     /// The longest of its eruptions' flow lengths.
     pub flow_length_m: f64,
     pub particles_lost: u64,
+    /// The lava its eruptions lost off the DEM, with the DEM's ends its deposits reach
+    /// (empty in summaries written before it was recorded).
+    #[serde(default)]
+    pub lava_lost: LavaLost,
     pub wall_s: f64,
 }
 
@@ -301,6 +306,7 @@ pub fn run_ensemble(
                 .map(|e| e.flow_length_m)
                 .fold(0.0, f64::max),
             particles_lost: report.eruptions.iter().map(|e| e.particles_lost).sum(),
+            lava_lost: LavaLost::of_run(&report.eruptions),
             wall_s: report.eruptions.iter().map(|e| e.wall_s + e.fit_s).sum(),
         });
     }

@@ -4,6 +4,7 @@
 pub mod checkpoint;
 pub mod driver;
 pub mod ensemble;
+pub mod lava_lost;
 pub mod outputs;
 pub mod overrides;
 pub mod report;

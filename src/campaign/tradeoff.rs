@@ -30,6 +30,7 @@ use std::path::{Path, PathBuf};
 
 use crate::campaign::driver::{CampaignOptions, run_campaign};
 use crate::campaign::ensemble::hotter;
+use crate::campaign::lava_lost::LavaLost;
 use crate::campaign::run::{EruptionReport, RunReport, load_terrain, units};
 use crate::campaign::scene::{DtSpec, Scene};
 use crate::dem;
@@ -135,6 +136,9 @@ pub struct TradeoffRow {
     /// How much hotter (K) this run's vents were than the scene's: non-zero for the
     /// reference's perturbed copies (the noise floor), zero for the settings.
     pub perturbed_k: f64,
+    /// The lava its eruptions lost off the DEM: not in its deposit, so its errors count it
+    /// as missing.
+    pub lava_lost: LavaLost,
 }
 
 /// One setting of the plan.
@@ -404,6 +408,7 @@ pub fn run_tradeoff(
                 flow_length_m: flow_length(d),
                 flow_length_error: (flow_length(d) - ref_flow).abs() / ref_flow.max(1e-12),
                 perturbed_k: d.perturbed_k,
+                lava_lost: LavaLost::of_run(&d.report.eruptions),
             })
         })
         .collect::<Result<Vec<_>>>()?;
@@ -437,11 +442,11 @@ pub fn noise_floor(rows: &[TradeoffRow]) -> Option<(f64, f64)> {
 /// The CSV of `rows` (a header line, then one line per setting).
 pub fn to_csv(rows: &[TradeoffRow]) -> String {
     let mut s = String::from(
-        "level,spacing_m,dt,kernel,similarity,particles,steps,wall_s,speedup,footprint_jaccard,runout_m,runout_error,thickness_rmse_m,volume_m3,volume_error,flow_length_m,flow_length_error,perturbed_k\n",
+        "level,spacing_m,dt,kernel,similarity,particles,steps,wall_s,speedup,footprint_jaccard,runout_m,runout_error,thickness_rmse_m,volume_m3,volume_error,flow_length_m,flow_length_error,perturbed_k,particles_lost\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "{},{:.4},{},{},{},{},{},{:.3},{:.2},{:.4},{:.3},{:.4},{:.4},{:.3},{:.5},{:.3},{:.4},{}\n",
+            "{},{:.4},{},{},{},{},{},{:.3},{:.2},{:.4},{:.3},{:.4},{:.4},{:.3},{:.5},{:.3},{:.4},{},{}\n",
             r.level,
             r.spacing_m,
             r.dt,
@@ -463,7 +468,8 @@ pub fn to_csv(rows: &[TradeoffRow]) -> String {
                 "0".to_string()
             } else {
                 format!("{:e}", r.perturbed_k)
-            }
+            },
+            r.lava_lost.particles
         ));
     }
     s

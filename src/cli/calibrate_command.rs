@@ -105,6 +105,26 @@ pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
     let toml = best_scene_toml(&scene, &a.params, best, &a.out)?;
     let best_path = a.out.join("best.toml");
     lavascape::dem::atomic::write_bytes_atomic(&best_path, toml.as_bytes())?;
+    let losing = trials
+        .iter()
+        .filter(|t| t.lava_lost.worth_a_warning())
+        .count();
+    if best.lava_lost.worth_a_warning() {
+        tracing::warn!(
+            "the best trial ({}): {} and are not in its deposit, so were not scored ({losing} of \
+             the {} trials lost 1 % or more); a DEM that reaches farther keeps that lava",
+            best.index,
+            best.lava_lost,
+            trials.len()
+        );
+    } else if losing > 0 {
+        tracing::warn!(
+            "{losing} of the {} trials lost 1 % or more of their particles off the DEM (not the \
+             best, trial {}); their deposits, and so their scores, leave that lava out",
+            trials.len(),
+            best.index
+        );
+    }
     if !quiet {
         println!(
             "best: trial {} with Jaccard {:.4} (start {:.4}); wrote {}, {}",

@@ -156,6 +156,15 @@ pub fn ensemble(a: &EnsembleArgs, quiet: bool) -> Result<()> {
     )?;
     let json = serde_json::to_string_pretty(&ens.summary)?;
     lavascape::dem::atomic::write_bytes_atomic(&a.out.join("ensemble.json"), json.as_bytes())?;
+    for (k, m) in ens.summary.members.iter().enumerate() {
+        if m.lava_lost.worth_a_warning() {
+            tracing::warn!(
+                "member {k}: {} and are not in its deposit; the ensemble's maps stop at the DEM's end, \
+                 and a DEM that reaches farther keeps that lava",
+                m.lava_lost
+            );
+        }
+    }
     if !quiet {
         let s = &ens.summary;
         for (k, m) in s.members.iter().enumerate() {

@@ -61,50 +61,18 @@ pub fn interrupt_flag() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
     flag
 }
 
-/// The share of emitted lava that left the DEM past which the run warns that its deposit
-/// lacks it (the calibrated Marcath scene's `--quick` run loses 18 % past the DEM's south
-/// edge, as the mapped field leaves the DEM; a few particles shot off count for nothing).
-const LOST_WARNING_SHARE: f64 = 0.01;
-
-/// Warns where an eruption's lava left the DEM (carried past its edge or into its nodata):
-/// the deposit, the evolved DEM and every volume from them lack that lava.
+/// Warns where eruption `k` lost [`LOST_WARNING_SHARE`] of its particles or more off the
+/// DEM, naming the ends of the DEM its deposit reaches.
+///
+/// [`LOST_WARNING_SHARE`]: lavascape::campaign::lava_lost::LOST_WARNING_SHARE
 fn warn_of_lava_lost(k: usize, e: &lavascape::campaign::run::EruptionReport) {
-    if e.particles_emitted == 0 {
-        return;
+    let lost = lavascape::campaign::lava_lost::LavaLost::of_eruption(e);
+    if lost.worth_a_warning() {
+        tracing::warn!(
+            "eruption {}: {lost} and are not in its deposit; a DEM that reaches farther, or a vent farther from its end, keeps them",
+            k + 1
+        );
     }
-    let share = e.particles_lost as f64 / e.particles_emitted as f64;
-    if share < LOST_WARNING_SHARE {
-        return;
-    }
-    let lost_m3 = e.erupted_volume_m3 * share;
-    use lavascape::deposit::DemEnd;
-    let sides: Vec<&str> = e
-        .edges_reached
-        .iter()
-        .filter(|&&end| end != DemEnd::Nodata)
-        .map(|end| end.name())
-        .collect();
-    let mut reached = match sides.as_slice() {
-        [] => Vec::new(),
-        [one] => vec![format!("the DEM's {one} edge")],
-        [rest @ .., last] => vec![format!("the DEM's {} and {last} edges", rest.join(", "))],
-    };
-    if e.edges_reached.contains(&DemEnd::Nodata) {
-        reached.push("its nodata cells".to_string());
-    }
-    let where_ = match reached.as_slice() {
-        [] => String::new(),
-        r => format!(" (its deposit reaches {})", r.join(" and ")),
-    };
-    tracing::warn!(
-        "eruption {}: {} of its {} particles ({:.1} %, {:.0} of the {:.0} m^3 erupted) left the DEM{where_} and are not in its deposit; a DEM that reaches farther, or a vent farther from its end, keeps them",
-        k + 1,
-        e.particles_lost,
-        e.particles_emitted,
-        100.0 * share,
-        lost_m3,
-        e.erupted_volume_m3
-    );
 }
 
 /// An earlier run of more eruptions into the same folder left `eruption_K/` folders this

@@ -113,6 +113,25 @@ pub fn tradeoff(a: &TradeoffArgs, quiet: bool) -> Result<()> {
         &png,
         &plot(&rows, &format!("SPEED VS ACCURACY: {name}")),
     )?;
+    for r in rows.iter().filter(|r| r.lava_lost.worth_a_warning()) {
+        let what = if r.perturbed_k != 0.0 {
+            format!("the reference {:e} K hotter", r.perturbed_k)
+        } else {
+            format!(
+                "level {} ({:.3} m particles, dt {}, {} kernel, {} similarity)",
+                r.level,
+                r.spacing_m,
+                r.dt,
+                r.kernel.name(),
+                r.similarity.name()
+            )
+        };
+        tracing::warn!(
+            "{what}: {} and are not in its deposit, nor in the errors measured with it; a DEM \
+             that reaches farther keeps that lava",
+            r.lava_lost
+        );
+    }
     if !quiet {
         print!("{text}");
         if let Some((lo, hi)) = noise_floor(&rows) {

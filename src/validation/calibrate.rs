@@ -18,6 +18,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::campaign::driver::{CampaignOptions, run_campaign};
+use crate::campaign::lava_lost::LavaLost;
 use crate::campaign::run::RunOptions;
 use crate::campaign::scene::Scene;
 use crate::dem;
@@ -43,6 +44,9 @@ pub struct Trial {
     pub values: Vec<f64>,
     pub jaccard: f64,
     pub wall_s: f64,
+    /// The lava its eruptions lost off the DEM (none where its parameters were refused and
+    /// nothing ran): not in its deposit, so not scored.
+    pub lava_lost: LavaLost,
 }
 
 /// The parameter's value in the scene's model (preset + overrides).
@@ -103,8 +107,8 @@ fn evaluate(
 ) -> Result<Trial> {
     let start = Instant::now();
     let s = with_params(scene, &plan.params, values);
-    let jaccard = if s.model_params().is_err() {
-        0.0
+    let (jaccard, lava_lost) = if s.model_params().is_err() {
+        (0.0, LavaLost::default())
     } else {
         let run_dir: PathBuf = dir.join("trials").join(format!("{index:04}"));
         std::fs::create_dir_all(&run_dir).map_err(|e| Error::io(&run_dir, e))?;
@@ -115,15 +119,17 @@ fn evaluate(
             },
             ..Default::default()
         };
-        run_campaign(&s, &run_dir, &opts, &mut |_, _| {})?;
+        let report = run_campaign(&s, &run_dir, &opts, &mut |_, _| {})?;
         let sim = dem::read_dem(&run_dir.join("thickness.tif"), &Default::default())?.dem;
-        score(&sim, real, &plan.score)?.jaccard
+        let jaccard = score(&sim, real, &plan.score)?.jaccard;
+        (jaccard, LavaLost::of_run(&report.eruptions))
     };
     Ok(Trial {
         index,
         values: values.to_vec(),
         jaccard,
         wall_s: start.elapsed().as_secs_f64(),
+        lava_lost,
     })
 }
 
@@ -265,17 +271,18 @@ pub fn calibrate(
     Ok(trials)
 }
 
-/// The CSV of the trials: index, one column per parameter, jaccard, wall_s.
+/// The CSV of the trials: index, one column per parameter, jaccard, wall_s, particles_lost.
 pub fn trials_csv(names: &[String], trials: &[Trial]) -> String {
-    let mut s = format!("trial,{},jaccard,wall_s\n", names.join(","));
+    let mut s = format!("trial,{},jaccard,wall_s,particles_lost\n", names.join(","));
     for t in trials {
         let vals: Vec<String> = t.values.iter().map(|v| format!("{v:.6e}")).collect();
         s.push_str(&format!(
-            "{},{},{:.4},{:.2}\n",
+            "{},{},{:.4},{:.2},{}\n",
             t.index,
             vals.join(","),
             t.jaccard,
-            t.wall_s
+            t.wall_s,
+            t.lava_lost.particles
         ));
     }
     s
@@ -378,6 +385,7 @@ mod tests {
             values: vec![1.5],
             jaccard: 0.9,
             wall_s: 1.0,
+            lava_lost: Default::default(),
         };
         let dest = root.join("out/cal");
         let best = best_scene_toml(&scene, &["b_v".to_string()], &trial, &dest).expect("toml");
