@@ -156,6 +156,43 @@ pub fn with_colour_bar(
     out
 }
 
+/// Adds a key to the right of `map`: per entry a swatch of its colour and its label, top
+/// down, and returns the wider image.
+pub fn with_key(map: &RgbImage, entries: &[([u8; 3], String)]) -> RgbImage {
+    let (w, h) = map.dimensions();
+    let scale = (h / 160).clamp(1, 4);
+    let swatch = 8 * scale;
+    let row = swatch + 4 * scale;
+    let label_w = entries
+        .iter()
+        .map(|(_, label)| text_width(label, scale))
+        .max()
+        .unwrap_or(0);
+    let key_w = 3 * scale + swatch + 3 * scale + label_w + 3 * scale;
+    let key_h = 4 * scale + row * entries.len() as u32;
+    let mut out = RgbImage::from_pixel(w + key_w, h.max(key_h), Rgb([255, 255, 255]));
+    image::imageops::replace(&mut out, map, 0, 0);
+    let x0 = w + 3 * scale;
+    for (k, (colour, label)) in entries.iter().enumerate() {
+        let y0 = 4 * scale + k as u32 * row;
+        for y in y0..y0 + swatch {
+            for x in x0..x0 + swatch {
+                out.put_pixel(x, y, Rgb(*colour));
+            }
+        }
+        let text_y = y0 + (swatch - 5 * scale) / 2;
+        draw_text(
+            &mut out,
+            x0 + swatch + 3 * scale,
+            text_y,
+            label,
+            scale,
+            [0, 0, 0],
+        );
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -177,5 +214,32 @@ mod tests {
             (0..3).all(|k| (got[k] as i32 - want[k] as i32).abs() <= 2),
             "bottom of the bar is lo: {got:?}"
         );
+    }
+
+    #[test]
+    fn a_key_draws_each_swatch_beside_the_map() {
+        let map = RgbImage::from_pixel(160, 160, Rgb([9, 9, 9]));
+        let entries = [
+            ([200, 0, 0], "A".to_string()),
+            ([0, 0, 200], "BB".to_string()),
+        ];
+        let keyed = with_key(&map, &entries);
+        // Scale 1: 3 + 8 swatch + 3 + 8 ("BB") + 3 pixels to the right of the map.
+        assert_eq!(keyed.dimensions(), (160 + 25, 160));
+        assert_eq!(keyed.get_pixel(10, 10).0, [9, 9, 9], "the map is kept");
+        // Swatch k spans rows 4 + 12 k .. 12 + 12 k, columns 163..171.
+        assert_eq!(keyed.get_pixel(165, 6).0, [200, 0, 0]);
+        assert_eq!(keyed.get_pixel(165, 18).0, [0, 0, 200]);
+        assert_eq!(
+            keyed.get_pixel(165, 14).0,
+            [255, 255, 255],
+            "a gap between rows"
+        );
+        // Some of the label's pixels are black, right of the swatch.
+        let inked = (174..185).any(|x| (4..12).any(|y| keyed.get_pixel(x, y).0 == [0, 0, 0]));
+        assert!(inked);
+        // A key taller than the map makes the image taller.
+        let many: Vec<_> = (0..20).map(|k| ([k as u8, 0, 0], format!("{k}"))).collect();
+        assert_eq!(with_key(&map, &many).height(), 4 + 12 * 20);
     }
 }

@@ -74,10 +74,7 @@ pub fn deposit_map(
                     .max_by(|a, b| a.1[k].total_cmp(&b.1[k]))
                     .map(|(e, _)| e);
                 match thickest {
-                    Some(e) => {
-                        let col = ERUPTION_COLOURS[e % ERUPTION_COLOURS.len()];
-                        col.map(|v| (0.65 * v as f32 + 0.35 * g as f32) as u8)
-                    }
+                    Some(e) => on_shade(ERUPTION_COLOURS[e % ERUPTION_COLOURS.len()], g),
                     None => [g, g, g],
                 }
             };
@@ -88,7 +85,35 @@ pub fn deposit_map(
             }
         }
     }
-    img
+    crate::render::legend::with_key(&img, &eruption_key(deposits.len()))
+}
+
+/// An eruption's colour over hillshade grey `g`.
+fn on_shade(colour: [u8; 3], g: u8) -> [u8; 3] {
+    colour.map(|v| (0.65 * v as f32 + 0.35 * g as f32) as u8)
+}
+
+/// The deposit map's key: each colour over mid-grey hillshade, labelled with the eruptions
+/// it stands for ("ERUPTION 2", or "ERUPTIONS 1, 9, 17" once the colours repeat; past three
+/// numbers the last is followed by "...").
+fn eruption_key(eruptions: usize) -> Vec<([u8; 3], String)> {
+    let n = ERUPTION_COLOURS.len();
+    (0..eruptions.min(n))
+        .map(|k| {
+            let numbers: Vec<String> = (k..eruptions)
+                .step_by(n)
+                .map(|e| (e + 1).to_string())
+                .collect();
+            let label = match numbers.as_slice() {
+                [one] => format!("ERUPTION {one}"),
+                [first @ .., _] if numbers.len() > 3 => {
+                    format!("ERUPTIONS {} ...", first[..3].join(", "))
+                }
+                many => format!("ERUPTIONS {}", many.join(", ")),
+            };
+            (on_shade(ERUPTION_COLOURS[k], 140), label)
+        })
+        .collect()
 }
 
 fn grey(s: f32) -> [u8; 3] {
@@ -240,7 +265,9 @@ mod tests {
         a[6] = 1.0;
         b[6] = 0.5;
         let img = deposit_map(&dem, &[a, b], 0.01, 2);
-        assert_eq!(img.dimensions(), (8, 8));
+        // The 8 x 8 map and its key to the right: 3 + 8 (swatch) + 3 + 40 ("ERUPTION 1") +
+        // 3 pixels wide, two rows of 12 below a margin of 4 high.
+        assert_eq!(img.dimensions(), (8 + 57, 28));
         let blend = |c: [u8; 3], g: u8| c.map(|v| (0.65 * v as f32 + 0.35 * g as f32) as u8);
         let g = (40.0 + 200.0 * 45f32.to_radians().sin()) as u8;
         assert_eq!(
@@ -254,6 +281,21 @@ mod tests {
             "node 6: eruption 1 laid more"
         );
         assert_eq!(img.get_pixel(0, 0).0, [g, g, g], "bare ground");
+        // The key's swatches, eruption 1 above eruption 2.
+        assert_eq!(img.get_pixel(12, 5).0, blend(ERUPTION_COLOURS[0], 140));
+        assert_eq!(img.get_pixel(12, 17).0, blend(ERUPTION_COLOURS[1], 140));
+    }
+
+    #[test]
+    fn the_key_names_the_eruptions_of_each_colour() {
+        let labels = |n| -> Vec<String> { eruption_key(n).into_iter().map(|e| e.1).collect() };
+        assert_eq!(labels(2), ["ERUPTION 1", "ERUPTION 2"]);
+        let seventeen = labels(17);
+        assert_eq!(seventeen.len(), ERUPTION_COLOURS.len());
+        assert_eq!(seventeen[0], "ERUPTIONS 1, 9, 17");
+        assert_eq!(seventeen[1], "ERUPTIONS 2, 10");
+        assert_eq!(labels(40)[0], "ERUPTIONS 1, 9, 17 ...");
+        assert!(labels(0).is_empty());
     }
 
     #[test]
