@@ -95,3 +95,72 @@ fn calibrate_never_writes_over_its_scene() {
     assert_eq!(std::fs::read_to_string(&scene).expect("kept"), text);
     assert!(!dir.path().join("trials").exists());
 }
+
+/// A mapped flow that no trial's deposit could be scored against (here another place) is
+/// refused before the first trial runs, and nothing is written.
+#[test]
+fn calibrate_refuses_a_mapped_flow_off_its_dem_before_any_trial() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = dir.path().join("s.toml");
+    std::fs::write(&scene, SCENE).expect("write");
+    // A 4 x 4 outline 10 km east of the 50 x 50 incline.
+    let real = dir.path().join("far.asc");
+    std::fs::write(
+        &real,
+        "ncols 4\nnrows 4\nxllcorner 10000\nyllcorner 0\ncellsize 1\n\
+         1 1 0 0\n1 1 0 0\n0 0 0 0\n0 0 0 0\n",
+    )
+    .expect("write");
+    let out = dir.path().join("cal");
+    let o = lavascape(&[
+        "calibrate",
+        scene.to_str().expect("u"),
+        "--real",
+        real.to_str().expect("u"),
+        "--params",
+        "b_v",
+        "--budget",
+        "2",
+        "--out",
+        out.to_str().expect("u"),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("cannot be scored against this scene's DEM, so no trial ran")
+            && err.contains("do not overlap"),
+        "{err}"
+    );
+    assert!(!out.exists(), "a refused calibration writes nothing");
+}
+
+/// A threshold that is not a number (NaN scored every trial 0, so any trial was "best") is
+/// refused before any file is read, as `score` refuses it.
+#[test]
+fn calibrate_refuses_a_threshold_that_is_not_a_number() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("cal");
+    for (flag, value) in [("--sim-threshold", "NaN"), ("--real-threshold", "inf")] {
+        let o = lavascape(&[
+            "calibrate",
+            "no-such-scene.toml",
+            "--real",
+            "no-such-mask.tif",
+            "--params",
+            "b_v",
+            flag,
+            value,
+            "--out",
+            out.to_str().expect("u"),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(
+            err.contains(&format!(
+                "{flag} {value}: a cell is lava where its value exceeds"
+            )),
+            "{err}"
+        );
+        assert!(!out.exists());
+    }
+}

@@ -43,6 +43,12 @@ pub struct CalibrateArgs {
 }
 
 pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
+    let score = ScoreOptions {
+        sim_threshold: a.sim_threshold,
+        real_threshold: a.real_threshold,
+    };
+    // Before any file is read.
+    score.check()?;
     // Its own files are written at the end: none may be an input (calibrating again from
     // an earlier best.toml into the same folder would replace it).
     for name in ["best.toml", "trials.csv"] {
@@ -71,10 +77,7 @@ pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
         params: a.params.clone(),
         budget: a.budget,
         max_model_time: a.quick.then_some(QUICK_MODEL_TIME),
-        score: ScoreOptions {
-            sim_threshold: a.sim_threshold,
-            real_threshold: a.real_threshold,
-        },
+        score,
     };
     let names = a.params.join(", ");
     let trials = calibrate(&scene, &real, &plan, &a.out, &|t| {

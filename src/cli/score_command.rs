@@ -40,16 +40,12 @@ pub struct ScoreArgs {
 }
 
 pub fn run(a: &ScoreArgs) -> Result<()> {
-    for (flag, value) in [
-        ("--sim-threshold", a.sim_threshold),
-        ("--real-threshold", a.real_threshold),
-    ] {
-        if !value.is_finite() {
-            anyhow::bail!(
-                "{flag} {value}: a cell is lava where its value exceeds the threshold, which must be a number (0, the default, for a thickness or a 0/1 mask)"
-            );
-        }
-    }
+    let opts = ScoreOptions {
+        sim_threshold: a.sim_threshold,
+        real_threshold: a.real_threshold,
+    };
+    // Before any file is read.
+    opts.check()?;
     if let Some(map) = &a.map {
         crate::cli::render_command::check_png_output(map, &[&a.sim, &a.real])?;
     }
@@ -60,10 +56,6 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
         .iter()
         .any(|w| w.remedy.is_some_and(lavascape::dem::Remedy::places));
     let real = loaded.dem;
-    let opts = ScoreOptions {
-        sim_threshold: a.sim_threshold,
-        real_threshold: a.real_threshold,
-    };
     let (s, cells) = score_cells(&sim, &real, &opts).map_err(|e| {
         let hint = if unplaced {
             "; the mapped raster has no georeferencing: place it with --cell-size and --origin"

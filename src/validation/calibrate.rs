@@ -141,6 +141,7 @@ pub fn calibrate(
     dir: &Path,
     progress: &(dyn Fn(&Trial) + Sync),
 ) -> Result<Vec<Trial>> {
+    plan.score.check()?;
     let n = plan.params.len();
     if n == 0 {
         return Err(Error::invalid("--params: name at least one parameter"));
@@ -168,7 +169,16 @@ pub fn calibrate(
         .collect::<Result<_>>()?;
     // The terrain once, before any trial: a bad DEM fails here, and what the reader had to
     // assume is logged once rather than once per trial.
-    crate::campaign::run::load_terrain(scene)?;
+    let dem = crate::campaign::run::load_terrain(scene)?;
+    // Every trial's deposit is on the DEM's grid, in its CRS: a mapped flow that scoring
+    // would refuse (another CRS, another place) is refused now, not after the first trials.
+    score(&dem, real, &plan.score).map_err(|e| match e {
+        Error::Invalid(m) => Error::invalid(format!(
+            "the mapped flow (--real) cannot be scored against this scene's DEM, so no trial \
+             ran: {m}"
+        )),
+        other => other,
+    })?;
     // The output folder only once everything above holds: a refused plan leaves nothing.
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let x0: Vec<f64> = originals.iter().map(|v| v.ln()).collect();

@@ -39,6 +39,31 @@ impl Default for ScoreOptions {
     }
 }
 
+impl ScoreOptions {
+    /// Refuses a threshold that is not a number (NaN would score every cell as no lava, an
+    /// infinite one too, or every cell as lava), naming its flag.
+    ///
+    /// ```
+    /// use lavascape::validation::score::ScoreOptions;
+    /// assert!(ScoreOptions::default().check().is_ok());
+    /// let nan = ScoreOptions { sim_threshold: f64::NAN, ..Default::default() };
+    /// assert!(nan.check().unwrap_err().to_string().starts_with("--sim-threshold NaN"));
+    /// ```
+    pub fn check(&self) -> Result<()> {
+        for (flag, value) in [
+            ("--sim-threshold", self.sim_threshold),
+            ("--real-threshold", self.real_threshold),
+        ] {
+            if !value.is_finite() {
+                return Err(Error::invalid(format!(
+                    "{flag} {value}: a cell is lava where its value exceeds the threshold, which must be a number (0, the default, for a thickness or a 0/1 mask)"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The comparison.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Score {
@@ -128,6 +153,7 @@ pub fn score_cells(
     real: &Heightfield,
     opts: &ScoreOptions,
 ) -> Result<(Score, Vec<Agreement>)> {
+    opts.check()?;
     if let (Some(a), Some(b)) = (sim.crs.epsg, real.crs.epsg)
         && a != b
     {
