@@ -177,8 +177,9 @@ fn marcath_pre_eruption_surface_regenerates_exactly() {
     );
 }
 
-/// remove-flow refuses a mask on another grid, a mask with no lava and an output over its
-/// input, with a message naming the files, and writes nothing.
+/// remove-flow refuses a mask on another grid, a mask with no lava, an output over its
+/// input and a thickness over its output, with a message naming the files, and writes
+/// nothing.
 #[test]
 fn remove_flow_refuses_bad_masks_and_writes_nothing() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -198,6 +199,26 @@ fn remove_flow_refuses_bad_masks_and_writes_nothing() {
         assert!(err.contains(expected), "{err}");
         assert!(!out.exists(), "nothing written");
     }
+    // --thickness and --out the same new file, by two spellings of its folder: one would
+    // have replaced the other.
+    let other_name = dir.path().join(".").join("pre.tif");
+    let o = common::lavascape(&[
+        "remove-flow",
+        &s(&plane),
+        "--mask",
+        &s(&plane),
+        "--out",
+        &s(&out),
+        "--thickness",
+        &s(&other_name),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--thickness and --out name the same file"),
+        "{err}"
+    );
+    assert!(!out.exists(), "nothing written");
 }
 
 /// lavascape's EPSG lists (`terrain::epsg`, from PROJ 9.5's database) against GDAL's own

@@ -286,6 +286,12 @@ pub fn remove_flow(
     dem::atomic::check_output_path(output, &[post, mask])?;
     dem::DemFormat::from_extension(output)?;
     if let Some(t) = thickness {
+        if dem::atomic::same_file_name(t, output) {
+            anyhow::bail!(
+                "{}: --thickness and --out name the same file; give the thickness another name",
+                t.display()
+            );
+        }
         dem::atomic::check_output_path(t, &[post, mask, output])?;
         dem::DemFormat::from_extension(t)?;
     }

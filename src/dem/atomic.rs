@@ -45,6 +45,20 @@ pub fn would_overwrite(out: &Path, input: &Path) -> bool {
     in_canon.is_some() && in_canon == out_canon
 }
 
+/// True when `a` and `b` (neither need exist) name the same file: the same name in the
+/// same folder, by whatever path the folder is named.
+pub fn same_file_name(a: &Path, b: &Path) -> bool {
+    let canon = |p: &Path| {
+        std::fs::canonicalize(parent_dir(p))
+            .ok()
+            .and_then(|dir| p.file_name().map(|n| dir.join(n)))
+    };
+    match (canon(a), canon(b)) {
+        (Some(x), Some(y)) => x == y,
+        _ => a == b,
+    }
+}
+
 fn parent_dir(path: &Path) -> PathBuf {
     match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
