@@ -288,3 +288,71 @@ fn the_render_command_draws_a_saved_run() {
         "the unscaled PNG does not"
     );
 }
+
+/// `render --eye --target` looking straight down draws the terrain (its up vector cannot
+/// be z there), and a camera that cannot draw a picture is refused before anything is
+/// written: a coordinate or a field of view that is not a number, the eye on its target,
+/// --fov without a camera, a camera for a view that has its own.
+#[test]
+fn the_render_command_refuses_cameras_that_draw_nothing() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let run = dir.path().join("run");
+    std::fs::create_dir(&run).expect("mkdir");
+    let o = common::lavascape(&[
+        "terrain",
+        "plane",
+        "--size",
+        "40",
+        run.join("dem_final.tif").to_str().expect("u"),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = dir.path().join("x.png");
+    let render = |extra: &[&str]| {
+        let mut args = vec![
+            "render",
+            run.to_str().expect("u"),
+            "--out",
+            out.to_str().expect("u"),
+            "--width",
+            "64",
+            "--height",
+            "48",
+        ];
+        args.extend_from_slice(extra);
+        common::lavascape(&args)
+    };
+    // 30 m above the middle of a 40 m plane: the plane fills the 40-degree view.
+    let o = render(&["--eye", "20,20,30", "--target", "20,20,0"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let img = image::open(&out).expect("png").to_rgb8();
+    // Terrain is brown (red over blue), the sky light blue (blue over red).
+    let terrain = img.pixels().filter(|p| p.0[0] > p.0[2]).count();
+    assert_eq!(terrain, 64 * 48, "the plane fills the view");
+    std::fs::remove_file(&out).expect("rm");
+    for (extra, expected) in [
+        (
+            &["--eye", "nan,0,0", "--target", "1,1,1"][..],
+            "'nan' is not a finite number",
+        ),
+        (
+            &["--eye", "1,2,3", "--target", "1,2,3"][..],
+            "--eye and --target are the same point",
+        ),
+        (
+            &["--eye", "0,0,50", "--target", "20,20,0", "--fov", "0"][..],
+            "is not a field of view",
+        ),
+        (&["--fov", "60"][..], "--eye"),
+        (
+            &["--view", "top", "--eye", "0,0,50", "--target", "20,20,0"][..],
+            "the top view has its own",
+        ),
+    ] {
+        let o = render(extra);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{extra:?} ran");
+        assert!(err.contains(expected), "{extra:?}: {err}");
+        assert!(!out.exists(), "{extra:?} wrote its picture");
+    }
+}

@@ -30,6 +30,16 @@ fn bad_scenes_fail_before_any_work() {
             "model.R",
         ),
         (
+            // A camera on its own target drew blank pictures at the end of the run.
+            write(
+                "cam.toml",
+                &format!(
+                    "{base}[[eruption]]\nvent_cell = [5, 5]\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 100\n[output]\ncamera = {{ eye = [5.0, 5.0, 9.0], target = [5.0, 5.0, 9.0] }}\n"
+                ),
+            ),
+            "[output] camera: the camera's eye and target are the same point",
+        ),
+        (
             write(
                 "v.toml",
                 &format!(

@@ -31,9 +31,10 @@ pub struct RenderArgs {
     /// Bird's-eye camera target "X,Y,Z".
     #[arg(long, value_parser = parse_xyz, requires = "eye")]
     target: Option<[f64; 3]>,
-    /// Bird's-eye vertical field of view, degrees.
-    #[arg(long, default_value_t = 40.0)]
-    fov: f64,
+    /// Bird's-eye vertical field of view, degrees (more than 0, less than 180; default 40),
+    /// with --eye and --target.
+    #[arg(long, value_parser = parse_fov, requires = "eye")]
+    fov: Option<f64>,
     #[arg(long, default_value_t = 1280)]
     width: u32,
     #[arg(long, default_value_t = 720)]
@@ -60,16 +61,36 @@ pub fn check_png_output(out: &std::path::Path, inputs: &[&std::path::Path]) -> R
 fn parse_xyz(s: &str) -> std::result::Result<[f64; 3], String> {
     let v: Vec<f64> = s
         .split(',')
-        .map(|t| {
-            t.trim()
-                .parse::<f64>()
-                .map_err(|_| format!("'{t}' is not a number"))
+        .map(|t| match t.trim().parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => Err(format!("'{t}' is not a finite number")),
         })
         .collect::<std::result::Result<_, _>>()?;
     <[f64; 3]>::try_from(v).map_err(|_| "expected X,Y,Z".to_string())
 }
 
+fn parse_fov(s: &str) -> std::result::Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v > 0.0 && v < 180.0 => Ok(v),
+        _ => Err(format!(
+            "'{s}' is not a field of view: give degrees, more than 0 and less than 180 (40 by default)"
+        )),
+    }
+}
+
 pub fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
+    if let (Some(eye), Some(target)) = (a.eye, a.target) {
+        if a.view != View::Bird {
+            bail!(
+                "--eye, --target and --fov place the bird view's camera; the {} view has its own: \
+                 drop them or give --view bird",
+                a.view.name()
+            );
+        }
+        if eye == target {
+            bail!("--eye and --target are the same point; the camera needs a direction to look in");
+        }
+    }
     if !(16..=8192).contains(&a.width) || !(16..=8192).contains(&a.height) {
         bail!("--width and --height must be 16..=8192 pixels");
     }
@@ -129,7 +150,7 @@ pub fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
         (Some(eye), Some(target)) => Some(render::BirdCamera {
             eye,
             target,
-            fov_deg: a.fov,
+            fov_deg: a.fov.unwrap_or(40.0),
         }),
         _ => None,
     };

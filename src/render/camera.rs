@@ -44,6 +44,32 @@ pub struct BirdCamera {
     pub fov_deg: f64,
 }
 
+impl BirdCamera {
+    /// Why this camera cannot draw a picture, if it cannot: a coordinate that is not a
+    /// number, the eye on its target, a field of view outside (0, 180) degrees.
+    pub fn problem(&self) -> Option<String> {
+        if !self.eye.iter().chain(&self.target).all(|c| c.is_finite()) {
+            return Some(format!(
+                "the camera's eye {:?} and target {:?} must be finite numbers",
+                self.eye, self.target
+            ));
+        }
+        if self.eye == self.target {
+            return Some(
+                "the camera's eye and target are the same point; it needs a direction to look in"
+                    .to_string(),
+            );
+        }
+        if !(self.fov_deg > 0.0 && self.fov_deg < 180.0) {
+            return Some(format!(
+                "the camera's field of view is {} degrees; give more than 0 and less than 180 (40 by default)",
+                self.fov_deg
+            ));
+        }
+        None
+    }
+}
+
 fn default_fov() -> f64 {
     40.0
 }
@@ -119,7 +145,15 @@ impl Camera {
                         )
                     }
                 };
-                let view = Isometry3::look_at_rh(&eye, &target, &Vector3::z());
+                // Up is north where the camera looks straight down (or up), where z cannot
+                // be: a view direction along it leaves look_at no plane to turn in.
+                let dir = target - eye;
+                let up = if dir.cross(&Vector3::z()).norm() <= 1e-9 * dir.norm() {
+                    Vector3::y()
+                } else {
+                    Vector3::z()
+                };
+                let view = Isometry3::look_at_rh(&eye, &target, &up);
                 let fovy = fov.to_radians();
                 let proj = Perspective3::new(w / h, fovy, 0.1, far * 4.0).to_homogeneous();
                 Camera {
@@ -161,6 +195,34 @@ impl Camera {
             radius_m * self.pixels_per_m / depth
         } else {
             radius_m * self.pixels_per_m
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A bird camera straight above its target sees north up and east right (its up vector
+    /// cannot be z there), and one looking obliquely still has the target at the centre.
+    #[test]
+    fn a_camera_looking_straight_down_keeps_north_up() {
+        let (lo, hi) = ([0.0, 0.0, 0.0], [30.0, 30.0, 5.0]);
+        for eye in [[15.0, 15.0, 100.0], [40.0, -20.0, 60.0]] {
+            let bird = BirdCamera {
+                eye,
+                target: [15.0, 15.0, 0.0],
+                fov_deg: 40.0,
+            };
+            let cam = Camera::for_view(View::Bird, lo, hi, 200, 100, Some(&bird));
+            let at = |p| cam.project(p).expect("in front of the camera");
+            let centre = at([15.0, 15.0, 0.0]);
+            assert!((centre.x - 100.0).abs() < 1e-6 && (centre.y - 50.0).abs() < 1e-6);
+            if eye[0] == 15.0 {
+                let (east, north) = (at([20.0, 15.0, 0.0]), at([15.0, 20.0, 0.0]));
+                assert!(east.x > centre.x + 1.0 && (east.y - centre.y).abs() < 1e-6);
+                assert!(north.y < centre.y - 1.0 && (north.x - centre.x).abs() < 1e-6);
+            }
         }
     }
 }

@@ -483,6 +483,9 @@ impl Scene {
                 o.width, o.height
             )));
         }
+        if let Some(problem) = o.camera.as_ref().and_then(|c| c.problem()) {
+            return Err(Error::invalid(format!("[output] camera: {problem}")));
+        }
         if o.views.is_empty() && (o.frames_every > 0 || o.animation) {
             return Err(Error::invalid(
                 "[output] frames need at least one view in views",
