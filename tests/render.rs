@@ -356,3 +356,51 @@ fn the_render_command_refuses_cameras_that_draw_nothing() {
         assert!(!out.exists(), "{extra:?} wrote its picture");
     }
 }
+
+/// A run folder whose checkpoint this lavascape cannot read (another version's, or broken)
+/// still has its final terrain: `render DIR` draws dem_final.tif with a warning, while
+/// `render DIR/checkpoint.bin` itself is refused.
+#[test]
+fn a_run_folder_with_an_unreadable_checkpoint_draws_its_final_terrain() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let run = dir.path().join("run");
+    std::fs::create_dir(&run).expect("mkdir");
+    let o = common::lavascape(&[
+        "terrain",
+        "plane",
+        "--size",
+        "20",
+        run.join("dem_final.tif").to_str().expect("u"),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::write(run.join("checkpoint.bin"), b"not a checkpoint at all").expect("write");
+    let out = dir.path().join("x.png");
+    let render = |what: &std::path::Path| {
+        common::lavascape(&[
+            "render",
+            what.to_str().expect("u"),
+            "--view",
+            "top",
+            "--out",
+            out.to_str().expect("u"),
+            "--width",
+            "32",
+            "--height",
+            "32",
+        ])
+    };
+    let o = render(&run.join("checkpoint.bin"));
+    assert_eq!(o.status.code(), Some(1));
+    assert!(!out.exists());
+    let o = render(&run);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("drawing the folder's dem_final.tif"), "{err}");
+    let img = image::open(&out).expect("png").to_rgb8();
+    let terrain = img.pixels().filter(|p| p.0[0] > p.0[2]).count();
+    assert!(
+        terrain > 32 * 32 / 2,
+        "the plane is drawn: {terrain} pixels"
+    );
+}

@@ -9,7 +9,8 @@ use lavascape::render::{self, ParticleLayer, View};
 
 #[derive(clap::Args, Debug)]
 pub struct RenderArgs {
-    /// A run folder (its checkpoint.bin, else dem_final.tif) or a checkpoint file.
+    /// A run folder (its checkpoint.bin, else, or where this version cannot read that, its
+    /// dem_final.tif) or a checkpoint file.
     path: PathBuf,
     #[arg(long, value_enum, default_value = "bird")]
     view: View,
@@ -105,8 +106,24 @@ pub fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
     };
     // A checkpoint between eruptions holds no particles: the lava is in its terrain.
     let mut between_eruptions = false;
-    let (mut terrain, mut pos, mut temp, mut spacing, mut t_max) = if ckpt.is_file() {
-        let c = Checkpoint::load(&ckpt)?;
+    let final_dem = a.path.join("dem_final.tif");
+    let checkpoint = if ckpt.is_file() {
+        match Checkpoint::load(&ckpt) {
+            Ok(c) => Some(c),
+            // A run folder of another version still has its final terrain to draw.
+            Err(e) if a.path.is_dir() && final_dem.is_file() => {
+                tracing::warn!(
+                    "{e}; drawing the folder's dem_final.tif (the final terrain) instead, without \
+                     the particles of an eruption in progress"
+                );
+                None
+            }
+            Err(e) => return Err(e.into()),
+        }
+    } else {
+        None
+    };
+    let (mut terrain, mut pos, mut temp, mut spacing, mut t_max) = if let Some(c) = checkpoint {
         between_eruptions = c.in_progress.is_none();
         let (pos, temp) = match &c.in_progress {
             Some(p) => {
@@ -128,7 +145,7 @@ pub fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
         };
         (c.dem, pos, temp, c.spacing_m, c.t_max)
     } else if a.path.is_dir() {
-        let d = dem::read_dem(&a.path.join("dem_final.tif"), &ReadOptions::default())?.dem;
+        let d = dem::read_dem(&final_dem, &ReadOptions::default())?.dem;
         (d, Vec::new(), Vec::new(), 1.0, 1000.0)
     } else {
         bail!(
