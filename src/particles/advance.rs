@@ -251,7 +251,7 @@ fn advance_chunk(
     // What the next step needs, in loops of their own over the chunk (branch-light).
     if let Some(tv) = ch.tv {
         for (k, tv) in tv.iter_mut().enumerate() {
-            *tv = f32_tv(ch.temp[k], &ch.vel[k]);
+            *tv = f32_tv(ch.temp[k], &ch.vel[k], ch.phase[k]);
         }
     }
     out.escaped = built.and_then(|b| {
@@ -383,16 +383,39 @@ fn dist2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
 }
 
-/// The fast kernel's packed f32 temperature and velocity of one particle.
+/// The fast kernel's packed f32 temperature and velocity of one particle, the sign bit of
+/// the temperature holding its phase (set for solid lava), so that the kernel reads a
+/// neighbour's phase with its T and v instead of with a load of its own. Temperatures are
+/// never negative (the integration clamps them at 0, a scene refuses a negative one), so
+/// the magnitude is the temperature: `|T|` is what the kernel reads (-0.0 for a solid
+/// particle at 0).
 #[inline(always)]
-pub(crate) fn f32_tv(t: f64, v: &[f64; 3]) -> [f32; 4] {
-    [t as f32, v[0] as f32, v[1] as f32, v[2] as f32]
+pub(crate) fn f32_tv(t: f64, v: &[f64; 3], phase: Phase) -> [f32; 4] {
+    let t = (t as f32).abs();
+    let t = if phase == Phase::Solid { -t } else { t };
+    [t, v[0] as f32, v[1] as f32, v[2] as f32]
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::terrain::synthetic;
+
+    #[test]
+    fn the_f32_copy_carries_the_phase_in_the_sign_of_its_temperature() {
+        let v = [0.25, -0.5, 1.0];
+        for t in [0.0, 1e-30, 850.0, 1000.0] {
+            let [fluid, ..] = f32_tv(t, &v, Phase::Fluid);
+            let [solid, vx, vy, vz] = f32_tv(t, &v, Phase::Solid);
+            assert!(
+                !fluid.is_sign_negative() && solid.is_sign_negative(),
+                "T = {t}"
+            );
+            assert_eq!(fluid.to_bits(), (t as f32).to_bits());
+            assert_eq!(solid.abs().to_bits(), (t as f32).to_bits());
+            assert_eq!([vx, vy, vz], [0.25, -0.5, 1.0]);
+        }
+    }
 
     /// Model time a cold particle resting on flat ground takes to become solid at step `dt`.
     fn time_to_solid(solid: &SolidParams, dt: f64) -> f64 {

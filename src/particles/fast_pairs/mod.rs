@@ -19,7 +19,7 @@
 use crate::particles::gather::Gather;
 use crate::particles::params::ModelParams;
 use crate::particles::simd::{avx2_available, avx512_available};
-use crate::particles::state::{Particles, Phase};
+use crate::particles::state::Particles;
 use crate::particles::team::Team;
 
 mod lanes;
@@ -138,7 +138,11 @@ impl FastPairs {
             let tasks: Vec<&mut [[f32; 4]]> = tv.chunks_mut(c).collect();
             team.map_items(tasks, |k, task| {
                 for (o, i) in task.iter_mut().zip(k * c..) {
-                    *o = crate::particles::advance::f32_tv(parts.temp[i], &parts.vel[i]);
+                    *o = crate::particles::advance::f32_tv(
+                        parts.temp[i],
+                        &parts.vel[i],
+                        parts.phase[i],
+                    );
                 }
             });
         }
@@ -225,7 +229,7 @@ impl FastPairs {
             if n == 0 {
                 continue;
             }
-            self.partner_tv(parts, n, s);
+            self.partner_tv(n, s);
             // Padding: a harmless pair (r = 1, no offset, no velocity, weight 0): finite laws
             // that add nothing.
             for l in n..n.next_multiple_of(LANES) {
@@ -257,11 +261,12 @@ impl FastPairs {
         g.stiffness += total[8];
     }
 
-    /// The packed pairs' partners (`0..n`): T and v from the f32 copy, the phase, and the
-    /// live flag. Four pairs at a time with one 4 x 4 transpose on x86-64 (instead of four
-    /// scalar stores per pair), the rest one by one.
+    /// The packed pairs' partners (`0..n`): T and v from the f32 copy, the phase from T's
+    /// sign bit ([`crate::particles::advance::f32_tv`]), and the live flag. Four pairs at a
+    /// time with one 4 x 4 transpose on x86-64 (instead of four scalar stores per pair), the
+    /// rest one by one.
     #[inline(always)]
-    fn partner_tv(&self, parts: &Particles, n: usize, s: &mut Scratch) {
+    fn partner_tv(&self, n: usize, s: &mut Scratch) {
         let n = n.min(CHUNK);
         let mut l = 0;
         #[cfg(target_arch = "x86_64")]
@@ -275,7 +280,13 @@ impl FastPairs {
                 let (c, d) = (_mm_loadu_ps(q[2].as_ptr()), _mm_loadu_ps(q[3].as_ptr()));
                 let (ab_lo, cd_lo) = (_mm_unpacklo_ps(a, b), _mm_unpacklo_ps(c, d));
                 let (ab_hi, cd_hi) = (_mm_unpackhi_ps(a, b), _mm_unpackhi_ps(c, d));
-                _mm_storeu_ps(s.tj.as_mut_ptr().add(l), _mm_movelh_ps(ab_lo, cd_lo));
+                let t = _mm_movelh_ps(ab_lo, cd_lo);
+                let sign = _mm_set1_ps(-0.0);
+                _mm_storeu_ps(s.tj.as_mut_ptr().add(l), _mm_andnot_ps(sign, t));
+                _mm_storeu_si128(
+                    s.solid.as_mut_ptr().add(l).cast(),
+                    _mm_srli_epi32::<31>(_mm_castps_si128(t)),
+                );
                 _mm_storeu_ps(s.v[0].as_mut_ptr().add(l), _mm_movehl_ps(cd_lo, ab_lo));
                 _mm_storeu_ps(s.v[1].as_mut_ptr().add(l), _mm_movelh_ps(ab_hi, cd_hi));
                 _mm_storeu_ps(s.v[2].as_mut_ptr().add(l), _mm_movehl_ps(cd_hi, ab_hi));
@@ -284,13 +295,13 @@ impl FastPairs {
         }
         for l in l..n {
             let [t, vx, vy, vz] = self.tv[s.j[l] as usize];
-            s.tj[l] = t;
+            s.tj[l] = t.abs();
+            s.solid[l] = t.is_sign_negative() as u32;
             s.v[0][l] = vx;
             s.v[1][l] = vy;
             s.v[2][l] = vz;
         }
         for l in 0..n {
-            s.solid[l] = (parts.phase[s.j[l] as usize] == Phase::Solid) as u32;
             s.live[l] = 1.0;
         }
     }

@@ -4,6 +4,7 @@
 use super::lanes::exp_f32;
 use super::*;
 use crate::particles::simd::variants_on_this_cpu;
+use crate::particles::state::Phase;
 use crate::particles::{forces, heat};
 
 #[test]
@@ -228,6 +229,11 @@ fn every_build_gives_a_particle_the_same_sums() {
     let base = sums(false, false);
     assert!(base.0.iter().any(|&b| b != 0), "the particle has pairs");
     assert!(base.1[3] != 0, "a solid neighbour pushes");
+    // The phase comes with T and v (its sign bit): the push found is a solid particle's,
+    // the strongest of them, read from the f64 state.
+    let j = base.2.1 as usize;
+    assert_eq!(parts.phase[j], Phase::Solid);
+    assert!(parts.temp[j] > 0.0);
     assert!(sums(true, false) == base, "AVX2 against the baseline build");
     assert!(
         sums(true, true) == base,

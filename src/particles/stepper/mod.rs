@@ -600,7 +600,7 @@ impl Simulation {
                 adv.v_max = adv.v_max.max(advance::norm(&parts.vel[j]));
             }
             if let Some(tv) = adv.tv.get_mut(j) {
-                *tv = advance::f32_tv(parts.temp[j], &parts.vel[j]);
+                *tv = advance::f32_tv(parts.temp[j], &parts.vel[j], parts.phase[j]);
             }
         }
     }

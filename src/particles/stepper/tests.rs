@@ -10,7 +10,7 @@ fn check_carry(s: &Simulation) -> bool {
     let c = s.carry.as_ref().expect("a step leaves what it found");
     let p = &s.particles;
     let fresh: Vec<[f32; 4]> = (0..p.len())
-        .map(|i| advance::f32_tv(p.temp[i], &p.vel[i]))
+        .map(|i| advance::f32_tv(p.temp[i], &p.vel[i], p.phase[i]))
         .collect();
     assert!(c.tv == fresh, "f32 copy of T and v");
     let fresh = s
