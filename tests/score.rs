@@ -139,6 +139,21 @@ fn score_compares_flow_lengths_from_the_vent() {
     let o = lavascape(&["score", "a.asc", "b.asc", "--vent", "5"]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("expected X,Y"));
+    // Nor one that is not a number.
+    let o = lavascape(&["score", "a.asc", "b.asc", "--vent", "nan,5"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("'nan' is not a finite number"));
+    // A vent off the rasters (both are 80 x 30 m) was measured from the lava nearest to it,
+    // however far: refused, naming the first raster it is off.
+    let a = args(&["--vent", "5,45"]);
+    let refs: Vec<&str> = a.iter().map(String::as_str).collect();
+    let o = lavascape(&refs);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("--vent 5,45 is outside")
+            && err.contains("sim.asc (x 0.0..80.0, y 0.0..30.0)"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -29,14 +29,11 @@ pub struct ReadArgs {
 
 pub(crate) fn parse_xy(s: &str) -> std::result::Result<(f64, f64), String> {
     let (a, b) = s.split_once(',').ok_or("expected X,Y")?;
-    Ok((
-        a.trim()
-            .parse()
-            .map_err(|_| format!("'{a}' is not a number"))?,
-        b.trim()
-            .parse()
-            .map_err(|_| format!("'{b}' is not a number"))?,
-    ))
+    let number = |t: &str| match t.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(format!("'{t}' is not a finite number")),
+    };
+    Ok((number(a)?, number(b)?))
 }
 
 fn parse_cell_size(s: &str) -> std::result::Result<CellSize, String> {
