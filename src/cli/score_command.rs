@@ -56,6 +56,23 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
         .iter()
         .any(|w| w.remedy.is_some_and(lavascape::dem::Remedy::places));
     let real = loaded.dem;
+    let vents: Vec<[f64; 2]> = a.vent.iter().map(|&(x, y)| [x, y]).collect();
+    // A flow length is measured from a vent on the flow's raster: one off a raster (a typo,
+    // another CRS) would be measured from the lava nearest to it, however far.
+    for v in &vents {
+        for (raster, path) in [(&sim, &a.sim), (&real, &a.real)] {
+            let (x0, y0, x1, y1) = raster.bounds();
+            if !(x0..=x1).contains(&v[0]) || !(y0..=y1).contains(&v[1]) {
+                anyhow::bail!(
+                    "--vent {},{} is outside {} (x {x0:.1}..{x1:.1}, y {y0:.1}..{y1:.1}); give the \
+                     vent in the rasters' map coordinates",
+                    v[0],
+                    v[1],
+                    path.display()
+                );
+            }
+        }
+    }
     let (s, cells) = score_cells(&sim, &real, &opts).map_err(|e| {
         let hint = if unplaced {
             "; the mapped raster has no georeferencing: place it with --cell-size and --origin"
@@ -91,23 +108,6 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
     if let Some(path) = &a.map {
         let img = agreement_map(&cells, real.cols(), 900);
         lavascape::campaign::outputs::write_png(path, &img)?;
-    }
-    let vents: Vec<[f64; 2]> = a.vent.iter().map(|&(x, y)| [x, y]).collect();
-    // A flow length is measured from a vent on the flow's raster: one off a raster (a typo,
-    // another CRS) would be measured from the lava nearest to it, however far.
-    for v in &vents {
-        for (raster, path) in [(&sim, &a.sim), (&real, &a.real)] {
-            let (x0, y0, x1, y1) = raster.bounds();
-            if !(x0..=x1).contains(&v[0]) || !(y0..=y1).contains(&v[1]) {
-                anyhow::bail!(
-                    "--vent {},{} is outside {} (x {x0:.1}..{x1:.1}, y {y0:.1}..{y1:.1}); give the \
-                     vent in the rasters' map coordinates",
-                    v[0],
-                    v[1],
-                    path.display()
-                );
-            }
-        }
     }
     let lengths = (!vents.is_empty()).then(|| flow_lengths(&sim, &real, &opts, &vents));
     if a.json {
