@@ -144,7 +144,9 @@ fn score_compares_flow_lengths_from_the_vent() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("'nan' is not a finite number"));
     // A vent off the rasters (both are 80 x 30 m) was measured from the lava nearest to it,
     // however far: refused, naming the first raster it is off.
-    let a = args(&["--vent", "5,45"]);
+    let map = dir.path().join("agreement.png");
+    let mut a = args(&["--vent", "5,45", "--map"]);
+    a.push(map.to_str().expect("u").to_string());
     let refs: Vec<&str> = a.iter().map(String::as_str).collect();
     let o = lavascape(&refs);
     let err = String::from_utf8_lossy(&o.stderr);
@@ -154,6 +156,7 @@ fn score_compares_flow_lengths_from_the_vent() {
             && err.contains("sim.asc (x 0.0..80.0, y 0.0..30.0)"),
         "{err}"
     );
+    assert!(!map.exists(), "a refused score writes no map");
 }
 
 #[test]
