@@ -206,6 +206,28 @@ fn bench_prints_the_kernel_figures_as_json() {
     let bad = lavascape(&["bench", "--kernel", "turbo"]);
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("use exact or fast"));
+    // A --dem-size too small for the block is overridden, and said so.
+    let small = lavascape(&[
+        "bench",
+        "--particles",
+        "4000",
+        "--steps",
+        "1",
+        "--dem-size",
+        "5",
+        "--json",
+    ]);
+    assert!(small.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&small.stdout).expect("json");
+    let cols = v["dem_cols"].as_u64().expect("cols");
+    assert!(cols > 5);
+    let err = String::from_utf8_lossy(&small.stderr);
+    assert!(
+        err.contains(&format!(
+            "--dem-size 5 is smaller than the block needs: it runs on a {cols} x {cols} DEM"
+        )),
+        "{err}"
+    );
 }
 
 /// `--kernels exact,fast`: a row per kernel, the reference is the exact kernel's, and the

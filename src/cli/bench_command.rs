@@ -142,6 +142,13 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
                 dem_size: a.dem_size,
                 kernel: a.kernel.unwrap_or_default(),
             })?;
+            let cols = sim.ground.dem().cols();
+            if let Some(asked) = a.dem_size.filter(|&d| d < cols) {
+                tracing::warn!(
+                    "--dem-size {asked} is smaller than the block needs: it runs on a {cols} x \
+                     {cols} DEM"
+                );
+            }
             (sim, None)
         }
     };
