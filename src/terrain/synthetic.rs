@@ -102,6 +102,15 @@ pub const LOCAL_CRS_NAME: &str = "lavascape synthetic terrain, local metres";
 
 fn grid(rows: usize, cols: usize, cell: f64, z: Vec<f32>) -> Result<Heightfield> {
     let t = GeoTransform::new(0.0, rows as f64 * cell, cell, cell)?;
+    // A synthetic terrain has no nodata: a height that is not a number (or beyond f32's
+    // range, where the DEM's heights are kept) would make every node of it nodata.
+    if let Some(bad) = z.iter().find(|v| !v.is_finite()) {
+        return Err(Error::invalid(format!(
+            "the terrain's heights must be finite metres (at most {:.1e}, what a DEM height \
+             can hold), got {bad}: check its elevation, or its slope over its size and cells",
+            f32::MAX
+        )));
+    }
     Heightfield::new(rows, cols, z, t, Crs::local_metres(LOCAL_CRS_NAME), None)
 }
 
@@ -150,6 +159,19 @@ mod tests {
         assert!(beside > on_axis);
         assert!(rim <= p.height);
         assert_eq!(p.elevation(95.0, 0.0), 0.0, "foot");
+    }
+
+    #[test]
+    fn heights_that_are_not_numbers_are_refused() {
+        for bad in [f64::NAN, f64::INFINITY, 1e300] {
+            let e = plane(4, 1.0, bad).expect_err("refused").to_string();
+            assert!(e.contains("heights must be finite metres"), "{e}");
+        }
+        assert!(
+            incline(20, 1e37, 80.0).is_err(),
+            "about 1e39 m at its west edge"
+        );
+        assert!(plane(4, 1.0, -11_000.0).is_ok());
     }
 
     #[test]
