@@ -186,6 +186,24 @@ fn fuji_png_heights_follow_the_given_scale() {
     // A scale is a PNG's: a GeoTIFF holds metres, and saying otherwise is an error.
     let e = read_dem(&t.join("st-helens-dome/msh_2.tif"), &o).expect_err("not a PNG");
     assert!(e.to_string().contains("PNG heightmaps only"), "{e}");
+    // A scale of 0 (every height the offset) and one past f32's range (every height
+    // infinite) are refused; a negative one (heights upside down) is the user's to give.
+    for (z_scale, wanted) in [
+        (0.0, "z scale 0 makes every height the offset (-7.8 m)"),
+        (1e300, "give heights up to 6.554e304 m"),
+    ] {
+        let bad = ReadOptions {
+            z_scale: Some(z_scale),
+            ..o.clone()
+        };
+        let e = read_dem(&p, &bad).expect_err("refused").to_string();
+        assert!(e.contains(wanted), "{e}");
+    }
+    let upside_down = ReadOptions {
+        z_scale: Some(-scale),
+        ..o.clone()
+    };
+    assert!(read_dem(&p, &upside_down).is_ok());
 }
 
 /// A scene's `[terrain]` keys tell the reader what the flags of `convert` do: the Fuji

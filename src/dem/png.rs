@@ -135,6 +135,20 @@ pub fn decode(
             "z scale {z_scale} and offset {z_offset} must be finite"
         )));
     }
+    if z_scale == 0.0 {
+        return Err(Error::invalid(format!(
+            "z scale 0 makes every height the offset ({z_offset} m): give the metres per grey level"
+        )));
+    }
+    // The heights are kept as f32: the scale and offset must keep every grey level in range.
+    let top = 65535.0 * z_scale + z_offset;
+    if !((top as f32).is_finite() && (z_offset as f32).is_finite()) {
+        return Err(Error::invalid(format!(
+            "z scale {z_scale:e} and offset {z_offset:e} give heights up to {top:.3e} m, beyond the \
+             {:.1e} m a DEM height can hold",
+            f32::MAX
+        )));
+    }
     if opts.z_scale.is_none() && sidecar.is_none() {
         warnings.push(ReadWarning::settled_by(
             format!(
