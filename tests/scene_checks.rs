@@ -41,6 +41,15 @@ fn bad_scenes_fail_before_any_work() {
         ),
         (
             write(
+                "dt_nan.toml",
+                &format!(
+                    "{base}[time]\ndt = nan\n[[eruption]]\nvent_cell = [5, 5]\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 100\n"
+                ),
+            ),
+            "[time] dt must be \"auto\" or a positive number, got NaN",
+        ),
+        (
+            write(
                 "v.toml",
                 &format!(
                     "{base}[[eruption]]\nvent = [500.0, 5.0]\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 100\n"

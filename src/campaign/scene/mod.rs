@@ -600,9 +600,15 @@ impl Scene {
         match &self.time.dt {
             DtSpec::Word(w) if w == "auto" => Ok(TimeStep::Auto),
             DtSpec::Fixed(dt) if dt.is_finite() && *dt > 0.0 => Ok(TimeStep::Fixed(*dt)),
-            other => Err(Error::invalid(format!(
-                "[time] dt must be \"auto\" or a positive number, got {other:?}"
-            ))),
+            other => {
+                let got = match other {
+                    DtSpec::Word(w) => format!("{w:?}"),
+                    DtSpec::Fixed(v) => v.to_string(),
+                };
+                Err(Error::invalid(format!(
+                    "[time] dt must be \"auto\" or a positive number, got {got}"
+                )))
+            }
         }
     }
 }
