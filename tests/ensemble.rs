@@ -296,7 +296,7 @@ fn bad_ensembles_are_refused_before_any_work() {
     let ens = dir.path().join("ens");
     let fresh = dir.path().join("fresh");
     let s = |p: &Path| p.to_str().expect("utf8").to_string();
-    let cases: [(Vec<String>, &str); 10] = [
+    let cases: [(Vec<String>, &str); 11] = [
         (
             vec![PAPER_SCENE.into(), "--members".into(), "1".into()],
             "--members must be 2..=",
@@ -308,6 +308,11 @@ fn bad_ensembles_are_refused_before_any_work() {
         (
             vec![PAPER_SCENE.into(), "--kelvin-step".into(), "-1".into()],
             "--kelvin-step must be a positive number of kelvin, got -1",
+        ),
+        (
+            // Member 1 would erupt at 11,000 K: past ten times the laws' t_max.
+            vec![PAPER_SCENE.into(), "--kelvin-step".into(), "1e4".into()],
+            "a member 1e4 K hotter than the scene: eruption 1: temperature 11000 is more than 10 times",
         ),
         (
             vec![PAPER_SCENE.into(), "--threshold".into(), "-1".into()],

@@ -49,6 +49,16 @@ fn bad_scenes_fail_before_any_work() {
             "[time] dt must be \"auto\" or a positive number, got NaN",
         ),
         (
+            // Lava at 20 times the laws' temperature scale: every exp(-a T) is 0.
+            write(
+                "hot.toml",
+                &format!(
+                    "{base}[[eruption]]\nvent_cell = [5, 5]\nparticles_per_burst = 1\nburst_interval_steps = 10\nsteps = 100\ntemperature = 20000\n"
+                ),
+            ),
+            "eruption 1: temperature 20000 is more than 10 times the model's t_max (1000)",
+        ),
+        (
             write(
                 "v.toml",
                 &format!(

@@ -247,6 +247,8 @@ pub fn hotter(scene: &Scene, kelvin: f64) -> Result<Scene> {
     }
     s.source
         .push_str(&format!("\n# vents {kelvin:e} K hotter (ensemble member)"));
+    s.check_vent_temperatures()
+        .map_err(|e| Error::invalid(format!("a member {kelvin:e} K hotter than the scene: {e}")))?;
     Ok(s)
 }
 

@@ -44,6 +44,10 @@ use crate::particles::{ModelParams, PairKernel, SolidParams, TimeStep};
 
 mod metres;
 mod terrain;
+
+/// The hottest vent a scene may have, in multiples of the model's t_max
+/// ([`Scene::check_vent_temperatures`]).
+pub const MAX_TEMPERATURE_OF_T_MAX: f64 = 10.0;
 pub use metres::check_metres;
 pub use terrain::{CellSizeSpec, TerrainSpec};
 
@@ -411,6 +415,34 @@ impl Scene {
         Ok(scene)
     }
 
+    /// Every eruption's temperature is a number from 0 to [`MAX_TEMPERATURE_OF_T_MAX`] x
+    /// the model's t_max (the scale of its laws: at the paper's a_d, exp(-a_d T) is 0.004
+    /// at t_max and 1e-24 at ten times it).
+    pub fn check_vent_temperatures(&self) -> Result<()> {
+        let t_max = self.model_params()?.t_max;
+        let most = MAX_TEMPERATURE_OF_T_MAX * t_max;
+        for (k, e) in self.eruption.iter().enumerate() {
+            let Some(t) = e.temperature else { continue };
+            if !(t.is_finite() && t >= 0.0) {
+                return Err(Error::invalid(format!(
+                    "eruption {}: temperature must be >= 0, got {t}",
+                    k + 1
+                )));
+            }
+            if t > most {
+                return Err(Error::invalid(format!(
+                    "eruption {}: temperature {} is more than {MAX_TEMPERATURE_OF_T_MAX} times \
+                     the model's t_max ({t_max}), the scale its laws are written on; give the \
+                     vent's temperature in the model's units (t_max is the eruption \
+                     temperature of the paper)",
+                    k + 1,
+                    crate::campaign::run::number(t)
+                )));
+            }
+        }
+        Ok(())
+    }
+
     fn validate(&self) -> Result<()> {
         self.model_params()?;
         self.solid.validate()?;
@@ -468,14 +500,8 @@ impl Scene {
                     )));
                 }
             }
-            if let Some(t) = e.temperature
-                && !(t.is_finite() && t >= 0.0)
-            {
-                return Err(Error::invalid(format!(
-                    "eruption {n}: temperature must be >= 0, got {t}"
-                )));
-            }
         }
+        self.check_vent_temperatures()?;
         let o = &self.output;
         if !(16..=8192).contains(&o.width) || !(16..=8192).contains(&o.height) {
             return Err(Error::invalid(format!(
