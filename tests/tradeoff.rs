@@ -679,3 +679,41 @@ fn tradeoff_never_writes_over_its_terrain() {
     assert_eq!(std::fs::read(&dem).expect("kept"), bytes);
     assert!(!dir.path().join("tradeoff.csv").exists());
 }
+
+/// A setting named twice ran twice into one folder and gave two identical rows: refused,
+/// before anything is written.
+#[test]
+fn tradeoff_refuses_a_setting_named_twice() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = dir.path().join("s.toml");
+    std::fs::write(&scene, SCENE).expect("write");
+    let out = dir.path().join("to");
+    for (flag, list, says) in [
+        ("--dts", "0.5,auto,0.50", "--dts names 0.5 twice"),
+        (
+            "--kernels",
+            "exact,fast,exact",
+            "--kernels names exact twice",
+        ),
+        (
+            "--similarity",
+            "physical,particle,physical",
+            "--similarity names physical twice",
+        ),
+    ] {
+        let o = lavascape(&[
+            "tradeoff",
+            scene.to_str().expect("u"),
+            "--out",
+            out.to_str().expect("u"),
+            "--levels",
+            "1",
+            flag,
+            list,
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(err.contains(says), "{err}");
+        assert!(!out.exists(), "{flag} {list} wrote its folder");
+    }
+}

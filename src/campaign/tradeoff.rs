@@ -110,6 +110,46 @@ impl Default for TradeoffPlan {
     }
 }
 
+impl TradeoffPlan {
+    /// Refuses a plan with nothing to run, or a setting named twice (it would run twice into
+    /// one folder and give two identical rows).
+    pub fn check(&self) -> Result<()> {
+        if self.levels == 0
+            || self.dts.is_empty()
+            || self.kernels.is_empty()
+            || self.similarities.is_empty()
+        {
+            return Err(Error::invalid(
+                "the trade-off needs at least one spacing level, one dt, one kernel and one similarity",
+            ));
+        }
+        // A setting named twice would run twice into one folder and give two identical rows.
+        fn twice<T: PartialEq>(items: &[T]) -> Option<&T> {
+            items
+                .iter()
+                .enumerate()
+                .find(|(k, a)| items[..*k].contains(a))
+                .map(|(_, a)| a)
+        }
+        if let Some(dt) = twice(&self.dts) {
+            return Err(Error::invalid(format!("--dts names {dt} twice")));
+        }
+        if let Some(k) = twice(&self.kernels) {
+            return Err(Error::invalid(format!(
+                "--kernels names {} twice",
+                k.name()
+            )));
+        }
+        if let Some(m) = twice(&self.similarities) {
+            return Err(Error::invalid(format!(
+                "--similarity names {} twice",
+                m.name()
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// One setting's result (errors against the reference).
 #[derive(Clone, Debug, PartialEq)]
 pub struct TradeoffRow {
@@ -197,15 +237,7 @@ pub fn run_tradeoff(
     plan: &TradeoffPlan,
     progress: &mut dyn FnMut(usize, usize, &str),
 ) -> Result<Vec<TradeoffRow>> {
-    if plan.levels == 0
-        || plan.dts.is_empty()
-        || plan.kernels.is_empty()
-        || plan.similarities.is_empty()
-    {
-        return Err(Error::invalid(
-            "the trade-off needs at least one spacing level, one dt, one kernel and one similarity",
-        ));
-    }
+    plan.check()?;
     let dem = load_terrain(scene)?;
     let units0 = units(scene, &dem)?;
     let base = units0.length_m;

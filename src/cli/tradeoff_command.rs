@@ -74,7 +74,6 @@ pub fn tradeoff(a: &TradeoffArgs, quiet: bool) -> Result<()> {
             .is_ok_and(|rel| rel.components().count() > 1);
         in_a_run || i == o.join("tradeoff.csv") || i == o.join("tradeoff.png")
     })?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let plan = TradeoffPlan {
         levels: a.levels,
         dts,
@@ -83,6 +82,10 @@ pub fn tradeoff(a: &TradeoffArgs, quiet: bool) -> Result<()> {
         similarities: a.similarity.clone(),
         noise: a.noise,
     };
+    // The plan's own checks before its folder exists: a refused plan leaves nothing.
+    plan.check()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", a.scene.display()))?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let runs =
         plan.levels * plan.dts.len() * plan.kernels.len() * plan.similarities.len() + plan.noise;
     let mut progress = Progress::new(
