@@ -164,3 +164,52 @@ fn calibrate_refuses_a_threshold_that_is_not_a_number() {
         assert!(!out.exists());
     }
 }
+
+/// A parameter named twice (its second value overwrote the first in every trial) is
+/// refused before any trial runs; "b_v, k_ha" with a space is "b_v,k_ha".
+#[test]
+fn calibrate_refuses_a_parameter_named_twice_and_trims_the_names() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = dir.path().join("s.toml");
+    std::fs::write(&scene, SCENE).expect("write");
+    let truth = dir.path().join("truth");
+    let o = lavascape(&[
+        "run",
+        scene.to_str().expect("u"),
+        "--out",
+        truth.to_str().expect("u"),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let real = truth.join("thickness.tif");
+    let calibrate = |params: &str, out: &std::path::Path| {
+        lavascape(&[
+            "calibrate",
+            scene.to_str().expect("u"),
+            "--real",
+            real.to_str().expect("u"),
+            "--params",
+            params,
+            "--budget",
+            "3",
+            "--quick",
+            "--out",
+            out.to_str().expect("u"),
+            "-q",
+        ])
+    };
+    let twice = dir.path().join("twice");
+    let o = calibrate("b_v,b_v", &twice);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("--params names b_v twice (as parameter 1 and 2)"),
+        "{err}"
+    );
+    assert!(!twice.exists());
+    let spaced = dir.path().join("spaced");
+    let o = calibrate("b_v, k_ha", &spaced);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(spaced.join("trials.csv")).expect("csv");
+    assert!(csv.starts_with("trial,b_v,k_ha,jaccard"), "{csv}");
+}

@@ -49,6 +49,8 @@ pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
     };
     // Before any file is read.
     score.check()?;
+    // "b_v, k_ha" as "b_v,k_ha".
+    let params: Vec<String> = a.params.iter().map(|p| p.trim().to_string()).collect();
     // Its own files are written at the end: none may be an input (calibrating again from
     // an earlier best.toml into the same folder would replace it).
     for name in ["best.toml", "trials.csv"] {
@@ -74,12 +76,12 @@ pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
         );
     }
     let plan = CalibrationPlan {
-        params: a.params.clone(),
+        params: params.clone(),
         budget: a.budget,
         max_model_time: a.quick.then_some(QUICK_MODEL_TIME),
         score,
     };
-    let names = a.params.join(", ");
+    let names = params.join(", ");
     let trials = calibrate(&scene, &real, &plan, &a.out, &|t| {
         if !quiet {
             eprintln!(
@@ -99,13 +101,13 @@ pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
         other => other,
     })?;
     let csv = a.out.join("trials.csv");
-    let text = trials_csv(&a.params, &trials);
+    let text = trials_csv(&params, &trials);
     lavascape::dem::atomic::write_bytes_atomic(&csv, text.as_bytes())?;
     let best = trials
         .iter()
         .max_by(|x, y| x.jaccard.total_cmp(&y.jaccard).then(y.index.cmp(&x.index)))
         .context("no trial ran")?;
-    let toml = best_scene_toml(&scene, &a.params, best, &a.out)?;
+    let toml = best_scene_toml(&scene, &params, best, &a.out)?;
     let best_path = a.out.join("best.toml");
     lavascape::dem::atomic::write_bytes_atomic(&best_path, toml.as_bytes())?;
     let losing = trials

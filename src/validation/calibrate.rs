@@ -143,6 +143,18 @@ pub fn calibrate(
 ) -> Result<Vec<Trial>> {
     plan.score.check()?;
     let n = plan.params.len();
+    if let Some((k, p)) = plan
+        .params
+        .iter()
+        .enumerate()
+        .find(|(k, p)| plan.params[..*k].contains(p))
+    {
+        return Err(Error::invalid(format!(
+            "--params names {p} twice (as parameter {} and {})",
+            plan.params.iter().position(|q| q == p).unwrap_or(0) + 1,
+            k + 1
+        )));
+    }
     if n == 0 {
         return Err(Error::invalid("--params: name at least one parameter"));
     }
