@@ -62,6 +62,11 @@ fn broken_files_are_refused_clearly() {
     let missing = d.join("missing.tif");
     assert_refused(&missing, &out, &missing, "does not exist");
 
+    // A folder (named like a DEM, too) is no DEM file.
+    let folder = d.join("folder.tif");
+    std::fs::create_dir(&folder).expect("mkdir");
+    assert_refused(&folder, &out, &folder, "a folder, not a DEM file");
+
     let rgb = d.join("rgb.png");
     image::RgbImage::from_pixel(4, 4, image::Rgb([10, 20, 30]))
         .save(&rgb)

@@ -226,6 +226,12 @@ pub fn read_dem(path: &Path, opts: &ReadOptions) -> Result<LoadedDem> {
     if !path.exists() {
         return Err(Error::format(path, "the file does not exist"));
     }
+    if path.is_dir() {
+        return Err(Error::format(
+            path,
+            "a folder, not a DEM file (.tif, .asc or .png)",
+        ));
+    }
     let format = DemFormat::detect(path)?;
     check_options_fit(path, format, opts)?;
     let (mut dem, warnings) = match format {
