@@ -274,3 +274,26 @@ fn a_fixed_dt_is_judged_by_the_steps_the_run_will_take() {
     );
     assert!(lavascape::campaign::run::preflight(&scene, &dem, Some(5000.0)).is_ok());
 }
+
+/// A folder or a binary file given as the scene is named for what it is.
+#[test]
+fn a_folder_or_an_image_is_no_scene() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let folder = dir.path().join("scene.toml");
+    std::fs::create_dir(&folder).expect("mkdir");
+    let png = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/docs/images/campaign_cone_deposits.png"
+    );
+    for (path, says) in [
+        (folder.to_str().expect("u"), "a folder, not a scene file"),
+        (png, "not a scene file: it is not text"),
+    ] {
+        let out = dir.path().join("out");
+        let o = lavascape(&["run", path, "--out", out.to_str().expect("u")]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(err.contains(says), "{err}");
+        assert!(!out.exists());
+    }
+}

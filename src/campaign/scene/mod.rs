@@ -389,7 +389,21 @@ impl Scene {
                 "the scene file does not exist (examples/*.toml are scenes to start from)",
             ));
         }
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        if path.is_dir() {
+            return Err(Error::format(
+                path,
+                "a folder, not a scene file (a scene is a TOML file; examples/*.toml are scenes \
+                 to start from)",
+            ));
+        }
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let text = String::from_utf8(bytes).map_err(|_| {
+            Error::format(
+                path,
+                "not a scene file: it is not text (a scene is a TOML file naming its DEM under \
+                 [terrain] dem; examples/*.toml are scenes to start from)",
+            )
+        })?;
         let mut scene: Scene = toml::from_str(&text).map_err(|e| {
             Error::format(
                 path,
