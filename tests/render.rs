@@ -222,6 +222,28 @@ fn the_render_command_draws_a_saved_run() {
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(lava_pixels(&with) > 100, "the particles are drawn");
+    // The terrain mesh is no particle file (its vertices were drawn as 40,000 particles).
+    let mesh = out.join("terrain_final.ply");
+    let refused = dir.path().join("mesh.png");
+    let o = common::lavascape(
+        &[
+            &args[..],
+            &[
+                "--particles",
+                mesh.to_str().expect("u"),
+                "--out",
+                refused.to_str().expect("u"),
+            ],
+        ]
+        .concat(),
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("not a lavascape particle PLY: a mesh"),
+        "{err}"
+    );
+    assert!(!refused.exists());
     let without = dir.path().join("without.png");
     let o = common::lavascape(&[&args[..], &["--out", without.to_str().expect("u")]].concat());
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -94,6 +94,10 @@ pub fn read_particles(path: &Path) -> Result<ParticleCloud> {
     let mut n = None;
     let mut line = String::new();
     let bad = |m: &str| Error::format(path, m.to_string());
+    // The vertex properties as written by `write_particles`, and the other elements named.
+    let mut props: Vec<String> = Vec::new();
+    let mut others: Vec<String> = Vec::new();
+    let mut in_vertex = false;
     loop {
         line.clear();
         if r.read_line(&mut line).map_err(|e| Error::io(path, e))? == 0 {
@@ -108,7 +112,17 @@ pub fn read_particles(path: &Path) -> Result<ParticleCloud> {
                     "only binary_little_endian PLY written by lavascape is read",
                 ));
             }
-            (Some("element"), Some("vertex"), Some(c)) => n = c.parse::<usize>().ok(),
+            (Some("element"), Some("vertex"), Some(c)) => {
+                n = c.parse::<usize>().ok();
+                in_vertex = true;
+            }
+            (Some("element"), Some(other), _) => {
+                others.push(other.to_string());
+                in_vertex = false;
+            }
+            (Some("property"), Some(_), Some(_)) if in_vertex => {
+                props.push(t.trim_start_matches("property").trim().to_string());
+            }
             (Some("comment"), Some("origin_x"), Some(v)) => {
                 cloud.origin[0] = v.parse().map_err(|_| bad("bad origin_x"))?
             }
@@ -126,6 +140,27 @@ pub fn read_particles(path: &Path) -> Result<ParticleCloud> {
         }
     }
     let n = n.ok_or_else(|| bad("the PLY has no vertex element"))?;
+    const PROPERTIES: [&str; 8] = [
+        "float x",
+        "float y",
+        "float z",
+        "float vx",
+        "float vy",
+        "float vz",
+        "float temperature",
+        "uchar state",
+    ];
+    if props != PROPERTIES || !others.is_empty() {
+        let what = if others.iter().any(|e| e == "face") {
+            "a mesh (it has faces: terrain_final.ply is the terrain's), not particles".to_string()
+        } else {
+            format!("its vertices hold ({})", props.join(", "))
+        };
+        return Err(bad(&format!(
+            "not a lavascape particle PLY: {what}; particles.ply and particles_final.ply hold \
+             x, y, z, vx, vy, vz, temperature (floats) and state (uchar)"
+        )));
+    }
     let mut rec = [0u8; 29];
     for _ in 0..n {
         r.read_exact(&mut rec)
