@@ -244,6 +244,37 @@ fn the_render_command_draws_a_saved_run() {
         "{err}"
     );
     assert!(!refused.exists());
+    // Particles over another place's DEM are drawn nowhere, and that is said.
+    let far = dir.path().join("far.asc");
+    std::fs::write(
+        &far,
+        format!(
+            "ncols 10\nnrows 10\nxllcorner 10000\nyllcorner 0\ncellsize 1\n{}",
+            "0 ".repeat(100)
+        ),
+    )
+    .expect("write");
+    let elsewhere = dir.path().join("elsewhere.png");
+    let o = common::lavascape(
+        &[
+            &args[..],
+            &[
+                "--particles",
+                ply.to_str().expect("u"),
+                "--dem",
+                far.to_str().expect("u"),
+                "--out",
+                elsewhere.to_str().expect("u"),
+            ],
+        ]
+        .concat(),
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("particles lies over the terrain drawn (x 10000.0..10010.0"),
+        "{err}"
+    );
     let without = dir.path().join("without.png");
     let o = common::lavascape(&[&args[..], &["--out", without.to_str().expect("u")]].concat());
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -171,6 +171,19 @@ pub fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
         }),
         _ => None,
     };
+    let (x0, y0, x1, y1) = terrain.bounds();
+    let over = pos
+        .iter()
+        .filter(|p| (x0..=x1).contains(&p[0]) && (y0..=y1).contains(&p[1]))
+        .count();
+    if !pos.is_empty() && over == 0 {
+        tracing::warn!(
+            "none of the {} particles lies over the terrain drawn (x {x0:.1}..{x1:.1}, y \
+             {y0:.1}..{y1:.1}): the particles and the DEM are of different places, or in \
+             different CRSs",
+            pos.len()
+        );
+    }
     let layer = ParticleLayer {
         pos: &pos,
         temp: &temp,
