@@ -716,4 +716,21 @@ fn tradeoff_refuses_a_setting_named_twice() {
         assert!(err.contains(says), "{err}");
         assert!(!out.exists(), "{flag} {list} wrote its folder");
     }
+    // Nor does a scene whose DEM cannot be read leave an empty folder.
+    let no_dem = dir.path().join("no_dem.toml");
+    std::fs::write(
+        &no_dem,
+        SCENE.replace("synthetic = \"incline\"", "dem = \"nope.tif\""),
+    )
+    .expect("write");
+    let o = lavascape(&[
+        "tradeoff",
+        no_dem.to_str().expect("u"),
+        "--out",
+        out.to_str().expect("u"),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("nope.tif: the file does not exist"), "{err}");
+    assert!(!out.exists(), "a refused trade-off made its folder");
 }

@@ -240,6 +240,8 @@ pub fn run_tradeoff(
     plan.check()?;
     let dem = load_terrain(scene)?;
     let units0 = units(scene, &dem)?;
+    // The folder only once the plan and the terrain hold: a refused trade-off leaves nothing.
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let base = units0.length_m;
     let scene = &scene.with_run_lengths_in_steps(&units0);
     let spacing_of = |level: usize| base * 2f64.powf(-(level as f64) / 3.0);

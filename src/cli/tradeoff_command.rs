@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
 use lavascape::campaign::Scene;
 use lavascape::campaign::scene::DtSpec;
@@ -82,10 +82,10 @@ pub fn tradeoff(a: &TradeoffArgs, quiet: bool) -> Result<()> {
         similarities: a.similarity.clone(),
         noise: a.noise,
     };
-    // The plan's own checks before its folder exists: a refused plan leaves nothing.
+    // The plan's own checks (run_tradeoff makes the folder once the terrain is read too):
+    // a refused plan leaves nothing.
     plan.check()
         .map_err(|e| anyhow::anyhow!("{}: {e}", a.scene.display()))?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let runs =
         plan.levels * plan.dts.len() * plan.kernels.len() * plan.similarities.len() + plan.noise;
     let mut progress = Progress::new(
