@@ -297,6 +297,7 @@ pub fn run_ensemble(
     for (k, report) in reports.iter().enumerate() {
         let thickness = read_member(dir, k, dem)?;
         let area = cover.add(k, thickness.values(), threshold) as f64 * cell_area(dem);
+        let lava_lost = LavaLost::of_run(&report.eruptions);
         members.push(Member {
             perturbed_k: k as f64 * plan.kelvin_step,
             vent_offset_m: vent_offset(k, plan.members, plan.vent_spread_m),
@@ -307,8 +308,8 @@ pub fn run_ensemble(
                 .iter()
                 .map(|e| e.flow_length_m)
                 .fold(0.0, f64::max),
-            particles_lost: report.eruptions.iter().map(|e| e.particles_lost).sum(),
-            lava_lost: LavaLost::of_run(&report.eruptions),
+            particles_lost: lava_lost.particles,
+            lava_lost,
             wall_s: report.eruptions.iter().map(|e| e.wall_s + e.fit_s).sum(),
         });
     }

@@ -287,7 +287,6 @@ fn check_spacing(spacing_m: f64, dem: &Heightfield) -> Result<()> {
 
 /// A number for a message: as written in a scene where it is of everyday size, else in
 /// exponent form (1e-300, not three hundred zeros).
-/// `x` as written, or in exponent form where it is very large or very small.
 pub(crate) fn number(x: f64) -> String {
     if x == 0.0 || (1e-4..1e7).contains(&x.abs()) {
         format!("{x}")

@@ -27,13 +27,17 @@ pub struct ReadArgs {
     z_offset: Option<f64>,
 }
 
-pub(crate) fn parse_xy(s: &str) -> std::result::Result<(f64, f64), String> {
-    let (a, b) = s.split_once(',').ok_or("expected X,Y")?;
-    let number = |t: &str| match t.trim().parse::<f64>() {
+/// One coordinate of a flag's "X,Y" or "X,Y,Z": a finite number.
+pub(crate) fn parse_finite(t: &str) -> std::result::Result<f64, String> {
+    match t.trim().parse::<f64>() {
         Ok(v) if v.is_finite() => Ok(v),
         _ => Err(format!("'{t}' is not a finite number")),
-    };
-    Ok((number(a)?, number(b)?))
+    }
+}
+
+pub(crate) fn parse_xy(s: &str) -> std::result::Result<(f64, f64), String> {
+    let (a, b) = s.split_once(',').ok_or("expected X,Y")?;
+    Ok((parse_finite(a)?, parse_finite(b)?))
 }
 
 fn parse_cell_size(s: &str) -> std::result::Result<CellSize, String> {

@@ -62,10 +62,7 @@ pub fn check_png_output(out: &std::path::Path, inputs: &[&std::path::Path]) -> R
 fn parse_xyz(s: &str) -> std::result::Result<[f64; 3], String> {
     let v: Vec<f64> = s
         .split(',')
-        .map(|t| match t.trim().parse::<f64>() {
-            Ok(v) if v.is_finite() => Ok(v),
-            _ => Err(format!("'{t}' is not a finite number")),
-        })
+        .map(crate::cli::dem_commands::parse_finite)
         .collect::<std::result::Result<_, _>>()?;
     <[f64; 3]>::try_from(v).map_err(|_| "expected X,Y,Z".to_string())
 }

@@ -45,11 +45,12 @@ use crate::particles::{ModelParams, PairKernel, SolidParams, TimeStep};
 mod metres;
 mod terrain;
 
+pub use metres::check_metres;
+pub use terrain::{CellSizeSpec, TerrainSpec};
+
 /// The hottest vent a scene may have, in multiples of the model's t_max
 /// ([`Scene::check_vent_temperatures`]).
 pub const MAX_TEMPERATURE_OF_T_MAX: f64 = 10.0;
-pub use metres::check_metres;
-pub use terrain::{CellSizeSpec, TerrainSpec};
 
 /// A parsed scene.
 #[derive(Debug, Clone, Deserialize)]
