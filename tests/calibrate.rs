@@ -213,3 +213,99 @@ fn calibrate_refuses_a_parameter_named_twice_and_trims_the_names() {
     let csv = std::fs::read_to_string(spaced.join("trials.csv")).expect("csv");
     assert!(csv.starts_with("trial,b_v,k_ha,jaccard"), "{csv}");
 }
+
+/// An interrupted calibration (Ctrl-C sets the flag; here the progress callback sets it as
+/// trial 2 ends) saves the running trial's checkpoint and stops; `--resume` reads the
+/// finished trials back (their wall times those they took) and goes on along the same
+/// path: the trials of a calibration never stopped.
+#[test]
+fn an_interrupted_calibration_resumes_to_the_same_trials() {
+    use lavascape::campaign::Scene;
+    use lavascape::validation::ScoreOptions;
+    use lavascape::validation::calibrate::{CalibrationPlan, Trial, calibrate};
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let dir = tempfile::tempdir().expect("tempdir");
+    let truth = dir.path().join("truth.toml");
+    std::fs::write(&truth, format!("{SCENE}[model]\nb_v = 1.2\n")).expect("write");
+    let truth_out = dir.path().join("truth");
+    let o = lavascape(&[
+        "run",
+        truth.to_str().expect("u"),
+        "--out",
+        truth_out.to_str().expect("u"),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let real = lavascape::dem::read_dem(&truth_out.join("thickness.tif"), &Default::default())
+        .expect("mapped flow")
+        .dem;
+    let scene = Scene::from_toml(SCENE, dir.path()).expect("scene");
+    let plan = CalibrationPlan {
+        params: vec!["b_v".into()],
+        budget: 5,
+        max_model_time: None,
+        score: ScoreOptions {
+            sim_threshold: 0.01,
+            real_threshold: 0.01,
+        },
+        resume: false,
+        interrupt: None,
+    };
+    let straight = calibrate(&scene, &real, &plan, &dir.path().join("a"), &|_| {}).expect("a");
+    assert_eq!(straight.len(), 5);
+    let out = dir.path().join("b");
+    let stop = Arc::new(AtomicBool::new(false));
+    let stopping = CalibrationPlan {
+        interrupt: Some(Arc::clone(&stop)),
+        ..plan.clone()
+    };
+    let err = calibrate(&scene, &real, &stopping, &out, &|t| {
+        if t.index == 2 {
+            stop.store(true, Ordering::Relaxed);
+        }
+    })
+    .expect_err("interrupted");
+    match err {
+        lavascape::Error::Interrupted { checkpoint } => {
+            assert_eq!(checkpoint, out.join("trials/0003/checkpoint.bin"))
+        }
+        other => panic!("{other}"),
+    }
+    assert!(!out.join("trials/0003/thickness.tif").exists());
+    assert!(!out.join("trials/0004").exists());
+    // The wall times of the first attempt's finished trials, to compare after the resume.
+    let first: Vec<f64> = (0..3)
+        .map(|k| {
+            let report = out.join(format!("trials/{k:04}/report.json"));
+            let v: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(report).expect("report"))
+                    .expect("json");
+            v["eruptions"][0]["wall_s"].as_f64().expect("wall")
+                + v["eruptions"][0]["fit_s"].as_f64().expect("fit")
+        })
+        .collect();
+    let resumed = CalibrationPlan {
+        resume: true,
+        ..plan
+    };
+    let seen = std::sync::Mutex::new(Vec::new());
+    let trials = calibrate(&scene, &real, &resumed, &out, &|t| {
+        seen.lock().expect("lock").push(t.clone())
+    })
+    .expect("resumed");
+    let without_wall = |t: &[Trial]| -> Vec<Trial> {
+        t.iter()
+            .map(|t| Trial {
+                wall_s: 0.0,
+                ..t.clone()
+            })
+            .collect()
+    };
+    assert_eq!(without_wall(&trials), without_wall(&straight));
+    // The finished trials were read back, not rerun: the wall times they took.
+    for (t, w) in trials.iter().zip(&first) {
+        assert_eq!(t.wall_s, *w, "trial {}", t.index);
+    }
+    assert_eq!(seen.lock().expect("lock").len(), 5);
+}

@@ -205,6 +205,25 @@ fn kernel_and_dt_flags_run_what_the_scene_would_with_them_written_in() {
         "{}",
         String::from_utf8_lossy(&again.stderr)
     );
+    // And with the same cap only: the run was --quick, a resume without it would end the
+    // campaign with full eruptions after capped ones.
+    let full = lavascape(&[
+        "run",
+        PAPER_SCENE,
+        "--resume",
+        "--out",
+        out.to_str().expect("utf8"),
+        "--kernel",
+        "fast",
+        "--dt",
+        "0.5",
+    ]);
+    let err = String::from_utf8_lossy(&full.stderr);
+    assert_eq!(full.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("checkpoint.bin") && err.contains("--quick flags of the run"),
+        "{err}"
+    );
 }
 
 /// `[model] similar_to_spacing_m`: the run says what it rescaled and its report records the

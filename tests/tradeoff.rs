@@ -734,3 +734,90 @@ fn tradeoff_refuses_a_setting_named_twice() {
     assert!(err.contains("nope.tif: the file does not exist"), "{err}");
     assert!(!out.exists(), "a refused trade-off made its folder");
 }
+
+/// An interrupted trade-off (Ctrl-C sets the flag; here the progress callback sets it as
+/// the third run starts) saves that run's checkpoint and stops; `--resume` reads the
+/// finished runs back (their reports as they were, wall times included) and goes on: the
+/// rows of an uninterrupted trade-off, but for the wall times, and the same rasters.
+#[test]
+fn an_interrupted_tradeoff_resumes_to_the_same_rows() {
+    use lavascape::campaign::scene::{DtSpec, Scene};
+    use lavascape::campaign::tradeoff::{TradeoffPlan, TradeoffRow, run_tradeoff};
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = Scene::from_toml(SCENE, dir.path()).expect("scene");
+    let plan = TradeoffPlan {
+        levels: 2,
+        dts: vec![DtSpec::Fixed(0.5), DtSpec::Fixed(0.25)],
+        ..Default::default()
+    };
+    let straight = run_tradeoff(&scene, &dir.path().join("a"), &plan, &mut |_, _, _| {})
+        .expect("uninterrupted");
+    let out = dir.path().join("b");
+    let stop = Arc::new(AtomicBool::new(false));
+    let stopping = TradeoffPlan {
+        interrupt: Some(Arc::clone(&stop)),
+        ..plan.clone()
+    };
+    let err = run_tradeoff(&scene, &out, &stopping, &mut |k, _, _| {
+        if k == 2 {
+            stop.store(true, Ordering::Relaxed);
+        }
+    })
+    .expect_err("interrupted");
+    let third = out.join("runs/level0_dt0.5/checkpoint.bin");
+    match err {
+        lavascape::Error::Interrupted { checkpoint } => assert_eq!(checkpoint, third),
+        other => panic!("{other}"),
+    }
+    assert!(!out.join("runs/level0_dt0.5/thickness.tif").exists());
+    assert!(!out.join("runs/level0_dt0.25").exists());
+    let first = out.join("runs/level1_dt0.5/report.json");
+    let before = std::fs::read(&first).expect("first run's report");
+    let resumed = TradeoffPlan {
+        resume: true,
+        ..plan.clone()
+    };
+    let rows = run_tradeoff(&scene, &out, &resumed, &mut |_, _, _| {}).expect("resumed");
+    assert_eq!(std::fs::read(&first).expect("report"), before, "rerun");
+    let without_wall = |rows: &[TradeoffRow]| -> Vec<TradeoffRow> {
+        rows.iter()
+            .map(|r| TradeoffRow {
+                wall_s: 0.0,
+                speedup: 0.0,
+                ..r.clone()
+            })
+            .collect()
+    };
+    assert_eq!(without_wall(&rows), without_wall(&straight));
+    assert_eq!(rows.len(), 4);
+    for run in [
+        "level1_dt0.5",
+        "level1_dt0.25",
+        "level0_dt0.5",
+        "level0_dt0.25",
+    ] {
+        let tif = |d: &str| {
+            std::fs::read(
+                dir.path()
+                    .join(d)
+                    .join("runs")
+                    .join(run)
+                    .join("thickness.tif"),
+            )
+        };
+        assert_eq!(tif("a").expect("a"), tif("b").expect("b"), "{run}");
+    }
+    // A resume with another cap (here --quick's, where the runs had none) is refused.
+    let capped = TradeoffPlan {
+        resume: true,
+        max_model_time: Some(1000.0),
+        ..plan
+    };
+    let err = run_tradeoff(&scene, &out, &capped, &mut |_, _, _| {}).expect_err("another cap");
+    assert!(
+        err.to_string().contains("belongs to another scene"),
+        "{err}"
+    );
+}

@@ -60,7 +60,8 @@ impl InProgress {
 /// The campaign's state.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Checkpoint {
-    /// FNV-1a of the scene file's text: a checkpoint resumes only its own scene.
+    /// [`run_digest`] of the scene file's text and the run's cap: a checkpoint resumes only
+    /// its own scene, run as it was.
     pub scene_digest: u64,
     /// The eruption in progress, or the next one to start.
     pub eruption: usize,
@@ -83,6 +84,26 @@ pub fn digest(text: &str) -> u64 {
     })
 }
 
+/// The digest a run's checkpoints carry: of the scene's text (with the `run` flags appended
+/// to it, [`crate::campaign::Overrides`]) and of the model time every eruption is capped at
+/// (`--quick`), so that a resume with another cap is refused instead of ending a campaign of
+/// capped eruptions with full ones (or the reverse). Without a cap, the digest of the text.
+///
+/// ```
+/// use lavascape::campaign::checkpoint::{digest, run_digest};
+/// assert_eq!(run_digest("[dem]", None), digest("[dem]"));
+/// assert_ne!(run_digest("[dem]", Some(5000.0)), digest("[dem]"));
+/// assert_ne!(run_digest("[dem]", Some(5000.0)), run_digest("[dem]", Some(2500.0)));
+/// ```
+pub fn run_digest(scene_source: &str, max_model_time: Option<f64>) -> u64 {
+    match max_model_time {
+        None => digest(scene_source),
+        Some(cap) => digest(&format!(
+            "{scene_source}\n# every eruption capped at {cap:?} model time units"
+        )),
+    }
+}
+
 impl Checkpoint {
     /// Writes the checkpoint atomically.
     pub fn save(&self, path: &Path) -> Result<()> {
@@ -96,21 +117,28 @@ impl Checkpoint {
     }
 
     /// Whether this checkpoint was saved by the scene of this source text (with the
-    /// `run` flags appended to it, [`crate::campaign::Overrides`]).
-    pub fn belongs_to(&self, scene_source: &str) -> bool {
-        self.scene_digest == digest(scene_source)
+    /// `run` flags appended to it, [`crate::campaign::Overrides`]) run with this cap on
+    /// every eruption's model time ([`run_digest`]).
+    pub fn belongs_to(&self, scene_source: &str, max_model_time: Option<f64>) -> bool {
+        self.scene_digest == run_digest(scene_source, max_model_time)
     }
 
     /// Refuses a checkpoint saved by another scene (or by this scene's file before it
     /// changed), and one whose eruption ran with other parameters or another solidification
     /// rule than this lavascape derives from the scene; `what_to_do` ends the message.
-    pub fn check_scene(&self, scene: &Scene, path: &Path, what_to_do: &str) -> Result<()> {
-        if !self.belongs_to(&scene.source) {
+    pub fn check_scene(
+        &self,
+        scene: &Scene,
+        max_model_time: Option<f64>,
+        path: &Path,
+        what_to_do: &str,
+    ) -> Result<()> {
+        if !self.belongs_to(&scene.source, max_model_time) {
             return Err(Error::format(
                 path,
                 format!(
                     "this checkpoint belongs to another scene (the scene file, or the --kernel / --dt / \
-                     --coarsen flags of `run`, changed); {what_to_do}"
+                     --coarsen / --quick flags of the run, changed); {what_to_do}"
                 ),
             ));
         }

@@ -45,10 +45,15 @@ pub fn run_campaign(
     progress: &mut dyn FnMut(usize, f64),
 ) -> Result<RunReport> {
     let ckpt_path = dir.join("checkpoint.bin");
-    let digest = checkpoint::digest(&scene.source);
+    let digest = checkpoint::run_digest(&scene.source, opts.run.max_model_time);
     let (mut dem, mut total, mut reports, first, mut resume) = if opts.resume {
         let c = Checkpoint::load(&ckpt_path)?;
-        c.check_scene(scene, &ckpt_path, "rerun without --resume")?;
+        c.check_scene(
+            scene,
+            opts.run.max_model_time,
+            &ckpt_path,
+            "resume with the flags it ran with, or rerun without --resume to start again",
+        )?;
         (
             c.dem,
             c.total_thickness,

@@ -312,13 +312,15 @@ pub fn new_eruption(
     Ok((sim, emitter))
 }
 
-/// The eruption a checkpoint of `scene` stopped in, as it was (what `--resume` continues).
+/// The eruption a checkpoint of `scene` stopped in, as it was (what `--resume` continues);
+/// `max_model_time`: the cap on every eruption the run had (`--quick`), None for none.
 pub fn restore_eruption(
     scene: &Scene,
+    max_model_time: Option<f64>,
     ckpt: crate::campaign::checkpoint::Checkpoint,
     path: &Path,
 ) -> Result<(Simulation, Emitter)> {
-    ckpt.check_scene(scene, path, "save one with this scene")?;
+    ckpt.check_scene(scene, max_model_time, path, "save one with this scene")?;
     let Some(state) = ckpt.in_progress else {
         return Err(Error::format(
             path,

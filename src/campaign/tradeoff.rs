@@ -1,8 +1,9 @@
 //! Speed against accuracy: one scene at several particle spacings, time steps and pair
 //! kernels, each run compared with the finest.
 //!
-//! Reads: a [`Scene`]. Writes: one campaign per setting under `DIR/runs/`, `DIR/tradeoff.csv`
-//! and `DIR/tradeoff.png` (wall time against footprint Jaccard). Every run keeps the scene's
+//! Reads: a [`Scene`]. Writes: one campaign per setting under `DIR/runs/` (each with its
+//! checkpoint: an interrupted trade-off continues with [`TradeoffPlan::resume`]),
+//! `DIR/tradeoff.csv` and `DIR/tradeoff.png` (wall time against footprint Jaccard). Every run keeps the scene's
 //! physical eruption: the spacing `L` changes the particle volume (L^3 x packing) and the
 //! model time unit (sqrt(g L / 9.81) s, see [`crate::campaign::units`]), and
 //! [`crate::campaign::rescale::at_spacing`] rescales the bursts, run lengths and vents so
@@ -27,6 +28,8 @@
 //! the reference.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 use crate::campaign::driver::{CampaignOptions, run_campaign};
 use crate::campaign::ensemble::hotter;
@@ -54,6 +57,11 @@ pub struct TradeoffPlan {
     pub similarities: Vec<Similarity>,
     /// Perturbed copies of the reference to run (the noise floor); 0 for none.
     pub noise: usize,
+    /// Continue each run from its checkpoint where it has one: a finished run is read back
+    /// from it, not rerun (its wall time the one it took), an interrupted one goes on.
+    pub resume: bool,
+    /// Set to stop: the running run saves a checkpoint and [`Error::Interrupted`] returns.
+    pub interrupt: Option<Arc<AtomicBool>>,
 }
 
 /// The step of the noise floor's perturbation: copy k of the reference erupts this many
@@ -106,6 +114,8 @@ impl Default for TradeoffPlan {
             max_model_time: None,
             similarities: vec![Similarity::Particle],
             noise: 0,
+            resume: false,
+            interrupt: None,
         }
     }
 }
@@ -206,8 +216,9 @@ pub fn variant(scene: &Scene, base_spacing: f64, setting: &Setting, cap: Option<
     s.model.kernel = Some(kernel.name().to_string());
     s.time.dt = dt.clone();
     s.output.rasters_only();
+    // The cap too: a run of `--quick` does not resume as a full one (`--resume`).
     s.source = format!(
-        "{}\n# tradeoff: spacing {spacing_m} dt {dt:?} kernel {} parameters similar to {:?} m",
+        "{}\n# tradeoff: spacing {spacing_m} dt {dt:?} kernel {} parameters similar to {:?} m, eruptions capped at {cap:?}",
         scene.source,
         kernel.name(),
         s.model.similar_to_spacing_m
@@ -255,7 +266,8 @@ pub fn run_tradeoff(
             quiet_terrain: true,
             ..Default::default()
         },
-        ..Default::default()
+        resume: plan.resume,
+        interrupt: plan.interrupt.clone(),
     };
     // Finest first: the CSV lists the reference's level at the top.
     for level in (0..plan.levels).rev() {
@@ -449,14 +461,19 @@ pub fn run_tradeoff(
     Ok(rows)
 }
 
-/// One run of the plan in `run_dir`: its report and its thickness raster.
+/// One run of the plan in `run_dir`: its report and its thickness raster. With
+/// `opts.resume`, from the run's checkpoint where it has one.
 fn run_one(
     scene: &Scene,
     run_dir: &Path,
     opts: &CampaignOptions,
 ) -> Result<(RunReport, Heightfield)> {
     std::fs::create_dir_all(run_dir).map_err(|e| Error::io(run_dir, e))?;
-    let report = run_campaign(scene, run_dir, opts, &mut |_, _| {})?;
+    let opts = CampaignOptions {
+        resume: opts.resume && run_dir.join("checkpoint.bin").is_file(),
+        ..opts.clone()
+    };
+    let report = run_campaign(scene, run_dir, &opts, &mut |_, _| {})?;
     let thickness = dem::read_dem(&run_dir.join("thickness.tif"), &Default::default())?.dem;
     Ok((report, thickness))
 }

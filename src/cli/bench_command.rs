@@ -14,6 +14,8 @@ use lavascape::campaign::scene::{DtSpec, Scene};
 use lavascape::particles::block::{BlockSpec, hot_block};
 use lavascape::particles::{Emitter, PairKernel, Simulation};
 
+use crate::cli::run_command::quick_model_time;
+
 #[derive(Args, Debug)]
 pub struct BenchArgs {
     /// Fluid particles in the block.
@@ -96,15 +98,21 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
             // (--kernel and --dt then only pick what to time its state with).
             let written = Scene::load(scene)?;
             let checkpoint = Checkpoint::load(ckpt)?;
-            let flagged = Overrides {
+            let overrides = Overrides {
                 kernel: a.kernel,
                 dt: a.dt.clone(),
                 coarsen: a.coarsen,
-            }
-            .apply(&written)?;
+            };
+            let flagged = overrides.apply(&written)?;
             let dt_mode = flagged.time_step()?;
-            let scene = if checkpoint.belongs_to(&flagged.source) {
-                flagged
+            // A checkpoint of `run --quick` is tied to its cap too: the cap it had, if any.
+            let cap_of = |scene: &Scene, o: &Overrides| {
+                [None, Some(quick_model_time(o))]
+                    .into_iter()
+                    .find(|&cap| checkpoint.belongs_to(&scene.source, cap))
+            };
+            let (scene, cap) = if let Some(cap) = cap_of(&flagged, &overrides) {
+                (flagged, cap)
             } else if let Some(f) = a.coarsen {
                 // The written scene's spacing is not the state's: nothing to fall back to.
                 anyhow::bail!(
@@ -113,9 +121,10 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
                     scene.display()
                 );
             } else {
-                written
+                let cap = cap_of(&written, &Overrides::default()).flatten();
+                (written, cap)
             };
-            let (mut sim, mut emitter) = restore_eruption(&scene, checkpoint, ckpt)?;
+            let (mut sim, mut emitter) = restore_eruption(&scene, cap, checkpoint, ckpt)?;
             if let Some(k) = a.kernel {
                 sim.kernel = k;
             }

@@ -10,7 +10,7 @@ use lavascape::validation::ScoreOptions;
 use lavascape::validation::calibrate::{CalibrationPlan, best_scene_toml, calibrate, trials_csv};
 
 use crate::cli::dem_commands::load;
-use crate::cli::run_command::QUICK_MODEL_TIME;
+use crate::cli::run_command::{QUICK_MODEL_TIME, interrupt_flag};
 
 #[derive(Args, Debug)]
 pub struct CalibrateArgs {
@@ -40,6 +40,10 @@ pub struct CalibrateArgs {
     /// Output folder: trials/, trials.csv, best.toml.
     #[arg(long)]
     out: PathBuf,
+    /// Continue an interrupted calibration in --out: each trial from its checkpoint
+    /// (finished trials are read back, not rerun); the same flags as before.
+    #[arg(long)]
+    resume: bool,
 }
 
 pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
@@ -80,6 +84,8 @@ pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
         budget: a.budget,
         max_model_time: a.quick.then_some(QUICK_MODEL_TIME),
         score,
+        resume: a.resume,
+        interrupt: Some(interrupt_flag()),
     };
     let names = params.join(", ");
     let trials = calibrate(&scene, &real, &plan, &a.out, &|t| {

@@ -10,7 +10,7 @@ use lavascape::campaign::scene::DtSpec;
 use lavascape::campaign::tradeoff::{TradeoffPlan, noise_floor, plot, run_tradeoff, to_csv};
 
 use crate::cli::progress::Progress;
-use crate::cli::run_command::QUICK_MODEL_TIME;
+use crate::cli::run_command::{QUICK_MODEL_TIME, interrupt_flag};
 
 #[derive(Args, Debug)]
 pub struct TradeoffArgs {
@@ -42,6 +42,11 @@ pub struct TradeoffArgs {
     /// runs of a chaotic flow (rows with perturbed_k > 0; grey in the plot).
     #[arg(long, default_value_t = 0)]
     noise: usize,
+    /// Continue an interrupted trade-off in --out: each run from its checkpoint (finished
+    /// runs are read back with the wall times they took, not rerun); the same flags as
+    /// before.
+    #[arg(long)]
+    resume: bool,
 }
 
 fn parse_dt(s: &str) -> Result<DtSpec> {
@@ -81,6 +86,8 @@ pub fn tradeoff(a: &TradeoffArgs, quiet: bool) -> Result<()> {
         max_model_time: a.quick.then_some(QUICK_MODEL_TIME),
         similarities: a.similarity.clone(),
         noise: a.noise,
+        resume: a.resume,
+        interrupt: Some(interrupt_flag()),
     };
     // The plan's own checks (run_tradeoff makes the folder once the terrain is read too):
     // a refused plan leaves nothing.

@@ -13,6 +13,8 @@
 //! the model refuses (e.g. R0 > R) scores 0.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -35,6 +37,13 @@ pub struct CalibrationPlan {
     /// Cap every eruption at this much model time (a faster, rougher calibration).
     pub max_model_time: Option<f64>,
     pub score: ScoreOptions,
+    /// Continue each trial from its checkpoint where it has one: a finished trial is read
+    /// back, not rerun, an interrupted one goes on. The search takes the same path (it is
+    /// deterministic), so the trials are those of a calibration never stopped.
+    pub resume: bool,
+    /// Set to stop: the running trials save their checkpoints and [`Error::Interrupted`]
+    /// returns.
+    pub interrupt: Option<Arc<AtomicBool>>,
 }
 
 /// One trial.
@@ -43,6 +52,8 @@ pub struct Trial {
     pub index: usize,
     pub values: Vec<f64>,
     pub jaccard: f64,
+    /// The trial's simulation and fit time (the time it took where it was read back from
+    /// its checkpoint); where its parameters were refused, the time that took.
     pub wall_s: f64,
     /// The lava its eruptions lost off the DEM (none where its parameters were refused and
     /// nothing ran): not in its deposit, so not scored.
@@ -107,8 +118,8 @@ fn evaluate(
 ) -> Result<Trial> {
     let start = Instant::now();
     let s = with_params(scene, &plan.params, values);
-    let (jaccard, lava_lost) = if s.model_params().is_err() {
-        (0.0, LavaLost::default())
+    let (jaccard, lava_lost, wall_s) = if s.model_params().is_err() {
+        (0.0, LavaLost::default(), start.elapsed().as_secs_f64())
     } else {
         let run_dir: PathBuf = dir.join("trials").join(format!("{index:04}"));
         std::fs::create_dir_all(&run_dir).map_err(|e| Error::io(&run_dir, e))?;
@@ -117,18 +128,20 @@ fn evaluate(
                 max_model_time: plan.max_model_time,
                 quiet_terrain: true,
             },
-            ..Default::default()
+            resume: plan.resume && run_dir.join("checkpoint.bin").is_file(),
+            interrupt: plan.interrupt.clone(),
         };
         let report = run_campaign(&s, &run_dir, &opts, &mut |_, _| {})?;
         let sim = dem::read_dem(&run_dir.join("thickness.tif"), &Default::default())?.dem;
         let jaccard = score(&sim, real, &plan.score)?.jaccard;
-        (jaccard, LavaLost::of_run(&report.eruptions))
+        let wall_s = report.eruptions.iter().map(|e| e.wall_s + e.fit_s).sum();
+        (jaccard, LavaLost::of_run(&report.eruptions), wall_s)
     };
     Ok(Trial {
         index,
         values: values.to_vec(),
         jaccard,
-        wall_s: start.elapsed().as_secs_f64(),
+        wall_s,
         lava_lost,
     })
 }
@@ -226,7 +239,14 @@ pub fn calibrate(
             progress(&t);
             Ok(t)
         })
-        .collect::<Result<_>>()?;
+        .collect::<Result<_>>()
+        .map_err(|e| match e {
+            // Several trials ran at once, each saved its own: the folder of them all.
+            Error::Interrupted { .. } => Error::Interrupted {
+                checkpoint: dir.join("trials"),
+            },
+            other => other,
+        })?;
     // Nelder-Mead minimises f = -Jaccard.
     let mut f: Vec<f64> = trials.iter().map(|t| -t.jaccard).collect();
     let run = |x: &[f64], trials: &mut Vec<Trial>| -> Result<f64> {
