@@ -222,7 +222,7 @@ fn calibrate_refuses_a_parameter_named_twice_and_trims_the_names() {
 fn an_interrupted_calibration_resumes_to_the_same_trials() {
     use lavascape::campaign::Scene;
     use lavascape::validation::ScoreOptions;
-    use lavascape::validation::calibrate::{CalibrationPlan, Trial, calibrate};
+    use lavascape::validation::calibrate::{CalibrationPlan, Trial, TrialProgress, calibrate};
     use std::sync::Arc;
     use std::sync::atomic::{AtomicBool, Ordering};
     let dir = tempfile::tempdir().expect("tempdir");
@@ -260,8 +260,10 @@ fn an_interrupted_calibration_resumes_to_the_same_trials() {
         interrupt: Some(Arc::clone(&stop)),
         ..plan.clone()
     };
-    let err = calibrate(&scene, &real, &stopping, &out, &|t| {
-        if t.index == 2 {
+    let err = calibrate(&scene, &real, &stopping, &out, &|p| {
+        if let TrialProgress::Done(t) = p
+            && t.index == 2
+        {
             stop.store(true, Ordering::Relaxed);
         }
     })
@@ -290,8 +292,10 @@ fn an_interrupted_calibration_resumes_to_the_same_trials() {
         ..plan
     };
     let seen = std::sync::Mutex::new(Vec::new());
-    let trials = calibrate(&scene, &real, &resumed, &out, &|t| {
-        seen.lock().expect("lock").push(t.clone())
+    let trials = calibrate(&scene, &real, &resumed, &out, &|p| {
+        if let TrialProgress::Done(t) = p {
+            seen.lock().expect("lock").push(t.clone())
+        }
     })
     .expect("resumed");
     let without_wall = |t: &[Trial]| -> Vec<Trial> {
@@ -308,4 +312,72 @@ fn an_interrupted_calibration_resumes_to_the_same_trials() {
         assert_eq!(t.wall_s, *w, "trial {}", t.index);
     }
     assert_eq!(seen.lock().expect("lock").len(), 5);
+}
+
+/// Where stderr is a log (not a terminal), `calibrate` says once what it runs and prints a
+/// line as each trial ends, with its values, Jaccard and wall time; `-q` prints none.
+#[test]
+fn calibrate_logs_a_line_per_trial() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let truth = dir.path().join("truth.toml");
+    std::fs::write(&truth, format!("{SCENE}[model]\nb_v = 1.2\n")).expect("write");
+    let truth_out = dir.path().join("truth");
+    let o = lavascape(&[
+        "run",
+        truth.to_str().expect("u"),
+        "--out",
+        truth_out.to_str().expect("u"),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let scene = dir.path().join("s.toml");
+    std::fs::write(&scene, SCENE).expect("write");
+    let real = truth_out.join("thickness.tif");
+    let run = |out: &str, quiet: bool| {
+        let out = dir.path().join(out);
+        let mut args = vec![
+            "calibrate",
+            scene.to_str().expect("u"),
+            "--real",
+            real.to_str().expect("u"),
+            "--params",
+            "b_v",
+            "--budget",
+            "3",
+            "--out",
+            out.to_str().expect("u"),
+        ];
+        if quiet {
+            args.push("-q");
+        }
+        let o = lavascape(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let err = run("cal", false);
+    let lines: Vec<&str> = err.lines().collect();
+    assert!(
+        lines[0].starts_with("calibrate: 3 trials of b_v ("),
+        "{err}"
+    );
+    let mut ended: Vec<usize> = lines
+        .iter()
+        .filter_map(|l| l.strip_prefix("trial "))
+        .map(|l| {
+            assert!(l.contains(": b_v = [") && l.contains("-> Jaccard "), "{l}");
+            l.split(':')
+                .next()
+                .unwrap_or("")
+                .trim()
+                .parse()
+                .expect("index")
+        })
+        .collect();
+    // The first simplex's two trials end in either order, the third after them.
+    assert_eq!(ended.len(), 3, "{err}");
+    assert_eq!(ended[2], 2, "{err}");
+    ended.sort_unstable();
+    assert_eq!(ended, [0, 1, 2]);
+    assert_eq!(lines.len(), 4, "{err}");
+    assert_eq!(run("quiet", true), "");
 }

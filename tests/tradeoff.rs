@@ -342,7 +342,7 @@ fn tradeoff_compares_physically_rescaled_coarse_runs() {
 }
 
 /// Where stderr is not a terminal (a log), `tradeoff` prints a line as each run starts and
-/// `run` one per tenth of an eruption, with the elapsed time and, from the first tenth to
+/// at each tenth of it, and `run` one per tenth of an eruption, with the elapsed time and, from the first tenth to
 /// the ninth, about how long the rest of the eruption will take; `-q` prints neither.
 #[test]
 fn long_commands_log_their_progress_where_stderr_is_not_a_terminal() {
@@ -357,8 +357,21 @@ fn long_commands_log_their_progress_where_stderr_is_not_a_terminal() {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let err = String::from_utf8_lossy(&o.stderr);
-    let runs: Vec<&str> = err.lines().filter(|l| l.starts_with("run ")).collect();
+    let runs: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("run ") && !l.contains(" %"))
+        .collect();
     assert_eq!(runs.len(), 2, "{err}");
+    // And one at each tenth of a run.
+    for k in 1..=2 {
+        let tenths: Vec<&str> = err
+            .lines()
+            .filter_map(|l| l.strip_prefix(&format!("run {k}/2: ")))
+            .filter_map(|l| l.split_once(" %").map(|(p, _)| p))
+            .collect();
+        let expected: Vec<String> = (1..=10).map(|t| (10 * t).to_string()).collect();
+        assert_eq!(tenths, expected, "{err}");
+    }
     assert!(
         runs[0].starts_with("run 1/2: spacing 0.794 m, dt 0.5"),
         "{}",
@@ -752,7 +765,7 @@ fn an_interrupted_tradeoff_resumes_to_the_same_rows() {
         dts: vec![DtSpec::Fixed(0.5), DtSpec::Fixed(0.25)],
         ..Default::default()
     };
-    let straight = run_tradeoff(&scene, &dir.path().join("a"), &plan, &mut |_, _, _| {})
+    let straight = run_tradeoff(&scene, &dir.path().join("a"), &plan, &mut |_, _, _, _| {})
         .expect("uninterrupted");
     let out = dir.path().join("b");
     let stop = Arc::new(AtomicBool::new(false));
@@ -760,7 +773,7 @@ fn an_interrupted_tradeoff_resumes_to_the_same_rows() {
         interrupt: Some(Arc::clone(&stop)),
         ..plan.clone()
     };
-    let err = run_tradeoff(&scene, &out, &stopping, &mut |k, _, _| {
+    let err = run_tradeoff(&scene, &out, &stopping, &mut |k, _, _, _| {
         if k == 2 {
             stop.store(true, Ordering::Relaxed);
         }
@@ -779,7 +792,7 @@ fn an_interrupted_tradeoff_resumes_to_the_same_rows() {
         resume: true,
         ..plan.clone()
     };
-    let rows = run_tradeoff(&scene, &out, &resumed, &mut |_, _, _| {}).expect("resumed");
+    let rows = run_tradeoff(&scene, &out, &resumed, &mut |_, _, _, _| {}).expect("resumed");
     assert_eq!(std::fs::read(&first).expect("report"), before, "rerun");
     let without_wall = |rows: &[TradeoffRow]| -> Vec<TradeoffRow> {
         rows.iter()
@@ -815,7 +828,7 @@ fn an_interrupted_tradeoff_resumes_to_the_same_rows() {
         max_model_time: Some(1000.0),
         ..plan
     };
-    let err = run_tradeoff(&scene, &out, &capped, &mut |_, _, _| {}).expect_err("another cap");
+    let err = run_tradeoff(&scene, &out, &capped, &mut |_, _, _, _| {}).expect_err("another cap");
     assert!(
         err.to_string().contains("belongs to another scene"),
         "{err}"

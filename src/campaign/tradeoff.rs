@@ -241,12 +241,13 @@ struct Done {
     thickness: Heightfield,
 }
 
-/// Runs the plan; `progress(k, n, label)` is called before run k of n.
+/// Runs the plan; `progress(k, n, label, f)` is called as run k of n starts (f = 0) and
+/// as it goes (f: the fraction of its model time run, over its eruptions).
 pub fn run_tradeoff(
     scene: &Scene,
     dir: &Path,
     plan: &TradeoffPlan,
-    progress: &mut dyn FnMut(usize, usize, &str),
+    progress: &mut dyn FnMut(usize, usize, &str, f64),
 ) -> Result<Vec<TradeoffRow>> {
     plan.check()?;
     let dem = load_terrain(scene)?;
@@ -304,7 +305,8 @@ pub fn run_tradeoff(
                 kernel.name(),
                 similarity.name()
             );
-            progress(done.len(), total, &label);
+            let k = done.len();
+            progress(k, total, &label, 0.0);
             let setting = Setting {
                 spacing_m: spacing,
                 dt: dt.clone(),
@@ -324,7 +326,8 @@ pub fn run_tradeoff(
             let run_dir: PathBuf = dir
                 .join("runs")
                 .join(format!("level{level}_dt{dt}{suffix}"));
-            let (report, thickness) = run_one(&v, &run_dir, &opts)?;
+            let (report, thickness) =
+                run_one(&v, &run_dir, &opts, &mut |f| progress(k, total, &label, f))?;
             done.push(Done {
                 level,
                 spacing_m: spacing,
@@ -354,11 +357,9 @@ pub fn run_tradeoff(
     let mut noise = Vec::with_capacity(plan.noise);
     for k in 1..=plan.noise {
         let perturbed_k = k as f64 * NOISE_KELVIN;
-        progress(
-            done.len() + noise.len(),
-            total,
-            &format!("the reference, {perturbed_k:e} K hotter (noise floor)"),
-        );
+        let at = done.len() + noise.len();
+        let label = format!("the reference, {perturbed_k:e} K hotter (noise floor)");
+        progress(at, total, &label, 0.0);
         let setting = Setting {
             spacing_m: reference.spacing_m,
             dt: reference.dt.clone(),
@@ -369,7 +370,12 @@ pub fn run_tradeoff(
             &variant(scene, base, &setting, plan.max_model_time),
             perturbed_k,
         )?;
-        let (report, thickness) = run_one(&v, &dir.join("runs").join(format!("noise{k}")), &opts)?;
+        let (report, thickness) = run_one(
+            &v,
+            &dir.join("runs").join(format!("noise{k}")),
+            &opts,
+            &mut |f| progress(at, total, &label, f),
+        )?;
         noise.push(Done {
             level: reference.level,
             spacing_m: reference.spacing_m,
@@ -462,18 +468,23 @@ pub fn run_tradeoff(
 }
 
 /// One run of the plan in `run_dir`: its report and its thickness raster. With
-/// `opts.resume`, from the run's checkpoint where it has one.
+/// `opts.resume`, from the run's checkpoint where it has one. `progress(f)`: the fraction
+/// of its model time run, over its eruptions.
 fn run_one(
     scene: &Scene,
     run_dir: &Path,
     opts: &CampaignOptions,
+    progress: &mut dyn FnMut(f64),
 ) -> Result<(RunReport, Heightfield)> {
     std::fs::create_dir_all(run_dir).map_err(|e| Error::io(run_dir, e))?;
     let opts = CampaignOptions {
         resume: opts.resume && run_dir.join("checkpoint.bin").is_file(),
         ..opts.clone()
     };
-    let report = run_campaign(scene, run_dir, &opts, &mut |_, _| {})?;
+    let eruptions = scene.eruption.len().max(1) as f64;
+    let report = run_campaign(scene, run_dir, &opts, &mut |e, f| {
+        progress((e as f64 + f.clamp(0.0, 1.0)) / eruptions)
+    })?;
     let thickness = dem::read_dem(&run_dir.join("thickness.tif"), &Default::default())?.dem;
     Ok((report, thickness))
 }

@@ -1,15 +1,20 @@
 //! `calibrate`: search model parameters against a mapped flow
 //! ([`lavascape::validation::calibrate`]).
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
+use std::sync::{Mutex, PoisonError};
 
 use anyhow::{Context, Result};
 use clap::Args;
 use lavascape::campaign::Scene;
 use lavascape::validation::ScoreOptions;
-use lavascape::validation::calibrate::{CalibrationPlan, best_scene_toml, calibrate, trials_csv};
+use lavascape::validation::calibrate::{
+    CalibrationPlan, TrialProgress, best_scene_toml, calibrate, trials_csv,
+};
 
 use crate::cli::dem_commands::load;
+use crate::cli::progress::Progress;
 use crate::cli::run_command::{QUICK_MODEL_TIME, interrupt_flag};
 
 #[derive(Args, Debug)]
@@ -88,24 +93,55 @@ pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
         interrupt: Some(interrupt_flag()),
     };
     let names = params.join(", ");
-    let trials = calibrate(&scene, &real, &plan, &a.out, &|t| {
-        if !quiet {
-            eprintln!(
-                "trial {:>3}: {names} = {:?} -> Jaccard {:.4} ({:.0} s)",
-                t.index,
-                t.values
-                    .iter()
-                    .map(|v| format!("{v:.4e}"))
-                    .collect::<Vec<_>>(),
-                t.jaccard,
-                t.wall_s
-            );
+    // A bar over the budget's trials, moving within them (a trial may take minutes), and a
+    // line as each trial ends.
+    let progress = Mutex::new(Progress::new(
+        quiet,
+        a.budget as u64 * 100,
+        "[{bar:30}] {elapsed_precise} {wide_msg}",
+    )?);
+    let board = Mutex::new(TrialBoard::default());
+    let trials = calibrate(&scene, &real, &plan, &a.out, &|p| {
+        let mut b = board.lock().unwrap_or_else(PoisonError::into_inner);
+        let mut progress = progress.lock().unwrap_or_else(PoisonError::into_inner);
+        match p {
+            TrialProgress::Running { index, fraction } => {
+                b.running.insert(index, fraction.clamp(0.0, 1.0));
+            }
+            TrialProgress::Done(t) => {
+                b.running.remove(&t.index);
+                b.done += 1;
+                b.best = b.best.max(t.jaccard);
+                progress.println(&format!(
+                    "trial {:>3}: {names} = {:?} -> Jaccard {:.4} ({:.0} s)",
+                    t.index,
+                    t.values
+                        .iter()
+                        .map(|v| format!("{v:.4e}"))
+                        .collect::<Vec<_>>(),
+                    t.jaccard,
+                    t.wall_s
+                ));
+            }
         }
+        let pos = (b.done as f64 + b.running.values().sum::<f64>()) * 100.0;
+        progress.update(
+            pos as u64,
+            || b.message(a.budget),
+            // No lines of its own in a log: the trials' lines say how far it is.
+            0,
+            || format!("calibrate: {} trials of {names}", a.budget),
+        );
     })
     .map_err(|e| match e {
         lavascape::Error::Invalid(m) => lavascape::Error::format(&a.scene, m),
         other => other,
-    })?;
+    });
+    progress
+        .lock()
+        .unwrap_or_else(PoisonError::into_inner)
+        .finish();
+    let trials = trials?;
     let csv = a.out.join("trials.csv");
     let text = trials_csv(&params, &trials);
     lavascape::dem::atomic::write_bytes_atomic(&csv, text.as_bytes())?;
@@ -147,4 +183,32 @@ pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The trials that ended and those running, for the bar.
+#[derive(Default)]
+struct TrialBoard {
+    done: usize,
+    best: f64,
+    /// Trial index -> the fraction of its model time run.
+    running: BTreeMap<usize, f64>,
+}
+
+impl TrialBoard {
+    /// "3/20 trials, best Jaccard 0.8120; running 3 (40 %), 4 (10 %)".
+    fn message(&self, budget: usize) -> String {
+        let mut m = format!("{}/{budget} trials", self.done);
+        if self.done > 0 {
+            m.push_str(&format!(", best Jaccard {:.4}", self.best));
+        }
+        if !self.running.is_empty() {
+            let running: Vec<String> = self
+                .running
+                .iter()
+                .map(|(k, f)| format!("{k} ({:.0} %)", f * 100.0))
+                .collect();
+            m.push_str(&format!("; running {}", running.join(", ")));
+        }
+        m
+    }
 }

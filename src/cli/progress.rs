@@ -109,6 +109,17 @@ impl Progress {
         }
     }
 
+    /// Prints `line` on stderr above the bar (or as a plain line where there is no bar);
+    /// nothing with `-q`.
+    pub fn println(&self, line: &str) {
+        if let Some(bar) = &self.bar {
+            bar.println(line);
+        } else if self.lines.is_some() {
+            // A log that cannot be written to must not stop the command.
+            let _ = writeln!(std::io::stderr(), "{line}");
+        }
+    }
+
     /// Clears the bar.
     pub fn finish(&self) {
         if let Some(bar) = &self.bar {

@@ -95,17 +95,27 @@ pub fn tradeoff(a: &TradeoffArgs, quiet: bool) -> Result<()> {
         .map_err(|e| anyhow::anyhow!("{}: {e}", a.scene.display()))?;
     let runs =
         plan.levels * plan.dts.len() * plan.kernels.len() * plan.similarities.len() + plan.noise;
+    // A hundredth of a run per position: the bar moves within a run (a fine one may take
+    // hours), a log has a line as each run starts and at each tenth of it.
     let mut progress = Progress::new(
         quiet,
-        runs as u64,
-        "{msg} [{bar:30}] {pos}/{len} runs, elapsed {elapsed}",
+        runs as u64 * 100,
+        "[{bar:30}] {elapsed_precise} {wide_msg}",
     )?;
-    let rows = run_tradeoff(&scene, &a.out, &plan, &mut |k, total, label| {
+    let rows = run_tradeoff(&scene, &a.out, &plan, &mut |k, total, label, f| {
+        let percent = (f.clamp(0.0, 1.0) * 100.0).floor() as u64;
+        let tenth = percent / 10;
         progress.update(
-            k as u64,
-            || label.to_string(),
-            k as u64,
-            || format!("run {}/{total}: {label}", k + 1),
+            k as u64 * 100 + percent,
+            || format!("run {}/{total} ({percent} %): {label}", k + 1),
+            k as u64 * 11 + tenth,
+            || {
+                if tenth == 0 {
+                    format!("run {}/{total}: {label}", k + 1)
+                } else {
+                    format!("run {}/{total}: {} %", k + 1, tenth * 10)
+                }
+            },
         );
     })
     .map_err(|e| match e {

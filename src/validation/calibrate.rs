@@ -46,6 +46,15 @@ pub struct CalibrationPlan {
     pub interrupt: Option<Arc<AtomicBool>>,
 }
 
+/// What a calibration tells its caller as it goes.
+#[derive(Clone, Copy, Debug)]
+pub enum TrialProgress<'a> {
+    /// Trial `index` has run `fraction` of its model time (over its eruptions).
+    Running { index: usize, fraction: f64 },
+    /// A trial has ended.
+    Done(&'a Trial),
+}
+
 /// One trial.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Trial {
@@ -113,8 +122,8 @@ fn evaluate(
     real: &Heightfield,
     plan: &CalibrationPlan,
     dir: &Path,
-    index: usize,
-    values: &[f64],
+    (index, values): (usize, &[f64]),
+    progress: &(dyn Fn(TrialProgress) + Sync),
 ) -> Result<Trial> {
     let start = Instant::now();
     let s = with_params(scene, &plan.params, values);
@@ -131,7 +140,13 @@ fn evaluate(
             resume: plan.resume && run_dir.join("checkpoint.bin").is_file(),
             interrupt: plan.interrupt.clone(),
         };
-        let report = run_campaign(&s, &run_dir, &opts, &mut |_, _| {})?;
+        let eruptions = s.eruption.len().max(1) as f64;
+        let report = run_campaign(&s, &run_dir, &opts, &mut |e, f| {
+            progress(TrialProgress::Running {
+                index,
+                fraction: (e as f64 + f.clamp(0.0, 1.0)) / eruptions,
+            })
+        })?;
         let sim = dem::read_dem(&run_dir.join("thickness.tif"), &Default::default())?.dem;
         let jaccard = score(&sim, real, &plan.score)?.jaccard;
         let wall_s = report.eruptions.iter().map(|e| e.wall_s + e.fit_s).sum();
@@ -146,13 +161,14 @@ fn evaluate(
     })
 }
 
-/// Runs the calibration; `progress(trial)` after each trial. Returns every trial, in order.
+/// Runs the calibration; `progress` as each trial runs and when it ends. Returns every
+/// trial, in order.
 pub fn calibrate(
     scene: &Scene,
     real: &Heightfield,
     plan: &CalibrationPlan,
     dir: &Path,
-    progress: &(dyn Fn(&Trial) + Sync),
+    progress: &(dyn Fn(TrialProgress) + Sync),
 ) -> Result<Vec<Trial>> {
     plan.score.check()?;
     let n = plan.params.len();
@@ -232,11 +248,12 @@ pub fn calibrate(
         .enumerate()
         .map(|(i, x)| {
             let one = rayon::ThreadPoolBuilder::new().num_threads(1).build();
+            let trial = || evaluate(scene, real, plan, dir, (i, &exp(x)), progress);
             let t = match one {
-                Ok(pool) => pool.install(|| evaluate(scene, real, plan, dir, i, &exp(x))),
-                Err(_) => evaluate(scene, real, plan, dir, i, &exp(x)),
+                Ok(pool) => pool.install(trial),
+                Err(_) => trial(),
             }?;
-            progress(&t);
+            progress(TrialProgress::Done(&t));
             Ok(t)
         })
         .collect::<Result<_>>()
@@ -250,8 +267,8 @@ pub fn calibrate(
     // Nelder-Mead minimises f = -Jaccard.
     let mut f: Vec<f64> = trials.iter().map(|t| -t.jaccard).collect();
     let run = |x: &[f64], trials: &mut Vec<Trial>| -> Result<f64> {
-        let t = evaluate(scene, real, plan, dir, trials.len(), &exp(x))?;
-        progress(&t);
+        let t = evaluate(scene, real, plan, dir, (trials.len(), &exp(x)), progress)?;
+        progress(TrialProgress::Done(&t));
         let v = -t.jaccard;
         trials.push(t);
         Ok(v)
