@@ -8,12 +8,12 @@ use common::lavascape;
 
 const SCENE: &str = "[terrain]\nsynthetic = \"incline\"\nsize = 50\nslope = 15\n[[eruption]]\nvent_cell = [12, 25]\nparticles_per_burst = 4\nburst_interval_steps = 150\nsteps = 2000\n[output]\nviews = []\n";
 
-#[test]
-fn calibrate_finds_the_viscosity_that_made_the_flow() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let truth = dir.path().join("truth.toml");
-    std::fs::write(&truth, format!("{SCENE}[model]\nb_v = 1.5\n")).expect("write");
-    let truth_out = dir.path().join("truth");
+/// Runs SCENE with `[model] b_v = B_V` into DIR/truth and returns its thickness.tif: the
+/// "mapped" flow the calibrations are scored against.
+fn mapped_flow(dir: &std::path::Path, b_v: f64) -> std::path::PathBuf {
+    let truth = dir.join("truth.toml");
+    std::fs::write(&truth, format!("{SCENE}[model]\nb_v = {b_v:?}\n")).expect("write");
+    let truth_out = dir.join("truth");
     let o = lavascape(&[
         "run",
         truth.to_str().expect("u"),
@@ -22,6 +22,13 @@ fn calibrate_finds_the_viscosity_that_made_the_flow() {
         "-q",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    truth_out.join("thickness.tif")
+}
+
+#[test]
+fn calibrate_finds_the_viscosity_that_made_the_flow() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let real = mapped_flow(dir.path(), 1.5);
     let scene = dir.path().join("s.toml");
     std::fs::write(&scene, SCENE).expect("write");
     let out = dir.path().join("cal");
@@ -29,7 +36,7 @@ fn calibrate_finds_the_viscosity_that_made_the_flow() {
         "calibrate",
         scene.to_str().expect("u"),
         "--real",
-        truth_out.join("thickness.tif").to_str().expect("u"),
+        real.to_str().expect("u"),
         "--params",
         "b_v",
         "--budget",
@@ -226,18 +233,8 @@ fn an_interrupted_calibration_resumes_to_the_same_trials() {
     use std::sync::Arc;
     use std::sync::atomic::{AtomicBool, Ordering};
     let dir = tempfile::tempdir().expect("tempdir");
-    let truth = dir.path().join("truth.toml");
-    std::fs::write(&truth, format!("{SCENE}[model]\nb_v = 1.2\n")).expect("write");
-    let truth_out = dir.path().join("truth");
-    let o = lavascape(&[
-        "run",
-        truth.to_str().expect("u"),
-        "--out",
-        truth_out.to_str().expect("u"),
-        "-q",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let real = lavascape::dem::read_dem(&truth_out.join("thickness.tif"), &Default::default())
+    let mapped = mapped_flow(dir.path(), 1.2);
+    let real = lavascape::dem::read_dem(&mapped, &Default::default())
         .expect("mapped flow")
         .dem;
     let scene = Scene::from_toml(SCENE, dir.path()).expect("scene");
@@ -319,20 +316,10 @@ fn an_interrupted_calibration_resumes_to_the_same_trials() {
 #[test]
 fn calibrate_logs_a_line_per_trial() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let truth = dir.path().join("truth.toml");
-    std::fs::write(&truth, format!("{SCENE}[model]\nb_v = 1.2\n")).expect("write");
-    let truth_out = dir.path().join("truth");
-    let o = lavascape(&[
-        "run",
-        truth.to_str().expect("u"),
-        "--out",
-        truth_out.to_str().expect("u"),
-        "-q",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mapped = mapped_flow(dir.path(), 1.2);
     let scene = dir.path().join("s.toml");
     std::fs::write(&scene, SCENE).expect("write");
-    let real = truth_out.join("thickness.tif");
+    let real = mapped;
     let run = |out: &str, quiet: bool| {
         let out = dir.path().join(out);
         let mut args = vec![
