@@ -443,3 +443,74 @@ fn a_files_own_georeferencing_wins_over_a_given_cell_size() {
         assert!(plain.warnings.iter().all(|w| !w.text.contains("ignored")));
     }
 }
+
+/// An integer DEM with GDAL's band scale and offset (heights in decimetres above 100 m, say)
+/// reads as the heights they give, as `gdal_translate -unscale` (and QGIS) gives them: the
+/// nodata cells found among the stored values, every other cell stored x scale + offset; the
+/// warning says so. lavascape's own GeoTIFFs of it are in metres, without a scale.
+#[test]
+fn a_band_scale_and_offset_give_the_heights() {
+    if !have_gdal() {
+        return;
+    }
+    let cone = Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/paper_cone.tif");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scaled = dir.path().join("dm.tif");
+    let args = [
+        "-ot",
+        "Int16",
+        "-a_scale",
+        "0.1",
+        "-a_offset",
+        "100",
+        "-a_nodata",
+        "0",
+    ];
+    gdal_translate(&args, &cone, &scaled);
+    let unscaled = dir.path().join("m.tif");
+    gdal_translate(&["-unscale", "-ot", "Float32"], &scaled, &unscaled);
+    let ours = read_dem(&scaled, &ReadOptions::default()).expect("scaled");
+    let gdal = read_dem(&unscaled, &ReadOptions::default())
+        .expect("unscaled")
+        .dem;
+    let (a, b) = (ours.dem.values(), gdal.values());
+    let nodata = a.iter().filter(|v| v.is_nan()).count();
+    // The cone's flat base (0 m, stored 0) is nodata: thousands of cells, not scaled to 100.
+    assert!(nodata > 10_000, "{nodata}");
+    for (x, y) in a.iter().zip(b) {
+        assert!(
+            x == y || (x.is_nan() && y.is_nan()),
+            "{x} against GDAL's {y}"
+        );
+    }
+    let (lo, hi) = ours.dem.min_max().expect("heights");
+    assert!(lo > 100.0 && hi <= 103.6 + 1e-4, "{lo}..{hi}");
+    assert!(
+        ours.warnings
+            .iter()
+            .any(|w| w.text.contains("stored values x 0.1 + 100")),
+        "{:?}",
+        ours.warnings
+    );
+    // Written back: metres, no scale or offset for another reader to apply twice.
+    let out = dir.path().join("out.tif");
+    convert(&["convert", s(&scaled), s(&out)]);
+    let info = gdalinfo(&out);
+    let band = &info["bands"][0];
+    assert!(band.get("scale").is_none_or(|v| v == 1.0), "{band}");
+    assert!(band.get("offset").is_none_or(|v| v == 0.0), "{band}");
+    let back = read_dem(&out, &ReadOptions::default()).expect("back").dem;
+    for (x, y) in back.values().iter().zip(a) {
+        assert!(x == y || (x.is_nan() && y.is_nan()));
+    }
+    // A scale of 0 (every height the offset) and one that takes heights past f32 are refused.
+    for (scale, says) in [
+        ("0", "a finite, non-zero scale"),
+        ("1e38", "past f32's range"),
+    ] {
+        let bad = dir.path().join(format!("scale_{scale}.tif"));
+        gdal_translate(&["-a_scale", scale], &cone, &bad);
+        let err = read_dem(&bad, &ReadOptions::default()).expect_err(scale);
+        assert!(err.to_string().contains(says), "{err}");
+    }
+}

@@ -1,8 +1,10 @@
 //! GeoTIFF: reading (strips and tiles, common compressions and predictors, integer and float
-//! samples, BigTIFF, COG) and writing (Float32, DEFLATE, with the input's GeoKeys and nodata).
+//! samples, BigTIFF, COG; GDAL's band scale and offset applied) and writing (Float32, DEFLATE, with the input's GeoKeys and nodata).
 
+mod gdal_metadata;
 mod read;
 mod write;
 
+pub use gdal_metadata::scale_and_offset;
 pub use read::{read, read_from};
 pub use write::{format_nodata, write};

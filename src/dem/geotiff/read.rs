@@ -177,9 +177,67 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
         }
     };
     let nodata = read_nodata(&mut dec, path)?;
-    let dem = Heightfield::new(rows as usize, cols as usize, z, transform, crs, nodata)
+    let mut dem = Heightfield::new(rows as usize, cols as usize, z, transform, crs, nodata)
         .map_err(|e| Error::format(path, e.to_string()))?;
+    if let Some((scale, offset)) = read_scale_offset(&mut dec, path)?
+        && (scale, offset) != (1.0, 0.0)
+    {
+        // The nodata cells were found among the stored values, as GDAL finds them; the rest
+        // become heights. The nodata value stays the stored one (no height is -32768 m).
+        let stored = dem;
+        dem = stored
+            .raster_like(|c, r| {
+                stored
+                    .get(c, r)
+                    .map_or(f32::NAN, |v| (v * scale + offset) as f32)
+            })
+            .map_err(|e| Error::format(path, e.to_string()))?;
+        // A height past f32's range would have become nodata.
+        if dem.nodata_count() != stored.nodata_count() {
+            return Err(Error::format(
+                path,
+                format!(
+                    "its scale {scale:e} and offset {offset:e} (GDAL_METADATA) take heights past f32's range; store them as Float32 metres (`gdal_translate -unscale -ot Float32 in.tif out.tif`)"
+                ),
+            ));
+        }
+        warnings.push(ReadWarning::note(format!(
+            "heights are the stored values x {scale} + {offset} (the band's scale and offset in GDAL_METADATA, as QGIS shows them)"
+        )));
+    }
     Ok((dem, warnings))
+}
+
+/// The band's scale and offset from GDAL's metadata tag, where it has them; a scale of 0 or
+/// one that is not finite is refused.
+fn read_scale_offset<R: std::io::Read + std::io::Seek>(
+    dec: &mut Decoder<R>,
+    path: &Path,
+) -> Result<Option<(f64, f64)>> {
+    let Some(v) = dec
+        .find_tag(Tag::Unknown(42112))
+        .map_err(|e| tiff_err(path, e))?
+    else {
+        return Ok(None);
+    };
+    let Ok(text) = v.into_string() else {
+        // Not text: not GDAL's, nothing a DEM's heights depend on.
+        return Ok(None);
+    };
+    let Some((scale, offset)) =
+        super::scale_and_offset(&text).map_err(|m| Error::format(path, m))?
+    else {
+        return Ok(None);
+    };
+    if !(scale.is_finite() && scale != 0.0 && offset.is_finite()) {
+        return Err(Error::format(
+            path,
+            format!(
+                "GDAL_METADATA gives the band a scale of {scale} and an offset of {offset}: heights need a finite, non-zero scale and a finite offset (set them with `gdal_edit.py -scale S -offset O`)"
+            ),
+        ));
+    }
+    Ok(Some((scale, offset)))
 }
 
 fn read_geokeys<R: std::io::Read + std::io::Seek>(
