@@ -514,3 +514,37 @@ fn a_band_scale_and_offset_give_the_heights() {
         assert!(err.to_string().contains(says), "{err}");
     }
 }
+
+/// A south-up GeoTIFF (GDAL's pixel size (1, 1)) is refused in GDAL's terms, and the command
+/// the message gives makes one that reads, with the same heights.
+#[test]
+fn a_south_up_geotiff_is_refused_with_a_remedy_that_works() {
+    if !have_gdal() {
+        return;
+    }
+    let cone = Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/paper_cone.tif");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let south_up = dir.path().join("south_up.tif");
+    gdal_translate(&["-a_ullr", "0", "0", "200", "200"], &cone, &south_up);
+    let err = read_dem(&south_up, &ReadOptions::default()).expect_err("south-up");
+    let text = err.to_string();
+    assert!(
+        text.contains("GDAL's pixel size (1, 1)") && text.contains("south-up"),
+        "{text}"
+    );
+    assert!(text.contains("`gdalwarp in.tif out.tif`"), "{text}");
+    let warped = dir.path().join("north_up.tif");
+    common::run_ok(
+        std::process::Command::new("gdalwarp")
+            .arg("-q")
+            .arg(&south_up)
+            .arg(&warped)
+            .env("GDAL_PAM_ENABLED", "NO"),
+    );
+    let d = read_dem(&warped, &ReadOptions::default())
+        .expect("warped")
+        .dem;
+    let orig = read_dem(&cone, &ReadOptions::default()).expect("cone").dem;
+    assert_eq!(d.min_max(), orig.min_max());
+    assert_eq!((d.rows(), d.cols()), (orig.rows(), orig.cols()));
+}

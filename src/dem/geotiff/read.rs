@@ -320,10 +320,21 @@ fn read_transform<R: std::io::Read + std::io::Seek>(
         (tie[3] - tie[0] * dx, tie[4] + tie[1] * dy, dx, dy)
     };
     if !(dx > 0.0 && dy > 0.0) {
+        // In GDAL's terms (gdalinfo's "Pixel Size"), a north-up grid's is (+w, -h).
+        let how = if !(dx.is_finite() && dy.is_finite()) || dx == 0.0 || dy == 0.0 {
+            "is zero or not a number"
+        } else if dy < 0.0 && dx < 0.0 {
+            "has its rows running south to north and its columns west from east"
+        } else if dy < 0.0 {
+            "has its rows running south to north (south-up)"
+        } else {
+            "has its columns running from east to west"
+        };
         return Err(Error::format(
             path,
             format!(
-                "the pixel size ({dx}, {dy}) is not north-up with positive cells; warp it with `gdalwarp`"
+                "the grid (GDAL's pixel size ({dx}, {})) {how}; lavascape needs a north-up grid: `gdalwarp in.tif out.tif` writes one",
+                -dy
             ),
         ));
     }
