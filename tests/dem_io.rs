@@ -548,3 +548,99 @@ fn a_south_up_geotiff_is_refused_with_a_remedy_that_works() {
     assert_eq!(d.min_max(), orig.min_max());
     assert_eq!((d.rows(), d.cols()), (orig.rows(), orig.cols()));
 }
+
+/// A GeoTIFF whose band says its heights are feet (`gdal_edit.py -units ft`) is refused as
+/// a scene's terrain, in `info` too, with a command that converts it; the converted file
+/// runs. A unit type lavascape does not know is read as metres with a warning.
+#[test]
+fn a_band_unit_in_feet_is_refused_with_a_conversion_that_works() {
+    // Installed (gdal_edit.py --help exits with 2).
+    let have = |tool: &str| {
+        std::process::Command::new(tool)
+            .arg("--help")
+            .output()
+            .is_ok()
+    };
+    if !(have_gdal() && have("gdal_edit.py") && have("gdal_calc.py")) {
+        return;
+    }
+    let cone = Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/paper_cone.tif");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let feet = dir.path().join("feet.tif");
+    std::fs::copy(&cone, &feet).expect("copy");
+    common::run_ok(
+        std::process::Command::new("gdal_edit.py")
+            .args(["-units", "ft"])
+            .arg(&feet),
+    );
+    let scene = |dem: &Path| {
+        let p = dem.with_extension("toml");
+        std::fs::write(
+            &p,
+            format!(
+                "[terrain]\ndem = {:?}\n[[eruption]]\nvent = [100.0, 100.0]\nparticles_per_burst = 5\nburst_interval_steps = 100\nsteps = 200\n",
+                dem.to_str().expect("utf8")
+            ),
+        )
+        .expect("scene");
+        p
+    };
+    let o = lavascape(&[
+        "run",
+        s(&scene(&feet)),
+        "--out",
+        s(&dir.path().join("o1")),
+        "-q",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("the DEM's height unit is the foot (0.3048 m; its band's unit type is 'ft')"),
+        "{err}"
+    );
+    let info = lavascape(&["info", s(&feet)]);
+    let text = String::from_utf8_lossy(&info.stdout);
+    assert!(
+        text.contains("refuses it") && text.contains("foot"),
+        "{text}"
+    );
+    // The command the message gives.
+    let metres = dir.path().join("metres.tif");
+    common::run_ok(
+        std::process::Command::new("gdal_calc.py")
+            .arg("--quiet")
+            .arg("-A")
+            .arg(&feet)
+            .arg("--calc=A*0.3048")
+            .arg("--outfile")
+            .arg(&metres),
+    );
+    let o = lavascape(&[
+        "run",
+        s(&scene(&metres)),
+        "--out",
+        s(&dir.path().join("o2")),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m = read_dem(&metres, &ReadOptions::default())
+        .expect("metres")
+        .dem;
+    let (_, hi) = m.min_max().expect("heights");
+    assert!((hi - 36.374 * 0.3048).abs() < 1e-3, "{hi}");
+    // An unknown unit: read as metres, said.
+    let odd = dir.path().join("odd.tif");
+    std::fs::copy(&cone, &odd).expect("copy");
+    common::run_ok(
+        std::process::Command::new("gdal_edit.py")
+            .args(["-units", "furlong"])
+            .arg(&odd),
+    );
+    let r = read_dem(&odd, &ReadOptions::default()).expect("odd");
+    assert!(
+        r.warnings.iter().any(|w| w.text.contains("'furlong'")),
+        "{:?}",
+        r.warnings
+    );
+    assert!(r.dem.crs.vertical_unit().is_none());
+}

@@ -187,6 +187,8 @@ pub fn info(path: &Path, json: bool, read: &ReadArgs) -> Result<()> {
     );
     println!("  crs        {}", info.crs);
     match d.nodata_value {
+        // GDAL's f32 maximum (gdal_calc.py's default) as 3.402823466e38, not 39 digits.
+        Some(v) if v.abs() >= 1e15 => println!("  nodata     {v:e} ({} cells)", info.nodata_cells),
         Some(v) => println!("  nodata     {v} ({} cells)", info.nodata_cells),
         None => println!("  nodata     none ({} cells)", info.nodata_cells),
     }

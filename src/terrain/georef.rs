@@ -225,6 +225,29 @@ fn length_unit_of_code(code: u16) -> Option<(String, f64)> {
     Some((name.to_string(), metres))
 }
 
+/// A height unit by the names GDAL's band unit type takes (`m`, `metre`, `ft`, `foot`,
+/// `US survey foot`, ...), as (name, metres per unit); None for a name it does not know.
+///
+/// ```
+/// use lavascape::terrain::georef::height_unit_of_name;
+/// assert_eq!(height_unit_of_name("ft"), Some(("foot".to_string(), 0.3048)));
+/// assert_eq!(height_unit_of_name("Metre"), Some(("metre".to_string(), 1.0)));
+/// assert_eq!(height_unit_of_name("furlong"), None);
+/// ```
+pub fn height_unit_of_name(name: &str) -> Option<(String, f64)> {
+    let code = match name.trim().to_ascii_lowercase().as_str() {
+        "m" | "metre" | "meter" | "metres" | "meters" => 9001,
+        "ft" | "foot" | "feet" | "international foot" => 9002,
+        "us-ft" | "ftus" | "us survey foot" | "us survey feet" | "foot_us" => 9003,
+        "km" | "kilometre" | "kilometer" => 9036,
+        "dm" | "decimetre" | "decimeter" => return Some(("decimetre".to_string(), 0.1)),
+        "cm" | "centimetre" | "centimeter" => return Some(("centimetre".to_string(), 0.01)),
+        "mm" | "millimetre" | "millimeter" => return Some(("millimetre".to_string(), 0.001)),
+        _ => return None,
+    };
+    length_unit_of_code(code)
+}
+
 /// True where a unit of `metres_per_unit` metres is the metre to a part in ten thousand: a
 /// WKT's `UNIT["metre",1.0000001]`, and the German legal metre (1.0000136 m) of old German
 /// and Namibian grids, a scale far below what the model resolves.
@@ -252,6 +275,10 @@ pub struct Crs {
     pub geokeys: Option<GeoKeys>,
     /// A WKT string as read (e.g. from a `.prj`), verbatim.
     pub wkt: Option<String>,
+    /// The unit the file names for its heights outside the CRS: a GeoTIFF band's unit type
+    /// (GDAL_METADATA's UNITTYPE, `gdal_edit.py -units ft`). Not kept in checkpoints.
+    #[serde(skip)]
+    pub band_unit: Option<String>,
 }
 
 impl Crs {
@@ -261,6 +288,7 @@ impl Crs {
             epsg: Some(epsg),
             geokeys: GeoKeys::for_epsg(epsg),
             wkt: None,
+            band_unit: None,
         }
     }
 
@@ -275,6 +303,7 @@ impl Crs {
             epsg,
             geokeys: Some(keys),
             wkt: None,
+            band_unit: None,
         };
         // A local CRS in metres gets its WKT as well, for a grid's `.prj`.
         let metres = crs.linear_unit().is_some_and(|(_, m)| is_metre(m));
@@ -293,6 +322,7 @@ impl Crs {
             epsg,
             geokeys: epsg.and_then(GeoKeys::for_epsg),
             wkt: Some(wkt),
+            band_unit: None,
         };
         // A local CRS in metres keeps its GeoTIFF keys too, so a GeoTIFF written from the
         // grid says what the .prj said.
@@ -320,6 +350,7 @@ impl Crs {
             epsg: None,
             geokeys: Some(GeoKeys::local_metres(name)),
             wkt: Some(local_metres_wkt(name)),
+            band_unit: None,
         }
     }
 
@@ -389,11 +420,15 @@ impl Crs {
             })
     }
 
-    /// The unit of the heights where the GeoTIFF keys state one, as (name, metres per unit):
-    /// VerticalUnitsGeoKey, else the unit of the vertical CRS (VerticalCSTypeGeoKey) for
-    /// the common ones in feet (NAVD88 and NGVD29 heights in feet and US survey feet, MSL
-    /// heights in feet), which GDAL writes without a units key.
+    /// The unit of the heights where the file states one, as (name, metres per unit): a
+    /// band unit type lavascape knows ([`height_unit_of_name`]), else VerticalUnitsGeoKey,
+    /// else the unit of the vertical CRS (VerticalCSTypeGeoKey) for the common ones in feet
+    /// (NAVD88 and NGVD29 heights in feet and US survey feet, MSL heights in feet), which
+    /// GDAL writes without a units key.
     pub fn vertical_unit(&self) -> Option<(String, f64)> {
+        if let Some(u) = self.band_unit.as_deref().and_then(height_unit_of_name) {
+            return Some(u);
+        }
         let keys = self.geokeys.as_ref()?;
         if let Some(u) = keys
             .short(key::VERTICAL_UNITS)

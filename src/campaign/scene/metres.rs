@@ -7,7 +7,8 @@ use crate::terrain::Heightfield;
 /// for metres. A DEM in degrees (a geographic CRS, as SRTM tiles come: cells a
 /// ten-thousandth of a metre wide to the model) is refused with the `gdalwarp` command that
 /// reprojects it to the UTM zone of its centre; one whose CRS says feet (GeoTIFF's linear
-/// or vertical units key, a `.prj`'s top-level unit) with the commands that convert it. A
+/// or vertical units key, a `.prj`'s top-level unit), or whose band's unit type does
+/// (`gdal_edit.py -units ft`), with the commands that convert it. A
 /// DEM with no CRS and sub-millimetre cells gets a warning (they may be degrees).
 pub fn check_metres(path: &std::path::Path, dem: &Heightfield) -> Result<()> {
     let width = dem.transform.cell_width;
@@ -24,6 +25,22 @@ pub fn check_metres(path: &std::path::Path, dem: &Heightfield) -> Result<()> {
             path,
             format!(
                 "the DEM's horizontal unit is the {unit} ({metres} m) and the model needs metres: reproject it to a CRS in metres first, e.g. `gdalwarp -t_srs EPSG:326zz -r bilinear -dstnodata -9999 {} OUT.tif` with zz the UTM zone of the area (327zz south of the equator); if its heights are in that unit too, scale them as well (`gdal_calc.py -A OUT.tif --calc=\"A*{metres}\" --outfile OUT_m.tif`)",
+                path.display()
+            ),
+        ));
+    }
+    let band_unit = dem
+        .crs
+        .band_unit
+        .as_deref()
+        .and_then(|raw| Some((raw, crate::terrain::georef::height_unit_of_name(raw)?)));
+    if let Some((raw, (unit, metres))) =
+        band_unit.filter(|(_, (_, m))| !crate::terrain::georef::is_metre(*m))
+    {
+        return Err(Error::format(
+            path,
+            format!(
+                "the DEM's height unit is the {unit} ({metres} m; its band's unit type is '{raw}') and the model needs metres: scale them first (`gdal_calc.py -A {} --calc=\"A*{metres}\" --outfile OUT.tif`, which keeps the CRS and drops the unit type) and give OUT.tif as [terrain] dem",
                 path.display()
             ),
         ));

@@ -5,6 +5,6 @@ mod gdal_metadata;
 mod read;
 mod write;
 
-pub use gdal_metadata::scale_and_offset;
+pub use gdal_metadata::{scale_and_offset, unit_type};
 pub use read::{read, read_from};
 pub use write::{format_nodata, write};

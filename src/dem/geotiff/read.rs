@@ -177,9 +177,19 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
         }
     };
     let nodata = read_nodata(&mut dec, path)?;
+    let metadata = read_gdal_metadata(&mut dec, path)?;
+    let mut crs = crs;
+    crs.band_unit = metadata.as_deref().and_then(super::unit_type);
+    if let Some(unit) = &crs.band_unit
+        && crate::terrain::georef::height_unit_of_name(unit).is_none()
+    {
+        warnings.push(ReadWarning::note(format!(
+            "the band's unit type is '{unit}' (GDAL_METADATA), not a unit lavascape knows; its heights are taken as metres"
+        )));
+    }
     let mut dem = Heightfield::new(rows as usize, cols as usize, z, transform, crs, nodata)
         .map_err(|e| Error::format(path, e.to_string()))?;
-    if let Some((scale, offset)) = read_scale_offset(&mut dec, path)?
+    if let Some((scale, offset)) = scale_offset(metadata.as_deref(), path)?
         && (scale, offset) != (1.0, 0.0)
     {
         // The nodata cells were found among the stored values, as GDAL finds them; the rest
@@ -208,24 +218,29 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
     Ok((dem, warnings))
 }
 
-/// The band's scale and offset from GDAL's metadata tag, where it has them; a scale of 0 or
-/// one that is not finite is refused.
-fn read_scale_offset<R: std::io::Read + std::io::Seek>(
+/// The text of GDAL's metadata tag (42112), where the file has one as text.
+fn read_gdal_metadata<R: std::io::Read + std::io::Seek>(
     dec: &mut Decoder<R>,
     path: &Path,
-) -> Result<Option<(f64, f64)>> {
+) -> Result<Option<String>> {
     let Some(v) = dec
         .find_tag(Tag::Unknown(42112))
         .map_err(|e| tiff_err(path, e))?
     else {
         return Ok(None);
     };
-    let Ok(text) = v.into_string() else {
-        // Not text: not GDAL's, nothing a DEM's heights depend on.
+    // Not text: not GDAL's, nothing a DEM's heights depend on.
+    Ok(v.into_string().ok())
+}
+
+/// The band's scale and offset from GDAL's metadata, where it has them; a scale of 0 or
+/// one that is not finite is refused.
+fn scale_offset(metadata: Option<&str>, path: &Path) -> Result<Option<(f64, f64)>> {
+    let Some(text) = metadata else {
         return Ok(None);
     };
     let Some((scale, offset)) =
-        super::scale_and_offset(&text).map_err(|m| Error::format(path, m))?
+        super::scale_and_offset(text).map_err(|m| Error::format(path, m))?
     else {
         return Ok(None);
     };
