@@ -72,6 +72,13 @@ fn broken_files_are_refused_clearly() {
         .save(&rgb)
         .expect("png");
     assert_refused(&rgb, &out, &rgb, "not grayscale");
+    assert_refused(&rgb, &out, &rgb, "Mapbox Terrain-RGB with `gdal_calc.py");
+    // Grey stored as colour: one band of it.
+    let grey = d.join("grey_rgb.png");
+    image::RgbImage::from_pixel(4, 4, image::Rgb([40, 40, 40]))
+        .save(&grey)
+        .expect("png");
+    assert_refused(&grey, &out, &grey, "`gdal_translate -b 1 IN.png OUT.png`");
 
     let fake = d.join("fake.tif");
     std::fs::write(&fake, b"ncols 1\n").expect("w");

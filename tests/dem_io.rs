@@ -644,3 +644,48 @@ fn a_band_unit_in_feet_is_refused_with_a_conversion_that_works() {
     );
     assert!(r.dem.crs.vertical_unit().is_none());
 }
+
+/// A Mapbox Terrain-RGB tile (heights encoded in its colours) is refused as a PNG heightmap
+/// with the `gdal_calc.py` command that decodes it, and that command gives the heights.
+#[test]
+fn a_terrain_rgb_tile_is_refused_with_a_decoding_that_works() {
+    if std::process::Command::new("gdal_calc.py")
+        .arg("--help")
+        .output()
+        .is_err()
+    {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let tile = dir.path().join("tile.png");
+    // Heights 1000 + (col + row) / 2 m, encoded as -10000 + (R 65536 + G 256 + B) / 10.
+    let img = image::RgbImage::from_fn(32, 32, |c, r| {
+        let v = ((1000.0 + 0.5 * f64::from(c + r) + 10000.0) / 0.1).round() as u32;
+        image::Rgb([(v >> 16) as u8, (v >> 8) as u8, v as u8])
+    });
+    img.save(&tile).expect("png");
+    let err = read_dem(&tile, &ReadOptions::default()).expect_err("colour");
+    let text = err.to_string();
+    let start = text.find("Mapbox Terrain-RGB with `").expect("the command") + 25;
+    let command = text[start..].split('`').next().expect("closed");
+    let out = dir.path().join("decoded.tif");
+    let command = command
+        .replace("IN.png", tile.to_str().expect("utf8"))
+        .replace("OUT.tif", out.to_str().expect("utf8"));
+    let o = std::process::Command::new("sh")
+        .arg("-c")
+        .arg(format!("{command} --quiet"))
+        .output()
+        .expect("sh");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let dem = read_dem(&out, &ReadOptions::default())
+        .expect("decoded")
+        .dem;
+    for r in 0..32 {
+        for c in 0..32 {
+            let want = 1000.0 + 0.5 * (c + r) as f64;
+            let got = dem.get(c, r).expect("height");
+            assert!((got - want).abs() < 1e-3, "({c}, {r}): {got} for {want}");
+        }
+    }
+}

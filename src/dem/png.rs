@@ -102,10 +102,30 @@ pub fn decode(
         DynamicImage::ImageLuma16(b) => b.into_raw(),
         DynamicImage::ImageLuma8(b) => b.into_raw().into_iter().map(u16::from).collect(),
         other => {
+            // Grey stored as colour takes one band; colours that differ are no heightmap,
+            // or a web map's terrain tile that encodes heights in them.
+            let grey = other
+                .to_rgb16()
+                .pixels()
+                .all(|p| p[0] == p[1] && p[1] == p[2]);
+            let what_to_do = if grey {
+                "its colour channels are equal: take one as the heights with `gdal_translate -b 1 IN.png OUT.png`".to_string()
+            } else {
+                let decode = |calc: &str| {
+                    format!(
+                        "`gdal_calc.py -A IN.png --A_band=1 -B IN.png --B_band=2 -C IN.png --C_band=3 --calc=\"{calc}\" --type=Float32 --outfile OUT.tif`"
+                    )
+                };
+                format!(
+                    "its colour channels differ, so it is not a grey heightmap; a terrain tile that encodes heights in them is decoded to metres first: Mapbox Terrain-RGB with {}, Terrarium with {}",
+                    decode("-10000+(A*65536.0+B*256+C)*0.1"),
+                    decode("A*256.0+B+C/256.0-32768")
+                )
+            };
             return Err(Error::format(
                 path,
                 format!(
-                    "the PNG is {:?}, not grayscale; a heightmap PNG must be 8- or 16-bit gray (convert with `gdal_translate -b 1` or an image editor)",
+                    "the PNG is {:?}, not grayscale; a heightmap PNG must be 8- or 16-bit gray: {what_to_do}",
                     other.color()
                 ),
             ));
