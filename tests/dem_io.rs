@@ -689,3 +689,49 @@ fn a_terrain_rgb_tile_is_refused_with_a_decoding_that_works() {
         }
     }
 }
+
+/// On a DEM whose nodata value is 0 (the cone's flat base, 0 m, made nodata), the thickness
+/// and footprint rasters, where 0 means no lava, are written with another nodata value: GDAL
+/// reads as many valid cells in them as in the DEM, 0 where no lava lies.
+#[test]
+fn rasters_that_hold_the_dems_nodata_value_as_data_get_another() {
+    if !have_gdal() {
+        return;
+    }
+    let cone = Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/paper_cone.tif");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let dem = dir.path().join("nodata0.tif");
+    gdal_translate(&["-a_nodata", "0"], &cone, &dem);
+    let scene = dir.path().join("s.toml");
+    std::fs::write(
+        &scene,
+        "[terrain]\ndem = \"nodata0.tif\"\n[[eruption]]\nvent = [100.0, 100.0]\n\
+         particles_per_burst = 5\nburst_interval_steps = 100\nsteps = 300\n",
+    )
+    .expect("scene");
+    let out = dir.path().join("out");
+    let o = lavascape(&["run", s(&scene), "--out", s(&out), "-q"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let valid = |info: &Value| -> f64 {
+        info["bands"][0]["metadata"][""]["STATISTICS_VALID_PERCENT"]
+            .as_str()
+            .and_then(|v| v.parse().ok())
+            .expect("valid percent")
+    };
+    let dem_info = gdalinfo(&out.join("dem_final.tif"));
+    assert_eq!(dem_info["bands"][0]["noDataValue"], 0.0);
+    let want = valid(&dem_info);
+    assert!(want > 50.0 && want < 70.0, "{want}");
+    for raster in [
+        "thickness.tif",
+        "eruption_1/thickness.tif",
+        "eruption_1/footprint.tif",
+    ] {
+        let info = gdalinfo(&out.join(raster));
+        assert_eq!(valid(&info), want, "{raster}");
+        assert_eq!(info["bands"][0]["noDataValue"], -9999.0, "{raster}");
+        let (lo, hi, _) = stats(&info);
+        assert_eq!(lo, 0.0, "{raster}: no lava is 0");
+        assert!(hi > 0.0, "{raster}");
+    }
+}

@@ -187,8 +187,10 @@ pub fn parse(
 pub fn write(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
     use std::io::Write;
     let t = dem.transform;
-    let nodata = dem.nodata_value.filter(|v| !v.is_nan()).unwrap_or(-9999.0);
-    let has_nodata = dem.nodata_count() > 0 || dem.nodata_value.is_some();
+    // Another value where a valid cell holds the grid's own (Heightfield::nodata_to_write).
+    let nodata_to_write = dem.nodata_to_write(false);
+    let has_nodata = nodata_to_write.is_some();
+    let nodata = nodata_to_write.unwrap_or(-9999.0);
     let io = |e| Error::io(path, e);
     atomic::write_atomic(path, |w| {
         writeln!(w, "ncols {}", dem.cols()).map_err(io)?;

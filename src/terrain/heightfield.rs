@@ -167,6 +167,46 @@ impl Heightfield {
         self.z.iter().map(|v| v.is_nan()).collect()
     }
 
+    /// The nodata value a file of this grid should carry: its own nodata value (or, where it
+    /// has none but has nodata cells, NaN where the format allows one, else -9999), unless a
+    /// valid cell holds that very value (a thickness of 0 over a DEM whose nodata is 0: a
+    /// reader would take those cells for nodata); then the first of -9999, -32768 and f32's
+    /// lowest that no valid cell holds. None where the grid has neither.
+    ///
+    /// ```
+    /// use lavascape::terrain::{GeoTransform, Heightfield};
+    /// let t = GeoTransform::new(0.0, 2.0, 1.0, 1.0).unwrap();
+    /// let mut dem = Heightfield::constant(2, 2, 0.0, t).unwrap();
+    /// assert_eq!(dem.nodata_to_write(true), None);
+    /// dem.nodata_value = Some(0.0);
+    /// assert_eq!(dem.nodata_to_write(true), Some(-9999.0));
+    /// dem.nodata_value = Some(-1.0);
+    /// assert_eq!(dem.nodata_to_write(false), Some(-1.0));
+    /// ```
+    pub fn nodata_to_write(&self, nan_allowed: bool) -> Option<f64> {
+        let wanted = match self.nodata_value {
+            Some(v) if v.is_nan() && !nan_allowed => -9999.0,
+            Some(v) => v,
+            None if self.nodata_count() > 0 => {
+                if nan_allowed {
+                    f64::NAN
+                } else {
+                    -9999.0
+                }
+            }
+            None => return None,
+        };
+        let held = |v: f64| !v.is_nan() && self.z.contains(&(v as f32));
+        if !held(wanted) {
+            return Some(wanted);
+        }
+        [-9999.0, -32768.0, f64::from(f32::MIN)]
+            .into_iter()
+            .find(|&v| !held(v))
+            .or(nan_allowed.then_some(f64::NAN))
+            .or(Some(f64::from(f32::MIN)))
+    }
+
     /// Number of nodata cells.
     pub fn nodata_count(&self) -> usize {
         self.z.iter().filter(|v| v.is_nan()).count()

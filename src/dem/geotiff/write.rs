@@ -13,11 +13,10 @@ use crate::terrain::Heightfield;
 const BIGTIFF_BYTES: u64 = 3_900_000_000;
 
 /// Writes `dem` as a Float32 DEFLATE GeoTIFF. Nodata cells get the DEM's nodata value
-/// (NaN when it has none), also written in the GDAL_NODATA tag.
+/// (NaN when it has none; another where a valid cell holds it,
+/// [`Heightfield::nodata_to_write`]), also written in the GDAL_NODATA tag.
 pub fn write(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
-    let nodata = dem
-        .nodata_value
-        .or_else(|| (dem.nodata_count() > 0).then_some(f64::NAN));
+    let nodata = dem.nodata_to_write(true);
     let data: Vec<f32> = match nodata {
         Some(nd) => dem
             .values()
