@@ -735,3 +735,60 @@ fn rasters_that_hold_the_dems_nodata_value_as_data_get_another() {
         assert!(hi > 0.0, "{raster}");
     }
 }
+
+/// A GeoTIFF with an internal nodata mask (GDAL's mask band, not a nodata value) is refused:
+/// lavascape does not read the mask and would take its masked cells for heights. The
+/// `gdalwarp` command the message gives writes those cells as nodata: as many valid cells
+/// as GDAL counts in the masked file.
+#[test]
+fn an_internal_nodata_mask_is_refused_with_a_remedy_that_works() {
+    if !have_gdal() {
+        return;
+    }
+    let cone = Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/paper_cone.tif");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let with_nodata = dir.path().join("nodata0.tif");
+    gdal_translate(&["-a_nodata", "0"], &cone, &with_nodata);
+    let masked = dir.path().join("masked.tif");
+    common::run_ok(
+        std::process::Command::new("gdal_translate")
+            .args(["-q", "-b", "1", "-mask", "1", "-a_nodata", "none"])
+            .args(["--config", "GDAL_TIFF_INTERNAL_MASK", "YES"])
+            .arg(&with_nodata)
+            .arg(&masked)
+            .env("GDAL_PAM_ENABLED", "NO"),
+    );
+    // The cells GDAL's mask band keeps (255; 0 where masked).
+    let mask = dir.path().join("mask.asc");
+    gdal_translate(&["-of", "AAIGrid", "-b", "mask"], &masked, &mask);
+    let kept = read_dem(&mask, &ReadOptions::default())
+        .expect("mask")
+        .dem
+        .values()
+        .iter()
+        .filter(|&&v| v != 0.0)
+        .count();
+    assert!(kept > 20_000 && kept < 30_000, "{kept}");
+    let err = read_dem(&masked, &ReadOptions::default()).expect_err("masked");
+    let text = err.to_string();
+    assert!(text.contains("internal nodata mask"), "{text}");
+    let start = text.find("`gdalwarp").expect("the command") + 1;
+    let command = text[start..].split('`').next().expect("closed");
+    let out = dir.path().join("unmasked.tif");
+    let command = command.replace("OUT.tif", out.to_str().expect("utf8"));
+    let o = std::process::Command::new("sh")
+        .arg("-c")
+        .arg(format!("{command} -q"))
+        .output()
+        .expect("sh");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let dem = read_dem(&out, &ReadOptions::default())
+        .expect("unmasked")
+        .dem;
+    let valid = dem.values().iter().filter(|v| !v.is_nan()).count();
+    assert_eq!(valid, kept);
+    // A file without a mask, overviews and all (a COG), reads.
+    let cog = dir.path().join("cog.tif");
+    gdal_translate(&["-of", "COG"], &with_nodata, &cog);
+    assert!(read_dem(&cog, &ReadOptions::default()).is_ok());
+}

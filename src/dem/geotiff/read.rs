@@ -187,6 +187,15 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
             "the band's unit type is '{unit}' (GDAL_METADATA), not a unit lavascape knows; its heights are taken as metres"
         )));
     }
+    if has_mask(&mut dec, (cols, rows)) {
+        return Err(Error::format(
+            path,
+            format!(
+                "the file has an internal nodata mask (GDAL's mask band), which lavascape does not read: its masked cells would be taken for heights; write them as nodata first with `gdalwarp -dstnodata -9999 {} OUT.tif` and give OUT.tif",
+                path.display()
+            ),
+        ));
+    }
     let mut dem = Heightfield::new(rows as usize, cols as usize, z, transform, crs, nodata)
         .map_err(|e| Error::format(path, e.to_string()))?;
     if let Some((scale, offset)) = scale_offset(metadata.as_deref(), path)?
@@ -216,6 +225,28 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
         )));
     }
     Ok((dem, warnings))
+}
+
+/// Whether a later image of the file is a transparency mask of the full grid
+/// (NewSubfileType with bit 4 set, GDAL's internal mask: `GDAL_TIFF_INTERNAL_MASK`); the
+/// overviews and their masks are smaller. Leaves the decoder on another image: call it last.
+/// A later image that cannot be read is no mask (the grid read is whole without it).
+fn has_mask<R: std::io::Read + std::io::Seek>(dec: &mut Decoder<R>, size: (u32, u32)) -> bool {
+    // A file of many pages is no DEM's; a bound on the scan all the same.
+    for _ in 0..64 {
+        if !dec.more_images() || dec.next_image().is_err() {
+            return false;
+        }
+        let kind = dec
+            .find_tag_unsigned::<u32>(Tag::NewSubfileType)
+            .ok()
+            .flatten()
+            .unwrap_or(0);
+        if kind & 4 != 0 && dec.dimensions().ok() == Some(size) {
+            return true;
+        }
+    }
+    false
 }
 
 /// The text of GDAL's metadata tag (42112), where the file has one as text.
