@@ -792,3 +792,79 @@ fn an_internal_nodata_mask_is_refused_with_a_remedy_that_works() {
     gdal_translate(&["-of", "COG"], &with_nodata, &cog);
     assert!(read_dem(&cog, &ReadOptions::default()).is_ok());
 }
+
+/// A PNG written by GDAL (`gdal_translate -of PNG`) keeps its geotransform and CRS in
+/// `NAME.png.aux.xml`, its nodata value as PNG transparency and its scale and offset there
+/// too: lavascape reads them as GDAL does, the same heights and nodata cells as GDAL's own
+/// `-unscale` to GeoTIFF, and the placement and CRS of the DEM it came from.
+#[test]
+fn a_png_written_by_gdal_reads_with_its_aux_xml() {
+    if !have_gdal() {
+        return;
+    }
+    let cone = Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/paper_cone.tif");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let png = dir.path().join("cone.png");
+    let args = [
+        "-of",
+        "PNG",
+        "-ot",
+        "UInt16",
+        "-scale",
+        "0",
+        "40",
+        "0",
+        "4000",
+        "-a_scale",
+        "0.01",
+        "-a_nodata",
+        "0",
+    ];
+    // GDAL_PAM_ENABLED must stay on here: the sidecar is the point.
+    common::run_ok(
+        std::process::Command::new("gdal_translate")
+            .arg("-q")
+            .args(args)
+            .arg(&cone)
+            .arg(&png),
+    );
+    assert!(dir.path().join("cone.png.aux.xml").is_file());
+    let r = read_dem(&png, &ReadOptions::default()).expect("png");
+    let orig = read_dem(&cone, &ReadOptions::default()).expect("cone").dem;
+    assert_eq!(r.dem.transform, orig.transform);
+    assert_eq!(r.dem.crs.local_name(), orig.crs.local_name());
+    assert!(r.warnings.is_empty(), "nothing assumed: {:?}", r.warnings);
+    let tif = dir.path().join("unscaled.tif");
+    common::run_ok(
+        std::process::Command::new("gdal_translate")
+            .args(["-q", "-unscale", "-ot", "Float32"])
+            .arg(&png)
+            .arg(&tif),
+    );
+    let gdal = read_dem(&tif, &ReadOptions::default())
+        .expect("unscaled")
+        .dem;
+    let nodata = gdal.nodata_count();
+    assert!(nodata > 10_000, "{nodata}");
+    assert_eq!(r.dem.nodata_count(), nodata);
+    for (a, b) in r.dem.values().iter().zip(gdal.values()) {
+        assert!(
+            a == b || (a.is_nan() && b.is_nan()),
+            "{a} against GDAL's {b}"
+        );
+    }
+    // lavascape writing over that PNG (another DEM, elsewhere) drops GDAL's sidecar of the
+    // old image, whose geotransform would place the new one.
+    let moved = dir.path().join("moved.asc");
+    std::fs::write(
+        &moved,
+        "ncols 2\nnrows 2\nxllcorner 1000\nyllcorner 2000\ncellsize 5\n1 2\n3 4\n",
+    )
+    .expect("asc");
+    convert(&["convert", s(&moved), s(&png)]);
+    assert!(!dir.path().join("cone.png.aux.xml").exists());
+    let back = read_dem(&png, &ReadOptions::default())
+        .expect("rewritten")
+        .dem;
+    assert_eq!(back.bounds(), (1000.0, 2000.0, 1010.0, 2010.0));
+}

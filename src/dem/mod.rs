@@ -8,6 +8,7 @@ pub mod ascii_grid;
 pub mod atomic;
 pub mod format;
 pub mod geotiff;
+pub mod pam;
 pub mod png;
 
 use std::path::Path;

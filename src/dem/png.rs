@@ -4,9 +4,12 @@
 //! `z_offset` = 0, cell size 1, lower-left corner (0, 0), unless a sidecar says otherwise:
 //! - a world file (`.pgw`, `.pngw` or `.wld`) beside the PNG gives the geotransform;
 //! - lavascape's own sidecar `NAME.png.json` (written with every PNG lavascape writes) gives
-//!   `z_scale`, `z_offset`, the grey level used for nodata, and the EPSG code.
+//!   `z_scale`, `z_offset`, the grey level used for nodata, and the EPSG code;
+//! - GDAL's sidecar `NAME.png.aux.xml` (what `gdal_translate -of PNG` writes, [`crate::dem::pam`])
+//!   gives the geotransform (before a world file, as GDAL reads them), the CRS, and band 1's
+//!   scale, offset, nodata value and unit type, where lavascape's sidecar does not.
 //!
-//! Command-line options override both.
+//! Command-line options override them all.
 
 use std::path::{Path, PathBuf};
 
@@ -71,6 +74,26 @@ fn read_world_file(path: &Path) -> Result<GeoTransform> {
         .map_err(|e| Error::format(path, e.to_string()))
 }
 
+/// The placement GDAL's sidecar gives (its geotransform), north-up only.
+fn pam_transform(file: &Path, gt: [f64; 6]) -> Result<GeoTransform> {
+    if gt[2] != 0.0 || gt[4] != 0.0 {
+        return Err(Error::format(
+            file,
+            "the geotransform is rotated; lavascape needs a north-up grid (warp it with `gdalwarp`)",
+        ));
+    }
+    if !(gt[1] > 0.0 && gt[5] < 0.0) {
+        return Err(Error::format(
+            file,
+            format!(
+                "the grid (GDAL's pixel size ({}, {})) is not north-up; `gdalwarp in.png out.tif` writes one that is",
+                gt[1], gt[5]
+            ),
+        ));
+    }
+    GeoTransform::new(gt[0], gt[3], gt[1], -gt[5]).map_err(|e| Error::format(file, e.to_string()))
+}
+
 /// Reads a grayscale PNG heightmap and its sidecars.
 pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<ReadWarning>)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
@@ -98,9 +121,23 @@ pub fn decode(
     let img = reader
         .decode()
         .map_err(|e| Error::format(path, format!("could not decode the PNG: {e}")))?;
+    // A grey PNG with transparency (a tRNS chunk, which is how GDAL writes a nodata value to
+    // PNG, or an alpha channel) decodes as grey + alpha: its transparent cells are nodata.
+    let mut transparent: Option<Vec<bool>> = None;
     let levels: Vec<u16> = match img {
         DynamicImage::ImageLuma16(b) => b.into_raw(),
         DynamicImage::ImageLuma8(b) => b.into_raw().into_iter().map(u16::from).collect(),
+        DynamicImage::ImageLumaA16(b) => {
+            let (l, a): (Vec<u16>, Vec<bool>) = b.pixels().map(|p| (p[0], p[1] == 0)).unzip();
+            transparent = Some(a);
+            l
+        }
+        DynamicImage::ImageLumaA8(b) => {
+            let (l, a): (Vec<u16>, Vec<bool>) =
+                b.pixels().map(|p| (u16::from(p[0]), p[1] == 0)).unzip();
+            transparent = Some(a);
+            l
+        }
         other => {
             // Grey stored as colour takes one band; colours that differ are no heightmap,
             // or a web map's terrain tile that encodes heights in them.
@@ -142,13 +179,22 @@ pub fn decode(
     } else {
         None
     };
+    // GDAL's sidecar (what `gdal_translate -of PNG` writes), after lavascape's own.
+    let pam = if sidecars {
+        crate::dem::pam::read_beside(path)?
+    } else {
+        None
+    };
+    let pam = pam.unwrap_or_default();
     let z_scale = opts
         .z_scale
         .or(sidecar.as_ref().map(|s| s.z_scale))
+        .or(pam.scale)
         .unwrap_or(1.0);
     let z_offset = opts
         .z_offset
         .or(sidecar.as_ref().map(|s| s.z_offset))
+        .or(pam.offset)
         .unwrap_or(0.0);
     if !(z_scale.is_finite() && z_offset.is_finite()) {
         return Err(Error::invalid(format!(
@@ -169,7 +215,7 @@ pub fn decode(
             f32::MAX
         )));
     }
-    if opts.z_scale.is_none() && sidecar.is_none() {
+    if opts.z_scale.is_none() && sidecar.is_none() && pam.scale.is_none() && pam.offset.is_none() {
         warnings.push(ReadWarning::settled_by(
             format!(
                 "PNG heights have no vertical scale: using grey level x {z_scale} + {z_offset} m"
@@ -177,26 +223,41 @@ pub fn decode(
             Remedy::VerticalScale,
         ));
     }
-    let nodata_level = sidecar.as_ref().and_then(|s| s.nodata_level);
+    let pam_level = pam
+        .nodata
+        .filter(|v| v.fract() == 0.0 && (0.0..=65535.0).contains(v))
+        .map(|v| v as u16);
+    let nodata_level = sidecar.as_ref().and_then(|s| s.nodata_level).or(pam_level);
+    let clear = |k: usize| transparent.as_ref().is_none_or(|t| !t[k]);
     let z: Vec<f32> = levels
         .iter()
-        .map(|&l| {
-            if Some(l) == nodata_level {
+        .enumerate()
+        .map(|(k, &l)| {
+            if Some(l) == nodata_level || !clear(k) {
                 f32::NAN
             } else {
                 (l as f64 * z_scale + z_offset) as f32
             }
         })
         .collect();
-    let transform = match world_file(path).filter(|_| sidecars) {
-        Some(wf) => {
+    // GDAL's order: its sidecar's geotransform, then a world file.
+    let pam_path = crate::dem::pam::pam_path(path);
+    let placed_by = pam
+        .geotransform
+        .map(|gt| (pam_path.clone(), Some(gt)))
+        .or_else(|| world_file(path).filter(|_| sidecars).map(|wf| (wf, None)));
+    let transform = match placed_by {
+        Some((file, gt)) => {
             if opts.cell_size.is_some() || opts.origin.is_some() {
                 warnings.push(ReadWarning::note(format!(
                     "{} georeferences the image: the cell size and origin given are ignored",
-                    wf.display()
+                    file.display()
                 )));
             }
-            read_world_file(&wf)?
+            match gt {
+                Some(gt) => pam_transform(&file, gt)?,
+                None => read_world_file(&file)?,
+            }
         }
         None => {
             let (t, warning) = super::assumed_placement("no world file (.pgw)", h as usize, opts)?;
@@ -204,9 +265,10 @@ pub fn decode(
             t
         }
     };
-    let crs = match sidecar.as_ref().map(|s| (s.epsg, s.wkt.as_deref())) {
+    let mut crs = match sidecar.as_ref().map(|s| (s.epsg, s.wkt.as_deref())) {
         Some((Some(e), _)) => Crs::from_epsg(e),
         Some((None, Some(wkt))) => Crs::from_wkt(wkt),
+        _ if pam.srs_wkt.is_some() => Crs::from_wkt(pam.srs_wkt.as_deref().unwrap_or_default()),
         _ => {
             if opts.epsg.is_none() {
                 warnings.push(ReadWarning::settled_by("no CRS", Remedy::Crs));
@@ -214,7 +276,9 @@ pub fn decode(
             Crs::default()
         }
     };
-    let nodata_value = nodata_level.map(|_| -9999.0);
+    crs.band_unit = pam.unit_type.clone();
+    let transparent_cells = transparent.as_ref().is_some_and(|t| t.iter().any(|&t| t));
+    let nodata_value = (nodata_level.is_some() || transparent_cells).then_some(-9999.0);
     let mut dem = Heightfield::new(h as usize, w as usize, z, transform, crs, None)
         .map_err(|e| Error::format(path, e.to_string()))?;
     dem.nodata_value = nodata_value;
@@ -283,6 +347,13 @@ pub fn write(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
     let json = serde_json::to_string_pretty(&side)
         .map_err(|e| Error::format(&side_path, e.to_string()))?;
     atomic::write_bytes_atomic(&side_path, json.as_bytes())?;
+    // GDAL's sidecar of a PNG written here before would place this one (its geotransform
+    // comes before the world file, in GDAL as here): it is of another image, so it goes, as
+    // GDAL replaces it when it writes a PNG.
+    let stale = crate::dem::pam::pam_path(path);
+    if stale.is_file() {
+        std::fs::remove_file(&stale).map_err(|e| Error::io(&stale, e))?;
+    }
     let lost_crs = side.epsg.is_none() && side.wkt.is_none() && !dem.crs.is_unknown();
     Ok(WriteReport {
         warnings: lost_crs
