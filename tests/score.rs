@@ -174,6 +174,49 @@ fn the_mapped_piton_flow_scores_one_against_itself() {
     assert_eq!(v["false_positive"], 0);
 }
 
+/// A mapped outline as a shapefile (Piton's) is refused as a raster with the gdal_rasterize
+/// command onto the simulated raster's grid, filled in; that command's raster scores 1
+/// against the mapped mask rasterized for the shared data.
+#[test]
+fn a_vector_outline_gets_the_command_that_rasterizes_it() {
+    let (Some(t), true) = (common::terrains(), common::have_gdal()) else {
+        return;
+    };
+    let mask = t.join("piton-de-la-fournaise/lavaflow_mask.asc");
+    let outline = t.join("piton-de-la-fournaise/lavaflow_outline.shp");
+    let (m, shp) = (mask.to_str().expect("u"), outline.to_str().expect("u"));
+    let o = lavascape(&["score", m, shp]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("a vector file (an ESRI shapefile)"), "{err}");
+    let start = err.find("`gdal_rasterize").expect("the command") + 1;
+    let command = err[start..].split('`').next().expect("closed");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("outline.tif");
+    let command = command.replace("OUT.tif", out.to_str().expect("u"));
+    let run = std::process::Command::new("sh")
+        .arg("-c")
+        .arg(format!("{command} -q"))
+        .output()
+        .expect("sh");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let o = lavascape(&["score", m, out.to_str().expect("u"), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["jaccard"].as_f64(), Some(1.0), "{v}");
+    // Any command reading a DEM says what to do with one too.
+    let o = lavascape(&["info", shp]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("vector file") && err.contains("gdal_rasterize"),
+        "{err}"
+    );
+}
+
 /// Runs a scene's first 5,000 model units into `out` and returns its first eruption's report.
 fn run_quick(scene: &Path, out: &Path) -> serde_json::Value {
     let o = lavascape(&[

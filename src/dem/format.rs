@@ -26,6 +26,27 @@ impl std::fmt::Display for DemFormat {
     }
 }
 
+/// The kind of vector file an extension names (outlines as GIS tools keep them), if any.
+///
+/// ```
+/// use lavascape::dem::format::vector_kind;
+/// assert_eq!(vector_kind(std::path::Path::new("flow.SHP")), Some("an ESRI shapefile"));
+/// assert_eq!(vector_kind(std::path::Path::new("dem.tif")), None);
+/// ```
+pub fn vector_kind(path: &Path) -> Option<&'static str> {
+    let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+    Some(match ext.as_str() {
+        "shp" | "shx" | "dbf" => "an ESRI shapefile",
+        "geojson" | "json" => "GeoJSON",
+        "gpkg" => "a GeoPackage",
+        "kml" | "kmz" => "KML",
+        "gml" => "GML",
+        "fgb" => "a FlatGeobuf",
+        "gpx" => "GPX",
+        _ => return None,
+    })
+}
+
 impl DemFormat {
     /// The format an extension names, for reading or writing.
     pub fn from_extension(path: &Path) -> Result<Self> {
@@ -44,8 +65,18 @@ impl DemFormat {
         }
     }
 
-    /// The format of an existing file: by extension, checked against its first bytes.
+    /// The format of an existing file: by extension, checked against its first bytes. A
+    /// vector file (an outline) is refused with the command that burns it onto a grid.
     pub fn detect(path: &Path) -> Result<Self> {
+        if let Some(kind) = vector_kind(path) {
+            return Err(Error::format(
+                path,
+                format!(
+                    "this is a vector file ({kind}), not a raster: lavascape reads grids; burn it onto the grid of the raster it goes with first, `gdal_rasterize -burn 1 -init 0 -ot Byte -tr CELL CELL -te XMIN YMIN XMAX YMAX {} OUT.tif` (`lavascape info` gives that grid's cell size and corners), and give OUT.tif",
+                    path.display()
+                ),
+            ));
+        }
         let by_ext = Self::from_extension(path)?;
         let mut head = [0u8; 8];
         let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
