@@ -606,15 +606,7 @@ fn a_band_unit_in_feet_is_refused_with_a_conversion_that_works() {
     );
     // The command the message gives.
     let metres = dir.path().join("metres.tif");
-    common::run_ok(
-        std::process::Command::new("gdal_calc.py")
-            .arg("--quiet")
-            .arg("-A")
-            .arg(&feet)
-            .arg("--calc=A*0.3048")
-            .arg("--outfile")
-            .arg(&metres),
-    );
+    common::run_suggested(&err, "`gdal_calc.py", &[("OUT.tif", &metres)], "--quiet");
     let o = lavascape(&[
         "run",
         s(&scene(&metres)),
@@ -666,18 +658,13 @@ fn a_terrain_rgb_tile_is_refused_with_a_decoding_that_works() {
     img.save(&tile).expect("png");
     let err = read_dem(&tile, &ReadOptions::default()).expect_err("colour");
     let text = err.to_string();
-    let start = text.find("Mapbox Terrain-RGB with `").expect("the command") + 25;
-    let command = text[start..].split('`').next().expect("closed");
     let out = dir.path().join("decoded.tif");
-    let command = command
-        .replace("IN.png", tile.to_str().expect("utf8"))
-        .replace("OUT.tif", out.to_str().expect("utf8"));
-    let o = std::process::Command::new("sh")
-        .arg("-c")
-        .arg(format!("{command} --quiet"))
-        .output()
-        .expect("sh");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    common::run_suggested(
+        &text,
+        "Mapbox Terrain-RGB with `",
+        &[("IN.png", &tile), ("OUT.tif", &out)],
+        "--quiet",
+    );
     let dem = read_dem(&out, &ReadOptions::default())
         .expect("decoded")
         .dem;
@@ -772,16 +759,8 @@ fn an_internal_nodata_mask_is_refused_with_a_remedy_that_works() {
     let err = read_dem(&masked, &ReadOptions::default()).expect_err("masked");
     let text = err.to_string();
     assert!(text.contains("internal nodata mask"), "{text}");
-    let start = text.find("`gdalwarp").expect("the command") + 1;
-    let command = text[start..].split('`').next().expect("closed");
     let out = dir.path().join("unmasked.tif");
-    let command = command.replace("OUT.tif", out.to_str().expect("utf8"));
-    let o = std::process::Command::new("sh")
-        .arg("-c")
-        .arg(format!("{command} -q"))
-        .output()
-        .expect("sh");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    common::run_suggested(&text, "`gdalwarp", &[("OUT.tif", &out)], "-q");
     let dem = read_dem(&out, &ReadOptions::default())
         .expect("unmasked")
         .dem;

@@ -189,21 +189,9 @@ fn a_vector_outline_gets_the_command_that_rasterizes_it() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("a vector file (an ESRI shapefile)"), "{err}");
-    let start = err.find("`gdal_rasterize").expect("the command") + 1;
-    let command = err[start..].split('`').next().expect("closed");
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("outline.tif");
-    let command = command.replace("OUT.tif", out.to_str().expect("u"));
-    let run = std::process::Command::new("sh")
-        .arg("-c")
-        .arg(format!("{command} -q"))
-        .output()
-        .expect("sh");
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    common::run_suggested(&err, "`gdal_rasterize", &[("OUT.tif", &out)], "-q");
     let o = lavascape(&["score", m, out.to_str().expect("u"), "--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");

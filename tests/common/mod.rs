@@ -97,3 +97,31 @@ pub fn report_without_wall_times(path: &Path) -> serde_json::Value {
     }
     v
 }
+
+/// Runs the command a message suggests: the text between the backquotes that open at
+/// `opening` (which starts with the backquote or ends with it), with each (placeholder,
+/// path) replaced and `extra` appended, through `sh`; panics with its stderr if it fails.
+pub fn run_suggested(message: &str, opening: &str, replace: &[(&str, &Path)], extra: &str) {
+    let at = message
+        .find(opening)
+        .unwrap_or_else(|| panic!("no {opening} in: {message}"));
+    let start = at + opening.find('`').map_or(0, |k| k + 1);
+    let mut command = message[start..]
+        .split('`')
+        .next()
+        .expect("a closing backquote")
+        .to_string();
+    for (placeholder, path) in replace {
+        command = command.replace(placeholder, path.to_str().expect("utf8"));
+    }
+    let o = Command::new("sh")
+        .arg("-c")
+        .arg(format!("{command} {extra}"))
+        .output()
+        .expect("sh");
+    assert!(
+        o.status.success(),
+        "{command}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
