@@ -42,6 +42,11 @@ fn convert(args: &[&str]) {
     );
 }
 
+/// The project's own paper-cone GeoTIFF (the variants GDAL writes are made from it).
+fn paper_cone() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/paper_cone.tif")
+}
+
 fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
@@ -453,7 +458,7 @@ fn a_band_scale_and_offset_give_the_heights() {
     if !have_gdal() {
         return;
     }
-    let cone = Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/paper_cone.tif");
+    let cone = paper_cone();
     let dir = tempfile::tempdir().expect("tempdir");
     let scaled = dir.path().join("dm.tif");
     let args = [
@@ -522,7 +527,7 @@ fn a_south_up_geotiff_is_refused_with_a_remedy_that_works() {
     if !have_gdal() {
         return;
     }
-    let cone = Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/paper_cone.tif");
+    let cone = paper_cone();
     let dir = tempfile::tempdir().expect("tempdir");
     let south_up = dir.path().join("south_up.tif");
     gdal_translate(&["-a_ullr", "0", "0", "200", "200"], &cone, &south_up);
@@ -564,7 +569,7 @@ fn a_band_unit_in_feet_is_refused_with_a_conversion_that_works() {
     if !(have_gdal() && have("gdal_edit.py") && have("gdal_calc.py")) {
         return;
     }
-    let cone = Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/paper_cone.tif");
+    let cone = paper_cone();
     let dir = tempfile::tempdir().expect("tempdir");
     let feet = dir.path().join("feet.tif");
     std::fs::copy(&cone, &feet).expect("copy");
@@ -685,7 +690,7 @@ fn rasters_that_hold_the_dems_nodata_value_as_data_get_another() {
     if !have_gdal() {
         return;
     }
-    let cone = Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/paper_cone.tif");
+    let cone = paper_cone();
     let dir = tempfile::tempdir().expect("tempdir");
     let dem = dir.path().join("nodata0.tif");
     gdal_translate(&["-a_nodata", "0"], &cone, &dem);
@@ -732,7 +737,7 @@ fn an_internal_nodata_mask_is_refused_with_a_remedy_that_works() {
     if !have_gdal() {
         return;
     }
-    let cone = Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/paper_cone.tif");
+    let cone = paper_cone();
     let dir = tempfile::tempdir().expect("tempdir");
     let with_nodata = dir.path().join("nodata0.tif");
     gdal_translate(&["-a_nodata", "0"], &cone, &with_nodata);
@@ -781,7 +786,7 @@ fn a_png_written_by_gdal_reads_with_its_aux_xml() {
     if !have_gdal() {
         return;
     }
-    let cone = Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/paper_cone.tif");
+    let cone = paper_cone();
     let dir = tempfile::tempdir().expect("tempdir");
     let png = dir.path().join("cone.png");
     let args = [
