@@ -852,3 +852,59 @@ fn a_png_written_by_gdal_reads_with_its_aux_xml() {
         .dem;
     assert_eq!(back.bounds(), (1000.0, 2000.0, 1010.0, 2010.0));
 }
+
+/// A GeoTIFF of a band of heights and an alpha band (`-co ALPHA=YES`), pixel by pixel or
+/// band by band, reads with its transparent cells (alpha 0, as GDAL reads the alpha band) as
+/// nodata, and every other cell the heights' own value.
+#[test]
+fn an_alpha_band_makes_its_transparent_cells_nodata() {
+    if !have_gdal() {
+        return;
+    }
+    let cone = paper_cone();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let with_nodata = dir.path().join("nodata0.tif");
+    gdal_translate(&["-a_nodata", "0"], &cone, &with_nodata);
+    let orig = read_dem(&cone, &ReadOptions::default()).expect("cone").dem;
+    for interleave in ["PIXEL", "BAND"] {
+        let alpha = dir.path().join(format!("alpha_{interleave}.tif"));
+        let args = [
+            "-b",
+            "1",
+            "-b",
+            "mask",
+            "-co",
+            "ALPHA=YES",
+            "-co",
+            &format!("INTERLEAVE={interleave}"),
+            "-a_nodata",
+            "none",
+        ];
+        gdal_translate(&args, &with_nodata, &alpha);
+        let info = gdalinfo(&alpha);
+        assert_eq!(
+            info["bands"][1]["colorInterpretation"], "Alpha",
+            "{interleave}"
+        );
+        assert!(
+            info["bands"][0].get("noDataValue").is_none(),
+            "{interleave}"
+        );
+        // Its alpha band, as GDAL reads it: 0 where transparent.
+        let mask = dir.path().join(format!("alpha_{interleave}.asc"));
+        gdal_translate(&["-of", "AAIGrid", "-b", "2"], &alpha, &mask);
+        let mask = read_dem(&mask, &ReadOptions::default()).expect("mask").dem;
+        let dem = read_dem(&alpha, &ReadOptions::default())
+            .unwrap_or_else(|e| panic!("{interleave}: {e}"))
+            .dem;
+        let hidden = mask.values().iter().filter(|&&m| m == 0.0).count();
+        assert!(hidden > 10_000, "{hidden}");
+        for ((z, m), o) in dem.values().iter().zip(mask.values()).zip(orig.values()) {
+            if *m == 0.0 {
+                assert!(z.is_nan(), "{interleave}: a transparent cell read as {z}");
+            } else {
+                assert_eq!(z, o, "{interleave}");
+            }
+        }
+    }
+}

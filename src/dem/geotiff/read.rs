@@ -72,7 +72,16 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
         .find_tag_unsigned(Tag::SamplesPerPixel)
         .map_err(|e| tiff_err(path, e))?
         .unwrap_or(1);
-    if samples != 1 {
+    // A band of heights and an alpha band (GDAL's `-co ALPHA=YES`, or a warp's -dstalpha):
+    // its transparent cells are nodata, as GDAL reads them.
+    let extra: Option<u16> = dec.find_tag_unsigned(Tag::ExtraSamples).ok().flatten();
+    let planar: u16 = dec
+        .find_tag_unsigned(Tag::PlanarConfiguration)
+        .ok()
+        .flatten()
+        .unwrap_or(1);
+    let with_alpha = samples == 2 && matches!(extra, Some(1 | 2));
+    if samples != 1 && !with_alpha {
         return Err(Error::format(
             path,
             format!(
@@ -81,7 +90,8 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
         ));
     }
     let colortype = dec.colortype().map_err(|e| tiff_err(path, e))?;
-    if !matches!(colortype, ColorType::Gray(_)) {
+    let heights_and_alpha = matches!(colortype, ColorType::Multiband { num_samples: 2, .. });
+    if !(matches!(colortype, ColorType::Gray(_)) || (with_alpha && heights_and_alpha)) {
         return Err(Error::format(
             path,
             format!("the image is {colortype:?}, not a single band of heights"),
@@ -100,7 +110,7 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
     // Nothing the file says may make the decoder allocate more than the grid itself needs.
     let grid_bytes = (cols as usize)
         .saturating_mul(rows as usize)
-        .saturating_mul(8);
+        .saturating_mul(8 * usize::from(samples));
     let mut limits = Limits::default();
     limits.decoding_buffer_size = grid_bytes.max(1 << 20);
     limits.intermediate_buffer_size = grid_bytes.max(1 << 20);
@@ -109,7 +119,11 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
     // The tiff crate inverts MINISWHITE samples (v -> MAX - v, or 1 - v for floats); a DEM's
     // stored values are heights, so undo it exactly, in the sample type, as GDAL reads them.
     let white = photometric == Some(0);
-    let z: Vec<f32> = match dec.read_image().map_err(|e| tiff_err(path, e))? {
+    // Every plane (read_image reads a band-by-band file's first only), in the sample type.
+    let mut decoded = DecodingResult::U8(Vec::new());
+    dec.read_image_to_buffer(&mut decoded)
+        .map_err(|e| tiff_err(path, e))?;
+    let z: Vec<f32> = match decoded {
         DecodingResult::U8(v) => v
             .into_iter()
             .map(|x| f32::from(if white { !x } else { x }))
@@ -141,12 +155,27 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
             .collect(),
     };
     let expected = cols as usize * rows as usize;
-    if z.len() != expected {
+    if z.len() != expected * usize::from(samples) {
         return Err(Error::format(
             path,
             format!("decoded {} values for a {cols} x {rows} image", z.len()),
         ));
     }
+    // Heights and alpha, pixel by pixel or band by band: a transparent cell is nodata.
+    let opaque = |(h, a): (f32, f32)| if a == 0.0 { f32::NAN } else { h };
+    let z: Vec<f32> = match (samples, planar) {
+        (2, 1) => z.chunks_exact(2).map(|p| opaque((p[0], p[1]))).collect(),
+        (2, _) => {
+            let (heights, alpha) = z.split_at(expected);
+            heights
+                .iter()
+                .copied()
+                .zip(alpha.iter().copied())
+                .map(opaque)
+                .collect()
+        }
+        _ => z,
+    };
 
     let geokeys = read_geokeys(&mut dec, path)?;
     let pixel_is_point = geokeys.as_ref().is_some_and(GeoKeys::is_pixel_is_point);
