@@ -37,6 +37,14 @@ pub struct CampaignOptions {
     pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
+impl CampaignOptions {
+    /// Whether to resume in `dir`: where asked (a study's `--resume`) and where `dir` holds a
+    /// checkpoint; a run of the study that never started starts.
+    pub fn resume_in(asked: bool, dir: &Path) -> bool {
+        asked && dir.join("checkpoint.bin").is_file()
+    }
+}
+
 /// Runs the campaign and returns its report.
 pub fn run_campaign(
     scene: &Scene,

@@ -478,7 +478,7 @@ fn run_one(
 ) -> Result<(RunReport, Heightfield)> {
     std::fs::create_dir_all(run_dir).map_err(|e| Error::io(run_dir, e))?;
     let opts = CampaignOptions {
-        resume: opts.resume && run_dir.join("checkpoint.bin").is_file(),
+        resume: CampaignOptions::resume_in(opts.resume, run_dir),
         ..opts.clone()
     };
     let eruptions = scene.eruption.len().max(1) as f64;

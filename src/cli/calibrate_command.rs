@@ -95,15 +95,15 @@ pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
     let names = params.join(", ");
     // A bar over the budget's trials, moving within them (a trial may take minutes), and a
     // line as each trial ends.
-    let progress = Mutex::new(Progress::new(
+    let bar = Progress::new(
         quiet,
         a.budget as u64 * 100,
         "[{bar:30}] {elapsed_precise} {wide_msg}",
-    )?);
-    let board = Mutex::new(TrialBoard::default());
+    )?;
+    let board = Mutex::new((TrialBoard::default(), bar));
     let trials = calibrate(&scene, &real, &plan, &a.out, &|p| {
-        let mut b = board.lock().unwrap_or_else(PoisonError::into_inner);
-        let mut progress = progress.lock().unwrap_or_else(PoisonError::into_inner);
+        let mut guard = board.lock().unwrap_or_else(PoisonError::into_inner);
+        let (b, progress) = &mut *guard;
         match p {
             TrialProgress::Running { index, fraction } => {
                 b.running.insert(index, fraction.clamp(0.0, 1.0));
@@ -137,9 +137,10 @@ pub fn run(a: &CalibrateArgs, quiet: bool) -> Result<()> {
         lavascape::Error::Invalid(m) => lavascape::Error::format(&a.scene, m),
         other => other,
     });
-    progress
+    board
         .lock()
         .unwrap_or_else(PoisonError::into_inner)
+        .1
         .finish();
     let trials = trials?;
     let csv = a.out.join("trials.csv");

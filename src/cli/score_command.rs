@@ -51,15 +51,16 @@ pub fn run(a: &ScoreArgs) -> Result<()> {
     }
     let sim = load_as_written(&a.sim)?.dem;
     if let Some(kind) = lavascape::dem::format::vector_kind(&a.real) {
-        // The grid to burn it onto is the simulated raster's: the command, filled in.
-        let t = sim.transform;
-        let (x0, y0, x1, y1) = sim.bounds();
+        // The grid it goes with is the simulated raster's: the command, filled in.
         anyhow::bail!(
-            "{}: this is a vector file ({kind}), not a raster: lavascape scores grids; burn it onto the simulated raster's grid first, `gdal_rasterize -burn 1 -init 0 -ot Byte -tr {} {} -te {x0} {y0} {x1} {y1} {} OUT.tif`, and score against OUT.tif",
+            "{}: {}",
             a.real.display(),
-            t.cell_width,
-            t.cell_height,
-            a.real.display()
+            lavascape::dem::format::vector_refusal(
+                &a.real,
+                kind,
+                Some(&sim),
+                "and score against OUT.tif"
+            )
         );
     }
     let loaded = load(&a.real, &a.real_read)?;

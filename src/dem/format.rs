@@ -47,6 +47,33 @@ pub fn vector_kind(path: &Path) -> Option<&'static str> {
     })
 }
 
+/// The refusal of a vector file (`kind`, [`vector_kind`]) where a raster is read, with the
+/// `gdal_rasterize` command that burns it onto a grid: `grid`'s cell size and corners filled
+/// in where the caller knows the grid it goes with (placeholders else), and what to do with
+/// the raster it writes.
+pub fn vector_refusal(
+    path: &Path,
+    kind: &str,
+    grid: Option<&crate::terrain::Heightfield>,
+    then: &str,
+) -> String {
+    let (tr, te) = match grid {
+        Some(g) => {
+            let (x0, y0, x1, y1) = g.bounds();
+            let t = g.transform;
+            (
+                format!("{} {}", t.cell_width, t.cell_height),
+                format!("{x0} {y0} {x1} {y1}"),
+            )
+        }
+        None => ("CELL CELL".to_string(), "XMIN YMIN XMAX YMAX".to_string()),
+    };
+    format!(
+        "this is a vector file ({kind}), not a raster: lavascape reads grids; burn it onto the grid of the raster it goes with first, `gdal_rasterize -burn 1 -init 0 -ot Byte -tr {tr} -te {te} {} OUT.tif`, {then}",
+        path.display()
+    )
+}
+
 impl DemFormat {
     /// The format an extension names, for reading or writing.
     pub fn from_extension(path: &Path) -> Result<Self> {
@@ -71,9 +98,11 @@ impl DemFormat {
         if let Some(kind) = vector_kind(path) {
             return Err(Error::format(
                 path,
-                format!(
-                    "this is a vector file ({kind}), not a raster: lavascape reads grids; burn it onto the grid of the raster it goes with first, `gdal_rasterize -burn 1 -init 0 -ot Byte -tr CELL CELL -te XMIN YMIN XMAX YMAX {} OUT.tif` (`lavascape info` gives that grid's cell size and corners), and give OUT.tif",
-                    path.display()
+                vector_refusal(
+                    path,
+                    kind,
+                    None,
+                    "with that grid's cell size and corners (`lavascape info` gives them), and give OUT.tif",
                 ),
             ));
         }

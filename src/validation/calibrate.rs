@@ -137,7 +137,7 @@ fn evaluate(
                 max_model_time: plan.max_model_time,
                 quiet_terrain: true,
             },
-            resume: plan.resume && run_dir.join("checkpoint.bin").is_file(),
+            resume: CampaignOptions::resume_in(plan.resume, &run_dir),
             interrupt: plan.interrupt.clone(),
         };
         let eruptions = s.eruption.len().max(1) as f64;

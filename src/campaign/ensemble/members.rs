@@ -145,7 +145,7 @@ fn run_member(
             // The caller has logged the terrain's warnings once.
             quiet_terrain: true,
         },
-        resume: plan.resume && member_dir.join("checkpoint.bin").is_file(),
+        resume: CampaignOptions::resume_in(plan.resume, &member_dir),
         interrupt: Some(Arc::clone(stop)),
     };
     {
