@@ -10,6 +10,7 @@ pub mod format;
 pub mod geotiff;
 pub mod pam;
 pub mod png;
+pub mod world_file;
 
 use std::path::Path;
 
@@ -300,11 +301,29 @@ pub fn read_dem_bytes(
 /// Writes a DEM in the format its extension names, atomically.
 pub fn write_dem(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
     atomic::check_output_path(path, &[])?;
-    match DemFormat::from_extension(path)? {
+    let report = match DemFormat::from_extension(path)? {
         DemFormat::GeoTiff => geotiff::write(dem, path),
         DemFormat::AsciiGrid => ascii_grid::write(dem, path),
         DemFormat::Png => png::write(dem, path),
+    }?;
+    remove_stale_sidecars(path)?;
+    Ok(report)
+}
+
+/// GDAL's files beside a raster of this name written before, of another image: its PAM
+/// sidecar (whose geotransform, CRS and statistics GDAL and QGIS would take over the new
+/// file's own), its external mask and its external overviews (which QGIS shows when zoomed
+/// out). GDAL removes them when it writes a raster of that name; so does lavascape.
+fn remove_stale_sidecars(path: &Path) -> Result<()> {
+    for suffix in [".aux.xml", ".msk", ".ovr"] {
+        let mut name = path.as_os_str().to_owned();
+        name.push(suffix);
+        let stale = std::path::PathBuf::from(name);
+        if stale.is_file() {
+            std::fs::remove_file(&stale).map_err(|e| Error::io(&stale, e))?;
+        }
     }
+    Ok(())
 }
 
 /// Memory the machine has available now, bytes (Linux `MemAvailable`), if known.

@@ -1,12 +1,15 @@
 //! GDAL's PAM sidecar (`NAME.aux.xml`): where GDAL keeps what a format cannot hold itself. A
 //! PNG written by `gdal_translate -of PNG` has its CRS and geotransform there (no world file
-//! unless asked for), and a band's nodata value, scale, offset and unit type when it has them.
+//! unless asked for), and a band's nodata value, scale, offset and unit type when it has them;
+//! so has a GeoTIFF written with `-co PROFILE=BASELINE` (no GeoTIFF or GDAL tags).
 //!
-//! Reads: `NAME.aux.xml` beside `NAME`. Writes nothing.
+//! Reads: `NAME.aux.xml` beside `NAME`. Writes nothing (`dem::write_dem` removes one of an
+//! older file of the name).
 
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
+use crate::terrain::georef::GeoTransform;
 
 /// What a PAM sidecar says of a single-band raster (all in GDAL's terms).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -38,6 +41,29 @@ pub fn read_beside(path: &Path) -> Result<Option<Pam>> {
     }
     let text = std::fs::read_to_string(&pam).map_err(|e| Error::io(&pam, e))?;
     parse(&text).map(Some).map_err(|m| Error::format(&pam, m))
+}
+
+/// The placement the PAM geotransform of `raster` gives, north-up only (`file`, the sidecar,
+/// names it in messages).
+pub fn north_up(file: &Path, raster: &Path, gt: [f64; 6]) -> Result<GeoTransform> {
+    if gt[2] != 0.0 || gt[4] != 0.0 {
+        return Err(Error::format(
+            file,
+            "the geotransform is rotated; lavascape needs a north-up grid (warp it with `gdalwarp`)",
+        ));
+    }
+    if !(gt[1] > 0.0 && gt[5] < 0.0) {
+        return Err(Error::format(
+            file,
+            format!(
+                "the grid (GDAL's pixel size ({}, {})) is not north-up; `gdalwarp {} OUT.tif` writes one that is",
+                gt[1],
+                gt[5],
+                raster.display()
+            ),
+        ));
+    }
+    GeoTransform::new(gt[0], gt[3], gt[1], -gt[5]).map_err(|e| Error::format(file, e.to_string()))
 }
 
 /// Parses a PAM document.

@@ -18,7 +18,7 @@ use image::{DynamicImage, ImageBuffer, Luma};
 use crate::dem::{ReadOptions, ReadWarning, Remedy, WriteReport, atomic, check_size};
 use crate::error::{Error, Result};
 use crate::terrain::Heightfield;
-use crate::terrain::georef::{Crs, GeoTransform};
+use crate::terrain::georef::Crs;
 
 /// The vertical mapping of a PNG, as stored in lavascape's sidecar.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -39,59 +39,6 @@ pub fn sidecar_path(path: &Path) -> PathBuf {
     let mut s = path.as_os_str().to_owned();
     s.push(".json");
     PathBuf::from(s)
-}
-
-fn world_file(path: &Path) -> Option<PathBuf> {
-    ["pgw", "pngw", "wld", "PGW"]
-        .iter()
-        .map(|e| path.with_extension(e))
-        .find(|p| p.is_file())
-}
-
-/// Reads a world file: `A D B E C F` = x size, rotation, rotation, -y size, x and y of the
-/// top-left pixel's centre.
-fn read_world_file(path: &Path) -> Result<GeoTransform> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let v: Vec<f64> = text
-        .split_whitespace()
-        .map(|t| t.parse::<f64>())
-        .collect::<std::result::Result<_, _>>()
-        .map_err(|_| Error::format(path, "a world file holds six numbers"))?;
-    if v.len() != 6 {
-        return Err(Error::format(
-            path,
-            format!("a world file holds six numbers, this one {}", v.len()),
-        ));
-    }
-    if v[1] != 0.0 || v[2] != 0.0 {
-        return Err(Error::format(
-            path,
-            "the world file is rotated; lavascape needs a north-up grid",
-        ));
-    }
-    let (dx, dy) = (v[0], -v[3]);
-    GeoTransform::new(v[4] - dx / 2.0, v[5] + dy / 2.0, dx, dy)
-        .map_err(|e| Error::format(path, e.to_string()))
-}
-
-/// The placement GDAL's sidecar gives (its geotransform), north-up only.
-fn pam_transform(file: &Path, gt: [f64; 6]) -> Result<GeoTransform> {
-    if gt[2] != 0.0 || gt[4] != 0.0 {
-        return Err(Error::format(
-            file,
-            "the geotransform is rotated; lavascape needs a north-up grid (warp it with `gdalwarp`)",
-        ));
-    }
-    if !(gt[1] > 0.0 && gt[5] < 0.0) {
-        return Err(Error::format(
-            file,
-            format!(
-                "the grid (GDAL's pixel size ({}, {})) is not north-up; `gdalwarp in.png out.tif` writes one that is",
-                gt[1], gt[5]
-            ),
-        ));
-    }
-    GeoTransform::new(gt[0], gt[3], gt[1], -gt[5]).map_err(|e| Error::format(file, e.to_string()))
 }
 
 /// Reads a grayscale PNG heightmap and its sidecars.
@@ -245,7 +192,11 @@ pub fn decode(
     let placed_by = pam
         .geotransform
         .map(|gt| (pam_path.clone(), Some(gt)))
-        .or_else(|| world_file(path).filter(|_| sidecars).map(|wf| (wf, None)));
+        .or_else(|| {
+            crate::dem::world_file::find(path)
+                .filter(|_| sidecars)
+                .map(|wf| (wf, None))
+        });
     let transform = match placed_by {
         Some((file, gt)) => {
             if opts.cell_size.is_some() || opts.origin.is_some() {
@@ -255,8 +206,8 @@ pub fn decode(
                 )));
             }
             match gt {
-                Some(gt) => pam_transform(&file, gt)?,
-                None => read_world_file(&file)?,
+                Some(gt) => crate::dem::pam::north_up(&file, path, gt)?,
+                None => crate::dem::world_file::read(&file)?,
             }
         }
         None => {
@@ -347,13 +298,6 @@ pub fn write(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
     let json = serde_json::to_string_pretty(&side)
         .map_err(|e| Error::format(&side_path, e.to_string()))?;
     atomic::write_bytes_atomic(&side_path, json.as_bytes())?;
-    // GDAL's sidecar of a PNG written here before would place this one (its geotransform
-    // comes before the world file, in GDAL as here): it is of another image, so it goes, as
-    // GDAL replaces it when it writes a PNG.
-    let stale = crate::dem::pam::pam_path(path);
-    if stale.is_file() {
-        std::fs::remove_file(&stale).map_err(|e| Error::io(&stale, e))?;
-    }
     let lost_crs = side.epsg.is_none() && side.wkt.is_none() && !dem.crs.is_unknown();
     Ok(WriteReport {
         warnings: lost_crs

@@ -125,3 +125,33 @@ pub fn run_suggested(message: &str, opening: &str, replace: &[(&str, &Path)], ex
         String::from_utf8_lossy(&o.stderr)
     );
 }
+
+/// Band 1's minimum, maximum and mean in `gdalinfo -json -stats` output.
+pub fn stats(info: &serde_json::Value) -> (f64, f64, f64) {
+    let b = &info["bands"][0];
+    (
+        b["minimum"].as_f64().expect("min"),
+        b["maximum"].as_f64().expect("max"),
+        b["mean"].as_f64().expect("mean"),
+    )
+}
+
+/// Runs lavascape, failing the test with its stderr where it fails.
+pub fn convert(args: &[&str]) {
+    let out = lavascape(args);
+    assert!(
+        out.status.success(),
+        "lavascape {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// The project's own paper-cone GeoTIFF (the variants GDAL writes are made from it).
+pub fn paper_cone() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/paper_cone.tif")
+}
+
+/// A path as the `&str` a command line takes.
+pub fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}

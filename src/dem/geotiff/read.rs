@@ -8,6 +8,7 @@ use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 use tiff::{ColorType, TiffError};
 
+use crate::dem::pam::Pam;
 use crate::dem::{ReadOptions, ReadWarning, Remedy, check_size};
 use crate::error::{Error, Result};
 use crate::terrain::Heightfield;
@@ -40,17 +41,30 @@ fn compression_name(code: u16) -> &'static str {
     }
 }
 
-/// Reads a single-band GeoTIFF DEM.
+/// Reads a single-band GeoTIFF DEM with the files GDAL reads beside it: its PAM sidecar
+/// `NAME.tif.aux.xml` (the geotransform and CRS before the file's own, the nodata value,
+/// scale, offset and unit type where the file has none: what `gdal_translate -co
+/// PROFILE=BASELINE` writes there) and a world file (`.tfw`) where neither places it.
 pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<ReadWarning>)> {
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
-    read_from(path, BufReader::new(file), opts)
+    decode(path, BufReader::new(file), opts, true)
 }
 
-/// Reads a single-band GeoTIFF DEM from any seekable reader; `path` names it in messages.
+/// Reads a single-band GeoTIFF DEM from any seekable reader, without the files beside it;
+/// `path` names it in messages.
 pub fn read_from<R: std::io::Read + std::io::Seek>(
     path: &Path,
     reader: R,
     opts: &ReadOptions,
+) -> Result<(Heightfield, Vec<ReadWarning>)> {
+    decode(path, reader, opts, false)
+}
+
+fn decode<R: std::io::Read + std::io::Seek>(
+    path: &Path,
+    reader: R,
+    opts: &ReadOptions,
+    sidecars: bool,
 ) -> Result<(Heightfield, Vec<ReadWarning>)> {
     let mut dec = Decoder::new(reader).map_err(|e| tiff_err(path, e))?;
     let mut warnings = Vec::new();
@@ -177,9 +191,34 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
         _ => z,
     };
 
+    let pam_path = crate::dem::pam::pam_path(path);
+    let pam = if sidecars {
+        crate::dem::pam::read_beside(path)?.unwrap_or_default()
+    } else {
+        Pam::default()
+    };
     let geokeys = read_geokeys(&mut dec, path)?;
     let pixel_is_point = geokeys.as_ref().is_some_and(GeoKeys::is_pixel_is_point);
-    let transform = match read_transform(&mut dec, path, pixel_is_point)? {
+    let internal = read_transform(&mut dec, path, pixel_is_point)?;
+    // GDAL's order: the PAM sidecar, the file's own tags, a world file.
+    let world = (sidecars && pam.geotransform.is_none() && internal.is_none())
+        .then(|| crate::dem::world_file::find(path))
+        .flatten();
+    let placed = if let Some(gt) = pam.geotransform {
+        let t = crate::dem::pam::north_up(&pam_path, path, gt)?;
+        if internal.is_some_and(|i| i != t) {
+            warnings.push(ReadWarning::note(format!(
+                "{} places the grid elsewhere than the file's own tags do; its placement is used, as GDAL and QGIS use it",
+                pam_path.display()
+            )));
+        }
+        Some(t)
+    } else if let Some(wf) = world {
+        Some(crate::dem::world_file::read(&wf)?)
+    } else {
+        internal
+    };
+    let transform = match placed {
         Some(t) => {
             if opts.cell_size.is_some() || opts.origin.is_some() {
                 warnings.push(ReadWarning::note(
@@ -196,25 +235,45 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
             t
         }
     };
-    let crs = match geokeys {
-        Some(k) => Crs::from_geokeys(k),
-        None => {
+    let crs = match (pam.srs_wkt.as_deref(), geokeys) {
+        (Some(wkt), _) => Crs::from_wkt(wkt),
+        (None, Some(k)) => Crs::from_geokeys(k),
+        (None, None) => {
             if opts.epsg.is_none() {
                 warnings.push(ReadWarning::settled_by("no CRS (no GeoKeys)", Remedy::Crs));
             }
             Crs::default()
         }
     };
-    let nodata = read_nodata(&mut dec, path)?;
+    // The file's own nodata, scale, offset and unit type before its sidecar's (GDAL's order).
+    let nodata = read_nodata(&mut dec, path)?.or(pam.nodata);
     let metadata = read_gdal_metadata(&mut dec, path)?;
     let mut crs = crs;
-    crs.band_unit = metadata.as_deref().and_then(super::unit_type);
+    crs.band_unit = metadata
+        .as_deref()
+        .and_then(super::unit_type)
+        .or(pam.unit_type.clone());
     if let Some(unit) = &crs.band_unit
         && crate::terrain::georef::height_unit_of_name(unit).is_none()
     {
         warnings.push(ReadWarning::note(format!(
             "the band's unit type is '{unit}' (GDAL_METADATA), not a unit lavascape knows; its heights are taken as metres"
         )));
+    }
+    let mask_file = {
+        let mut name = path.as_os_str().to_owned();
+        name.push(".msk");
+        std::path::PathBuf::from(name)
+    };
+    if sidecars && mask_file.is_file() {
+        return Err(Error::format(
+            path,
+            format!(
+                "the file has an external nodata mask ({}, GDAL's mask band), which lavascape does not read: its masked cells would be taken for heights; write them as nodata first with `gdalwarp -dstnodata -9999 {} OUT.tif` and give OUT.tif",
+                mask_file.display(),
+                path.display()
+            ),
+        ));
     }
     if has_mask(&mut dec, (cols, rows)) {
         return Err(Error::format(
@@ -227,7 +286,18 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
     }
     let mut dem = Heightfield::new(rows as usize, cols as usize, z, transform, crs, nodata)
         .map_err(|e| Error::format(path, e.to_string()))?;
-    if let Some((scale, offset)) = scale_offset(metadata.as_deref(), path)?
+    let from_pam = (pam.scale.is_some() || pam.offset.is_some())
+        .then(|| (pam.scale.unwrap_or(1.0), pam.offset.unwrap_or(0.0)));
+    let (scaling, source) = match scale_offset(metadata.as_deref(), path)? {
+        Some(so) => (Some(so), "GDAL_METADATA".to_string()),
+        None => (
+            from_pam
+                .map(|(s, o)| checked_scale(s, o, &pam_path.display().to_string(), path))
+                .transpose()?,
+            pam_path.display().to_string(),
+        ),
+    };
+    if let Some((scale, offset)) = scaling
         && (scale, offset) != (1.0, 0.0)
     {
         // The nodata cells were found among the stored values, as GDAL finds them; the rest
@@ -245,12 +315,13 @@ pub fn read_from<R: std::io::Read + std::io::Seek>(
             return Err(Error::format(
                 path,
                 format!(
-                    "its scale {scale:e} and offset {offset:e} (GDAL_METADATA) take heights past f32's range; store them as Float32 metres (`gdal_translate -unscale -ot Float32 in.tif out.tif`)"
+                    "its scale {scale:e} and offset {offset:e} ({source}) take heights past f32's range; store them as Float32 metres (`gdal_translate -unscale -ot Float32 {} OUT.tif`)",
+                    path.display()
                 ),
             ));
         }
         warnings.push(ReadWarning::note(format!(
-            "heights are the stored values x {scale} + {offset} (the band's scale and offset in GDAL_METADATA, as QGIS shows them)"
+            "heights are the stored values x {scale} + {offset} (the band's scale and offset in {source}, as QGIS shows them)"
         )));
     }
     Ok((dem, warnings))
@@ -304,15 +375,20 @@ fn scale_offset(metadata: Option<&str>, path: &Path) -> Result<Option<(f64, f64)
     else {
         return Ok(None);
     };
+    checked_scale(scale, offset, "GDAL_METADATA", path).map(Some)
+}
+
+/// A band's scale and offset, refused where the scale is 0 or either is not finite.
+fn checked_scale(scale: f64, offset: f64, source: &str, path: &Path) -> Result<(f64, f64)> {
     if !(scale.is_finite() && scale != 0.0 && offset.is_finite()) {
         return Err(Error::format(
             path,
             format!(
-                "GDAL_METADATA gives the band a scale of {scale} and an offset of {offset}: heights need a finite, non-zero scale and a finite offset (set them with `gdal_edit.py -scale S -offset O`)"
+                "{source} gives the band a scale of {scale} and an offset of {offset}: heights need a finite, non-zero scale and a finite offset (set them with `gdal_edit.py -scale S -offset O`)"
             ),
         ));
     }
-    Ok(Some((scale, offset)))
+    Ok((scale, offset))
 }
 
 fn read_geokeys<R: std::io::Read + std::io::Seek>(
