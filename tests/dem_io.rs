@@ -262,6 +262,17 @@ fn gdal_written_variants_read_back_to_the_same_values() {
             ],
         ),
         ("point", &["-mo", "AREA_OR_POINT=Point"]),
+        (
+            "zstd_p3_tiled",
+            &[
+                "-co",
+                "COMPRESS=ZSTD",
+                "-co",
+                "PREDICTOR=3",
+                "-co",
+                "TILED=YES",
+            ],
+        ),
     ];
     for (name, args) in variants {
         let p = dir.path().join(format!("{name}.tif"));
@@ -298,6 +309,10 @@ fn gdal_written_variants_read_back_to_the_same_values() {
             ],
         ),
         ("uint32", &["-ot", "UInt32"]),
+        (
+            "int16_zstd_p2",
+            &["-ot", "Int16", "-co", "COMPRESS=ZSTD", "-co", "PREDICTOR=2"],
+        ),
     ];
     for (name, args) in ints {
         let p = dir.path().join(format!("{name}.tif"));

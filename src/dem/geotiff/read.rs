@@ -35,7 +35,6 @@ fn compression_name(code: u16) -> &'static str {
         6 | 7 => "JPEG",
         34887 => "LERC",
         34925 => "LZMA",
-        50000 => "ZSTD",
         50001 => "WebP",
         _ => "an unknown method",
     }
@@ -73,7 +72,7 @@ fn decode<R: std::io::Read + std::io::Seek>(
         .find_tag_unsigned(Tag::Compression)
         .map_err(|e| tiff_err(path, e))?
         .unwrap_or(1);
-    if !matches!(compression, 1 | 5 | 8 | 32946 | 32773) {
+    if !matches!(compression, 1 | 5 | 8 | 32946 | 32773 | 50000) {
         return Err(Error::format(
             path,
             format!(
