@@ -587,3 +587,84 @@ fn an_alpha_band_makes_its_transparent_cells_nodata() {
         }
     }
 }
+
+/// Rasters GDAL reads and lavascape does not (a VRT mosaic, an SRTM tile) are refused with
+/// the `gdal_translate` command that converts them; the SRTM tile's conversion, in degrees,
+/// then gets the `gdalwarp` command to metres, writing to a name of its own though the tile
+/// was converted to `OUT.tif` as told: the commands, run, give a terrain a scene takes.
+#[test]
+fn rasters_lavascape_does_not_read_are_refused_with_conversions_that_work() {
+    if !have_gdal() {
+        return;
+    }
+    let cone = paper_cone();
+    let orig = read_dem(&cone, &ReadOptions::default()).expect("cone").dem;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let vrt = dir.path().join("mosaic.vrt");
+    common::run_ok(
+        std::process::Command::new("gdalbuildvrt")
+            .arg("-q")
+            .arg(&vrt)
+            .arg(&cone),
+    );
+    let text = read_dem(&vrt, &ReadOptions::default())
+        .expect_err("a VRT")
+        .to_string();
+    assert!(text.contains("GDAL virtual raster"), "{text}");
+    let mosaic = dir.path().join("mosaic.tif");
+    common::run_suggested(&text, "`gdal_translate", &[("OUT.tif", &mosaic)], "-q");
+    let back = read_dem(&mosaic, &ReadOptions::default())
+        .expect("converted")
+        .dem;
+    assert_eq!(back.values(), orig.values());
+    assert_eq!(back.transform, orig.transform);
+    // An SRTM tile of Hawaii's Big Island's longitudes (UTM zone 5N).
+    let hgt = dir.path().join("N19W156.hgt");
+    let half = 0.5 / 1200.0;
+    let (w, n, e, s) = (-156.0 - half, 20.0 + half, -155.0 + half, 19.0 - half);
+    gdal_translate(
+        &[
+            "-of",
+            "SRTMHGT",
+            "-ot",
+            "Int16",
+            "-outsize",
+            "1201",
+            "1201",
+            "-a_srs",
+            "EPSG:4326",
+            "-a_ullr",
+            &w.to_string(),
+            &n.to_string(),
+            &e.to_string(),
+            &s.to_string(),
+        ],
+        &cone,
+        &hgt,
+    );
+    let text = read_dem(&hgt, &ReadOptions::default())
+        .expect_err("an HGT")
+        .to_string();
+    assert!(
+        text.contains("SRTM height tile") && text.contains("degrees"),
+        "{text}"
+    );
+    let tile = dir.path().join("OUT.tif");
+    common::run_suggested(&text, "`gdal_translate", &[("OUT.tif", &tile)], "-q");
+    let degrees = read_dem(&tile, &ReadOptions::default()).expect("tile").dem;
+    let refusal = lavascape::campaign::scene::check_metres(&tile, &degrees)
+        .expect_err("degrees")
+        .to_string();
+    assert!(
+        refusal.contains("EPSG:32605") && refusal.contains("OUT_2.tif"),
+        "{refusal}"
+    );
+    let metres = dir.path().join("OUT_2.tif");
+    common::run_suggested(&refusal, "`gdalwarp", &[("OUT_2.tif", &metres)], "-q");
+    let utm = read_dem(&metres, &ReadOptions::default())
+        .expect("warped")
+        .dem;
+    assert_eq!(utm.crs.epsg, Some(32605));
+    lavascape::campaign::scene::check_metres(&metres, &utm).expect("in metres");
+    assert!(utm.transform.cell_width > 80.0 && utm.transform.cell_width < 100.0);
+}

@@ -69,9 +69,64 @@ pub fn vector_refusal(
         None => ("CELL CELL".to_string(), "XMIN YMIN XMAX YMAX".to_string()),
     };
     format!(
-        "this is a vector file ({kind}), not a raster: lavascape reads grids; burn it onto the grid of the raster it goes with first, `gdal_rasterize -burn 1 -init 0 -ot Byte -tr {tr} -te {te} {} OUT.tif`, {then}",
-        path.display()
+        "this is a vector file ({kind}), not a raster: lavascape reads grids; burn it onto the grid of the raster it goes with first, `gdal_rasterize -burn 1 -init 0 -ot Byte -tr {tr} -te {te} {} {out}`, {then}",
+        path.display(),
+        out = crate::dem::suggested_output(path),
     )
+}
+
+/// What a raster file lavascape does not read is, and how to make one it reads: the
+/// `gdal_translate` command for a format GDAL reads, a way out of the tool that wrote it
+/// for a headerless heightmap. None for the formats lavascape reads and unknown ones.
+///
+/// ```
+/// use lavascape::dem::format::unread_raster;
+/// use std::path::Path;
+/// let why = unread_raster(Path::new("tiles/mosaic.vrt")).unwrap();
+/// assert!(why.contains("GDAL virtual raster"));
+/// assert!(why.contains("`gdal_translate -of GTiff tiles/mosaic.vrt OUT.tif`"));
+/// assert!(unread_raster(Path::new("island.r16")).unwrap().contains("16-bit PNG"));
+/// assert_eq!(unread_raster(Path::new("dem.tif")), None);
+/// ```
+pub fn unread_raster(path: &Path) -> Option<String> {
+    let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+    let gdal_then = |kind: &str, then: &str| {
+        format!(
+            "this is {kind}, which lavascape does not read; convert it with `gdal_translate -of GTiff {} {out}` and give {out}{then}",
+            path.display(),
+            out = crate::dem::suggested_output(path),
+        )
+    };
+    let gdal = |kind: &str| gdal_then(kind, "");
+    let degrees = " (its cells are in degrees: `lavascape info OUT.tif` then gives the `gdalwarp` command that puts it in metres)";
+    Some(match ext.as_str() {
+        "vrt" => gdal("a GDAL virtual raster (VRT)"),
+        "hgt" => gdal_then("an SRTM height tile (HGT)", degrees),
+        "dt0" | "dt1" | "dt2" => gdal_then("a DTED tile", degrees),
+        "img" => gdal("an ERDAS Imagine image"),
+        "dem" => gdal("a .dem file (USGS DEM, or another format GDAL reads)"),
+        "bil" | "bip" | "bsq" => gdal("an ESRI band-interleaved raster (BIL, BIP or BSQ)"),
+        "flt" => gdal("an ESRI float grid"),
+        "adf" => gdal("a file of an ArcInfo binary grid (give the grid's folder)"),
+        "nc" | "nc4" => gdal("a netCDF file"),
+        "grb" | "grb2" | "grib" | "grib2" => gdal("a GRIB file"),
+        "hdf" | "h5" | "hdf5" | "he5" => gdal("an HDF file"),
+        "jp2" | "j2k" => gdal("a JPEG 2000 image"),
+        "ecw" => gdal("an ECW image"),
+        "sid" => gdal("a MrSID image"),
+        "kea" => gdal("a KEA image"),
+        "rst" => gdal("an Idrisi raster"),
+        "sdat" | "sgrd" => gdal("a SAGA grid"),
+        "xyz" => gdal("an XYZ grid"),
+        "ter" => gdal("a Terragen terrain"),
+        "bt" => gdal("a VTP binary terrain"),
+        "mbtiles" => gdal("an MBTiles tile set"),
+        "jpg" | "jpeg" => gdal("a JPEG image (lossy: its heights come back approximate)"),
+        "bmp" | "gif" | "webp" => gdal("an image format without 16-bit grey (8-bit heights at most)"),
+        "exr" => "this is an OpenEXR image, which lavascape does not read; export the heightmap as a 16-bit PNG or a Float32 GeoTIFF (or convert it with `gdal_translate -of GTiff`, where GDAL has its EXR driver)".to_string(),
+        "r16" | "r32" | "raw" => "this is a headerless raw heightmap (as World Machine, Gaea or Unity write them), which says neither its size nor its byte order; export it as a 16-bit PNG instead".to_string(),
+        _ => return None,
+    })
 }
 
 impl DemFormat {
@@ -105,6 +160,9 @@ impl DemFormat {
                     "with that grid's cell size and corners (`lavascape info` gives them), and give OUT.tif",
                 ),
             ));
+        }
+        if let Some(why) = unread_raster(path) {
+            return Err(Error::format(path, why));
         }
         let by_ext = Self::from_extension(path)?;
         let mut head = [0u8; 8];

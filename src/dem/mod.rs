@@ -229,10 +229,17 @@ pub fn read_dem(path: &Path, opts: &ReadOptions) -> Result<LoadedDem> {
         return Err(Error::format(path, "the file does not exist"));
     }
     if path.is_dir() {
-        return Err(Error::format(
-            path,
-            "a folder, not a DEM file (.tif, .asc or .png)",
-        ));
+        // An ArcInfo binary grid is a folder of .adf files, which GDAL reads by the folder.
+        let what = if path.join("hdr.adf").is_file() {
+            format!(
+                "an ArcInfo binary grid (a folder with hdr.adf), which lavascape does not read; convert it with `gdal_translate -of GTiff {} {out}` and give {out}",
+                path.display(),
+                out = crate::dem::suggested_output(path),
+            )
+        } else {
+            "a folder, not a DEM file (.tif, .asc or .png)".to_string()
+        };
+        return Err(Error::format(path, what));
     }
     let format = DemFormat::detect(path)?;
     check_options_fit(path, format, opts)?;
@@ -378,4 +385,22 @@ pub(crate) fn check_size(path: &Path, cols: u64, rows: u64, opts: &ReadOptions) 
         ));
     }
     Ok(())
+}
+
+/// The output name a suggested command writes to: `OUT.tif`, or `OUT_2.tif` where the input
+/// itself is named `OUT.tif` (as one an earlier suggestion wrote), so that no command a
+/// message gives reads and writes the same file.
+///
+/// ```
+/// use lavascape::dem::suggested_output;
+/// use std::path::Path;
+/// assert_eq!(suggested_output(Path::new("dem.hgt")), "OUT.tif");
+/// assert_eq!(suggested_output(Path::new("work/OUT.tif")), "OUT_2.tif");
+/// ```
+pub fn suggested_output(input: &Path) -> &'static str {
+    let named_out = input
+        .file_name()
+        .and_then(|n| n.to_str())
+        .is_some_and(|n| n.eq_ignore_ascii_case("OUT.tif"));
+    if named_out { "OUT_2.tif" } else { "OUT.tif" }
 }

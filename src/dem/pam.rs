@@ -56,10 +56,11 @@ pub fn north_up(file: &Path, raster: &Path, gt: [f64; 6]) -> Result<GeoTransform
         return Err(Error::format(
             file,
             format!(
-                "the grid (GDAL's pixel size ({}, {})) is not north-up; `gdalwarp {} OUT.tif` writes one that is",
+                "the grid (GDAL's pixel size ({}, {})) is not north-up; `gdalwarp {} {out}` writes one that is",
                 gt[1],
                 gt[5],
-                raster.display()
+                raster.display(),
+                out = crate::dem::suggested_output(raster),
             ),
         ));
     }

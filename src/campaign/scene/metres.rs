@@ -24,8 +24,9 @@ pub fn check_metres(path: &std::path::Path, dem: &Heightfield) -> Result<()> {
         return Err(Error::format(
             path,
             format!(
-                "the DEM's horizontal unit is the {unit} ({metres} m) and the model needs metres: reproject it to a CRS in metres first, e.g. `gdalwarp -t_srs EPSG:326zz -r bilinear -dstnodata -9999 {} OUT.tif` with zz the UTM zone of the area (327zz south of the equator); if its heights are in that unit too, scale them as well (`gdal_calc.py -A OUT.tif --calc=\"A*{metres}\" --outfile OUT_m.tif`)",
-                path.display()
+                "the DEM's horizontal unit is the {unit} ({metres} m) and the model needs metres: reproject it to a CRS in metres first, e.g. `gdalwarp -t_srs EPSG:326zz -r bilinear -dstnodata -9999 {} {out}` with zz the UTM zone of the area (327zz south of the equator); if its heights are in that unit too, scale them as well (`gdal_calc.py -A {out} --calc=\"A*{metres}\" --outfile OUT_m.tif`)",
+                path.display(),
+                out = crate::dem::suggested_output(path),
             ),
         ));
     }
@@ -40,8 +41,9 @@ pub fn check_metres(path: &std::path::Path, dem: &Heightfield) -> Result<()> {
         return Err(Error::format(
             path,
             format!(
-                "the DEM's height unit is the {unit} ({metres} m; its band's unit type is '{raw}') and the model needs metres: scale them first (`gdal_calc.py -A {} --calc=\"A*{metres}\" --outfile OUT.tif`, which keeps the CRS and drops the unit type) and give OUT.tif as [terrain] dem",
-                path.display()
+                "the DEM's height unit is the {unit} ({metres} m; its band's unit type is '{raw}') and the model needs metres: scale them first (`gdal_calc.py -A {} --calc=\"A*{metres}\" --outfile {out}`, which keeps the CRS and drops the unit type) and give {out} as [terrain] dem",
+                path.display(),
+                out = crate::dem::suggested_output(path),
             ),
         ));
     }
@@ -49,11 +51,12 @@ pub fn check_metres(path: &std::path::Path, dem: &Heightfield) -> Result<()> {
         return Err(Error::format(
             path,
             format!(
-                "the DEM's height unit is the {unit} ({metres} m) and the model needs metres: scale them first (`gdal_calc.py -A {} --calc=\"A*{metres}\" --outfile OUT.tif`), give OUT.tif its horizontal CRS alone (`gdal_edit.py -a_srs {} OUT.tif`) and OUT.tif as [terrain] dem",
+                "the DEM's height unit is the {unit} ({metres} m) and the model needs metres: scale them first (`gdal_calc.py -A {} --calc=\"A*{metres}\" --outfile {out}`), give {out} its horizontal CRS alone (`gdal_edit.py -a_srs {} {out}`) and {out} as [terrain] dem",
                 path.display(),
                 dem.crs
                     .epsg
-                    .map_or("EPSG:N".to_string(), |e| format!("EPSG:{e}"))
+                    .map_or("EPSG:N".to_string(), |e| format!("EPSG:{e}")),
+                out = crate::dem::suggested_output(path),
             ),
         ));
     }
@@ -71,11 +74,12 @@ pub fn check_metres(path: &std::path::Path, dem: &Heightfield) -> Result<()> {
     Err(Error::format(
         path,
         format!(
-            "the DEM is in degrees ({crs}, cells {:.3e} degrees wide) and the model needs metres: reproject it first, e.g. `gdalwarp -t_srs EPSG:{utm} -r bilinear -dstnodata -9999 {} OUT.tif` (UTM zone {}{}, where its centre lies; the corners the warp adds become nodata), and give OUT.tif as [terrain] dem",
+            "the DEM is in degrees ({crs}, cells {:.3e} degrees wide) and the model needs metres: reproject it first, e.g. `gdalwarp -t_srs EPSG:{utm} -r bilinear -dstnodata -9999 {} {out}` (UTM zone {}{}, where its centre lies; the corners the warp adds become nodata), and give {out} as [terrain] dem",
             width,
             path.display(),
             utm % 100,
             if utm < 32700 { "N" } else { "S" },
+            out = crate::dem::suggested_output(path),
         ),
     ))
 }

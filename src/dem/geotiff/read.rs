@@ -268,9 +268,10 @@ fn decode<R: std::io::Read + std::io::Seek>(
         return Err(Error::format(
             path,
             format!(
-                "the file has an external nodata mask ({}, GDAL's mask band), which lavascape does not read: its masked cells would be taken for heights; write them as nodata first with `gdalwarp -dstnodata -9999 {} OUT.tif` and give OUT.tif",
+                "the file has an external nodata mask ({}, GDAL's mask band), which lavascape does not read: its masked cells would be taken for heights; write them as nodata first with `gdalwarp -dstnodata -9999 {} {out}` and give {out}",
                 mask_file.display(),
-                path.display()
+                path.display(),
+                out = crate::dem::suggested_output(path),
             ),
         ));
     }
@@ -278,8 +279,9 @@ fn decode<R: std::io::Read + std::io::Seek>(
         return Err(Error::format(
             path,
             format!(
-                "the file has an internal nodata mask (GDAL's mask band), which lavascape does not read: its masked cells would be taken for heights; write them as nodata first with `gdalwarp -dstnodata -9999 {} OUT.tif` and give OUT.tif",
-                path.display()
+                "the file has an internal nodata mask (GDAL's mask band), which lavascape does not read: its masked cells would be taken for heights; write them as nodata first with `gdalwarp -dstnodata -9999 {} {out}` and give {out}",
+                path.display(),
+                out = crate::dem::suggested_output(path),
             ),
         ));
     }
@@ -314,8 +316,9 @@ fn decode<R: std::io::Read + std::io::Seek>(
             return Err(Error::format(
                 path,
                 format!(
-                    "its scale {scale:e} and offset {offset:e} ({source}) take heights past f32's range; store them as Float32 metres (`gdal_translate -unscale -ot Float32 {} OUT.tif`)",
-                    path.display()
+                    "its scale {scale:e} and offset {offset:e} ({source}) take heights past f32's range; store them as Float32 metres (`gdal_translate -unscale -ot Float32 {} {out}`)",
+                    path.display(),
+                    out = crate::dem::suggested_output(path),
                 ),
             ));
         }
