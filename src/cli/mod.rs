@@ -4,6 +4,7 @@ mod bench_command;
 mod calibrate_command;
 mod dem_commands;
 mod ensemble_command;
+mod new_scene_command;
 mod progress;
 mod render_command;
 mod run_command;
@@ -51,9 +52,13 @@ enum Command {
         #[command(flatten)]
         read: dem_commands::ReadArgs,
     },
+    /// Draft a scene for a DEM: one eruption of basalt from its summit (or --vent), sized to
+    /// the DEM, every key commented; checked as `run` checks a scene.
+    NewScene(new_scene_command::NewSceneArgs),
     /// Run a scene's eruptions and write DIR/report.json.
     Run {
-        /// The scene file (TOML; its keys: src/campaign/scene/, examples/*.toml).
+        /// The scene file (TOML; its keys: README.md, "Scenes"; `new-scene` drafts one,
+        /// examples/*.toml are others).
         scene: PathBuf,
         /// Output folder (default: the scene's [output] dir, else out/).
         #[arg(long)]
@@ -220,6 +225,7 @@ fn dispatch(command: Command, quiet: bool) -> anyhow::Result<()> {
             output,
             read,
         } => dem_commands::convert(&input, &output, &read, quiet),
+        Command::NewScene(args) => new_scene_command::new_scene(&args, quiet),
         Command::Run {
             scene,
             out,

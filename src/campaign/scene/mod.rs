@@ -42,9 +42,11 @@ use crate::campaign::units::Units;
 use crate::error::{Error, Result};
 use crate::particles::{ModelParams, PairKernel, SolidParams, TimeStep};
 
+mod draft;
 mod metres;
 mod terrain;
 
+pub use draft::{DEFAULT_PARTICLES, Draft, DraftOptions, VentChoice, default_volume_m3, draft};
 pub use metres::check_metres;
 pub use terrain::{CellSizeSpec, TerrainSpec};
 
@@ -387,7 +389,7 @@ impl Scene {
         if !path.exists() {
             return Err(Error::format(
                 path,
-                "the scene file does not exist (examples/*.toml are scenes to start from)",
+                "the scene file does not exist (examples/*.toml are scenes to start from; `lavascape new-scene DEM --out SCENE.toml` drafts one for a DEM)",
             ));
         }
         if path.is_dir() {

@@ -1,0 +1,458 @@
+//! A first scene for a DEM (`lavascape new-scene`): one eruption of basalt from the crater
+//! by the DEM's summit (or the summit, or a given vent), sized to the DEM and to a particle budget, every key commented
+//! with its alternatives, checked as `run` checks a scene before it is written.
+//!
+//! Reads: a loaded DEM (in metres) and the reader settings it was loaded with. Writes
+//! nothing: returns the scene's TOML text and what was chosen.
+
+use crate::campaign::units::{PACKING, Units};
+use crate::dem::ReadOptions;
+use crate::error::{Error, Result};
+use crate::particles::ModelParams;
+use crate::terrain::Heightfield;
+
+/// What `new-scene` is asked for; `None` leaves the choice to [`draft`].
+#[derive(Clone, Debug, Default)]
+pub struct DraftOptions {
+    /// The vent in map coordinates (default: the crater by the summit where there is one,
+    /// else the summit, the highest cell away from the DEM's edges).
+    pub vent: Option<(f64, f64)>,
+    /// The lava erupted, m^3 (default: sized to the DEM, [`default_volume_m3`]).
+    pub volume_m3: Option<f64>,
+    /// The particles the eruption should emit (default [`DEFAULT_PARTICLES`]): the spacing
+    /// follows from the volume.
+    pub particles: Option<usize>,
+}
+
+/// The particles a drafted eruption emits unless told otherwise: a run of a minute or two
+/// on two cores.
+pub const DEFAULT_PARTICLES: usize = 3000;
+
+/// Where a drafted scene's vent is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum VentChoice {
+    /// Where asked ([`DraftOptions::vent`]).
+    Given,
+    /// The deepest point of a crater by the summit, `depth` metres below the level where
+    /// it spills over.
+    Crater { depth: f64 },
+    /// The summit: the highest cell away from the DEM's edges (no crater by it).
+    Summit,
+}
+
+/// A drafted scene.
+#[derive(Clone, Debug)]
+pub struct Draft {
+    /// The scene file's text.
+    pub toml: String,
+    /// The vent: map x, y and the ground's height there (m).
+    pub vent: [f64; 3],
+    /// How the vent was chosen.
+    pub vent_chosen: VentChoice,
+    pub volume_m3: f64,
+    /// Particle spacing c, m.
+    pub spacing_m: f64,
+    /// How long the vent erupts and how long the run lasts, real seconds.
+    pub duration_s: f64,
+    pub run_s: f64,
+}
+
+/// A volume for a first eruption on `dem`: a flow over a twentieth of its valid area, as
+/// thick as the DEM is wide / 500 (0.1 to 10 m): 800 m^3 on the 200 m paper cone, 4.9e6 m^3
+/// on the 3 x 4.4 km St Helens crater DEM; two significant digits.
+///
+/// ```
+/// use lavascape::campaign::scene::default_volume_m3;
+/// assert_eq!(default_volume_m3(4.0e4), 800.0);
+/// assert_eq!(default_volume_m3(1.0e10), 5.0e9);
+/// ```
+pub fn default_volume_m3(valid_area_m2: f64) -> f64 {
+    let thickness = (valid_area_m2.sqrt() / 500.0).clamp(0.1, 10.0);
+    two_digits(0.05 * valid_area_m2 * thickness)
+}
+
+fn two_digits(x: f64) -> f64 {
+    if !(x.is_finite() && x > 0.0) {
+        return x;
+    }
+    // Through the decimal text, so that 0.7 is 0.7 and not 0.7000000000000001.
+    format!("{x:.1e}").parse().unwrap_or(x)
+}
+
+/// The summit: the highest valid cell at least a twentieth of the grid from its edges (any
+/// valid cell where none is), as (col, row).
+fn summit(dem: &Heightfield) -> Option<(usize, usize)> {
+    let (cols, rows) = (dem.cols(), dem.rows());
+    let highest = |margin_c: usize, margin_r: usize| {
+        let mut best: Option<(usize, usize, f64)> = None;
+        for r in margin_r..rows.saturating_sub(margin_r) {
+            for c in margin_c..cols.saturating_sub(margin_c) {
+                if let Some(z) = dem.get(c, r)
+                    && best.is_none_or(|(_, _, b)| z > b)
+                {
+                    best = Some((c, r, z));
+                }
+            }
+        }
+        best.map(|(c, r, _)| (c, r))
+    };
+    highest(cols / 20, rows / 20).or_else(|| highest(0, 0))
+}
+
+/// How deep each cell lies below the level water would fill it to before draining off the
+/// DEM (its edges and nodata are the outlets): priority flood (Barnes et al. 2014), 8
+/// neighbours, ties broken by cell index. 0 outside closed depressions; NaN on nodata.
+fn depression_depths(dem: &Heightfield) -> Vec<f64> {
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+    #[derive(PartialEq)]
+    struct Level(f64);
+    impl Eq for Level {}
+    impl PartialOrd for Level {
+        fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+            Some(self.cmp(o))
+        }
+    }
+    impl Ord for Level {
+        fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+            self.0.total_cmp(&o.0)
+        }
+    }
+    let (cols, rows) = (dem.cols(), dem.rows());
+    let z = |k: usize| dem.get(k % cols, k / cols);
+    let mut filled = vec![f64::NAN; cols * rows];
+    let mut heap = BinaryHeap::new();
+    let neighbours = |k: usize| {
+        let (c, r) = ((k % cols) as i64, (k / cols) as i64);
+        (-1..=1i64)
+            .flat_map(move |dr| (-1..=1i64).map(move |dc| (c + dc, r + dr)))
+            .filter(move |&(nc, nr)| (nc, nr) != (c, r))
+    };
+    for (k, level) in filled.iter_mut().enumerate() {
+        let Some(h) = z(k) else { continue };
+        let outlet = neighbours(k).any(|(nc, nr)| {
+            nc < 0
+                || nr < 0
+                || nc >= cols as i64
+                || nr >= rows as i64
+                || z(nr as usize * cols + nc as usize).is_none()
+        });
+        if outlet {
+            *level = h;
+            heap.push(Reverse((Level(h), k)));
+        }
+    }
+    while let Some(Reverse((Level(level), k))) = heap.pop() {
+        for (nc, nr) in neighbours(k) {
+            if nc < 0 || nr < 0 || nc >= cols as i64 || nr >= rows as i64 {
+                continue;
+            }
+            let n = nr as usize * cols + nc as usize;
+            let Some(h) = z(n) else { continue };
+            if filled[n].is_nan() {
+                filled[n] = h.max(level);
+                heap.push(Reverse((Level(filled[n]), n)));
+            }
+        }
+    }
+    (0..cols * rows)
+        .map(|k| z(k).map_or(f64::NAN, |h| filled[k] - h))
+        .collect()
+}
+
+/// The crater by the summit: the deepest point of the closed depressions whose brim (the
+/// level they spill at) lies within a quarter of the DEM's relief of its top, where one is
+/// deeper than a fiftieth of the relief; as (col, row, depth). A basin low on the flanks
+/// is no crater.
+fn crater(dem: &Heightfield) -> Option<(usize, usize, f64)> {
+    let (min, max) = dem.min_max()?;
+    let relief = max - min;
+    let depths = depression_depths(dem);
+    let mut best: Option<(usize, usize, f64)> = None;
+    for r in 0..dem.rows() {
+        for c in 0..dem.cols() {
+            let d = depths[r * dem.cols() + c];
+            let Some(z) = dem.get(c, r) else { continue };
+            if d > best.map_or(relief / 50.0, |b| b.2) && z + d >= max - relief / 4.0 {
+                best = Some((c, r, d));
+            }
+        }
+    }
+    best
+}
+
+/// A TOML number: the shortest text that reads back as `x` (a `.0` on whole numbers).
+fn toml_number(x: f64) -> String {
+    let s = format!("{x:?}");
+    if s.contains('e') && !s.contains('.') {
+        s.replacen('e', ".0e", 1)
+    } else {
+        s
+    }
+}
+
+/// A TOML string: quoted, with `\` and `"` escaped.
+fn toml_string(s: &str) -> String {
+    format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""))
+}
+
+/// The `[terrain]` keys that tell the reader what `read` told it (a heightmap's cell size,
+/// corner, CRS and vertical scale), so that `run` reads the DEM as it was read here.
+fn terrain_keys(read: &ReadOptions) -> String {
+    let mut keys = String::new();
+    if let Some(c) = read.cell_size {
+        if c.width == c.height {
+            keys += &format!("cell_size = {}\n", toml_number(c.width));
+        } else {
+            keys += &format!(
+                "cell_size = [{}, {}]\n",
+                toml_number(c.width),
+                toml_number(c.height)
+            );
+        }
+    }
+    if let Some((x, y)) = read.origin {
+        keys += &format!("origin = [{}, {}]\n", toml_number(x), toml_number(y));
+    }
+    if let Some(e) = read.epsg {
+        keys += &format!("epsg = {e}\n");
+    }
+    if let Some(s) = read.z_scale {
+        keys += &format!("z_scale = {}\n", toml_number(s));
+    }
+    if let Some(o) = read.z_offset {
+        keys += &format!("z_offset = {}\n", toml_number(o));
+    }
+    keys
+}
+
+/// Drafts a scene for `dem` (read from `dem_ref`, the path the scene names it by, relative
+/// to the scene's folder, with `read`); `out_dir` is the scene's `[output] dir`. The DEM
+/// must be in metres (`check_metres` first). The vent is checked to lie on data and the
+/// scene as `run` checks one, by the caller, before writing it.
+pub fn draft(
+    dem_ref: &str,
+    dem: &Heightfield,
+    read: &ReadOptions,
+    out_dir: &str,
+    opts: &DraftOptions,
+) -> Result<Draft> {
+    let t = dem.transform;
+    let (vent_chosen, (vx, vy)) = match opts.vent {
+        Some(v) => (VentChoice::Given, v),
+        None => {
+            let top = summit(dem).ok_or_else(|| {
+                Error::invalid("the DEM has no valid cell (every cell is nodata)")
+            })?;
+            match crater(dem) {
+                Some((c, r, depth)) => (VentChoice::Crater { depth }, dem.node_xy(c, r)),
+                None => (VentChoice::Summit, dem.node_xy(top.0, top.1)),
+            }
+        }
+    };
+    let (x0, y0, x1, y1) = dem.bounds();
+    if !(x0..=x1).contains(&vx) || !(y0..=y1).contains(&vy) {
+        return Err(Error::invalid(format!(
+            "the vent ({vx}, {vy}) is off the DEM, which spans x {x0} to {x1} and y {y0} to {y1} (map coordinates)"
+        )));
+    }
+    let vz = dem.height_at(vx, vy).ok_or_else(|| {
+        Error::invalid(format!(
+            "the vent ({vx}, {vy}) is on or next to a nodata cell, or within half a cell of the DEM's edge; give one on the terrain"
+        ))
+    })?;
+    let valid = (dem.cols() * dem.rows() - dem.nodata_count()) as f64;
+    let area = valid * t.cell_width * t.cell_height;
+    let volume_m3 = opts.volume_m3.unwrap_or_else(|| default_volume_m3(area));
+    if !(volume_m3.is_finite() && volume_m3 > 0.0) {
+        return Err(Error::invalid(format!(
+            "the volume must be a positive number of m^3, got {volume_m3}"
+        )));
+    }
+    let particles = opts.particles.unwrap_or(DEFAULT_PARTICLES);
+    if particles == 0 {
+        return Err(Error::invalid("the eruption needs at least one particle"));
+    }
+    let spacing_m = two_digits((volume_m3 / (particles as f64 * PACKING)).cbrt());
+    // The paper's pace, 25 particles every 250 units of model time, for the vent's
+    // emission; as long again for the lava to spread and cool.
+    let basalt = ModelParams::preset("basalt")?;
+    let units = Units::new(spacing_m, basalt.g, PACKING);
+    let emitted = volume_m3 / units.particle_volume_m3;
+    let duration_s = two_digits(10.0 * emitted * units.time_s);
+    let run_s = 2.0 * duration_s;
+    let where_from = match vent_chosen {
+        VentChoice::Summit => format!(
+            "the summit (the highest cell away from the edges, {} m)",
+            metres(vz)
+        ),
+        VentChoice::Crater { depth } => format!(
+            "the crater by the summit (its floor at {} m, {} m below where it spills)",
+            metres(vz),
+            metres(depth)
+        ),
+        VentChoice::Given => format!("the vent asked for (ground at {} m)", metres(vz)),
+    };
+    let toml = format!(
+        r#"# A first scene for its DEM, drafted by `lavascape new-scene`: one eruption of
+# {volume} m^3 of basalt from {where_from},
+# in {particles} particles of {spacing} m. Edit any key: `lavascape run THIS.toml --quick`
+# runs its first 5,000 model time units in seconds, without --quick the whole eruption.
+# Every key: README.md, "Scenes".
+
+[terrain]
+dem = {dem}
+{terrain_keys}# For a file without georeferencing or vertical scale: cell_size = 90.0 (or [w, h]),
+# origin = [x, y] (the lower-left corner), epsg = 32610, and for a PNG z_scale and
+# z_offset (metres = grey level x z_scale + z_offset).
+
+[model]
+# The paper's model with the gravity calibrated on mapped basalt flows (docs/validation.md);
+# or "paper" (its own parameters, per particle), "paper-fig6".
+preset = "basalt"
+# Particle spacing c in metres: halving it costs about 16 times the time (8 times the
+# particles, and shorter steps), docs/tradeoff.md.
+spacing_m = {spacing}
+
+[[eruption]]
+# Map coordinates; or vent_cell = [col, row], vents = [[x, y], ...], fissure = [[x, y], [x, y]].
+vent = [{vx}, {vy}]
+# The volume erupted over duration_s real seconds; or rate_m3_s = 5.0, or a schedule
+# rate_m3_s = [5.0, 12.0, 3.0] with rate_interval_s = 3600.
+volume_m3 = {volume}
+duration_s = {duration}
+# How long the run lasts, real seconds (here the eruption and as long again to cool).
+# Lava that reaches the DEM's edge leaves it (`run` warns of it): a smaller volume_m3, a
+# shorter run_s or a larger DEM keeps it on the terrain.
+run_s = {run}
+# temperature = 1000              # at the vent, the model's scale (t_max = 1000)
+
+# More eruptions: another [[eruption]] each, on the terrain the earlier ones built.
+
+[output]
+# Relative to this file's folder.
+dir = {out_dir}
+views = ["top", "bird"]
+"#,
+        dem = toml_string(dem_ref),
+        terrain_keys = terrain_keys(read),
+        volume = toml_number(volume_m3),
+        spacing = toml_number(spacing_m),
+        vx = toml_number(vx),
+        vy = toml_number(vy),
+        duration = toml_number(duration_s),
+        run = toml_number(run_s),
+        out_dir = toml_string(out_dir),
+    );
+    Ok(Draft {
+        toml,
+        vent: [vx, vy, vz],
+        vent_chosen,
+        volume_m3,
+        spacing_m,
+        duration_s,
+        run_s,
+    })
+}
+
+/// A height for the scene's first line, to a decimetre.
+fn metres(x: f64) -> String {
+    format!("{x:.1}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid(z: Vec<f32>, n: usize) -> Heightfield {
+        let t = crate::terrain::georef::GeoTransform::new(0.0, n as f64, 1.0, 1.0).unwrap();
+        Heightfield::new(n, n, z, t, crate::terrain::Crs::default(), None).unwrap()
+    }
+
+    #[test]
+    fn a_crater_holds_water_to_its_rim_and_a_cone_none() {
+        // A cone of 21 x 21 cells, 10 m high at its centre, and one with a crater inside a
+        // rim of radius 3, its floor 3 m below the rim.
+        let n = 21;
+        let cone = |c: usize, r: usize| {
+            let d = ((c as f64 - 10.0).powi(2) + (r as f64 - 10.0).powi(2)).sqrt();
+            10.0 - d
+        };
+        let plain: Vec<f32> = (0..n * n).map(|k| cone(k % n, k / n) as f32).collect();
+        let depths = depression_depths(&grid(plain.clone(), n));
+        assert!(depths.iter().all(|&d| d == 0.0), "a cone drains everywhere");
+        assert_eq!(crater(&grid(plain.clone(), n)), None);
+        let rim = 10.0 - 3.0;
+        let cratered: Vec<f32> = (0..n * n)
+            .map(|k| {
+                let (c, r) = (k % n, k / n);
+                let d = ((c as f64 - 10.0).powi(2) + (r as f64 - 10.0).powi(2)).sqrt();
+                if d < 3.0 { rim - 3.0 + d } else { cone(c, r) }
+            } as f32)
+            .collect();
+        let dem = grid(cratered, n);
+        let depths = depression_depths(&dem);
+        // The floor fills to the lowest level at which water from it reaches the DEM's
+        // edge through cells no higher (found here by trying every cell's height in turn).
+        let z = dem.values();
+        let reaches_edge = |level: f32| {
+            let mut seen = vec![false; n * n];
+            let mut todo = vec![10 * n + 10];
+            seen[10 * n + 10] = true;
+            while let Some(k) = todo.pop() {
+                let (c, r) = (k % n, k / n);
+                if c == 0 || r == 0 || c == n - 1 || r == n - 1 {
+                    return true;
+                }
+                for m in [
+                    k - 1,
+                    k + 1,
+                    k - n,
+                    k + n,
+                    k - n - 1,
+                    k - n + 1,
+                    k + n - 1,
+                    k + n + 1,
+                ] {
+                    if !seen[m] && z[m] <= level {
+                        seen[m] = true;
+                        todo.push(m);
+                    }
+                }
+            }
+            false
+        };
+        let mut levels = z.to_vec();
+        levels.sort_by(f32::total_cmp);
+        let spill = levels
+            .into_iter()
+            .find(|&l| reaches_edge(l))
+            .expect("a level that drains") as f64;
+        let floor = z[10 * n + 10] as f64;
+        assert!((depths[10 * n + 10] - (spill - floor)).abs() < 1e-6);
+        assert!(spill > rim - 1.0, "{spill}");
+        let (c, r, depth) = crater(&dem).expect("a crater");
+        assert_eq!((c, r), (10, 10));
+        assert!(depth > 2.0, "{depth}");
+        // Nodata is an outlet: a crater with a hole in its data drains into it, the floor
+        // only as deep as the cell between it and the hole is high (1 m).
+        let mut holed = dem.values().to_vec();
+        holed[10 * n + 12] = f32::NAN;
+        let depths = depression_depths(&grid(holed, n));
+        assert_eq!(depths[10 * n + 11], 0.0);
+        assert_eq!(depths[10 * n + 10], 1.0);
+        assert!(depths[10 * n + 12].is_nan());
+    }
+
+    #[test]
+    fn numbers_read_back_and_round_to_two_digits() {
+        for x in [1.0, 0.5, 1e7, 4.9e6, 1.25e-3, 561194.9985] {
+            let t: toml::Value = toml::from_str(&format!("x = {}", toml_number(x))).unwrap();
+            assert_eq!(t["x"].as_float(), Some(x), "{x}");
+        }
+        assert_eq!(two_digits(4_876_543.0), 4_900_000.0);
+        assert_eq!(two_digits(0.064_49), 0.064);
+        assert_eq!(two_digits(0.7012), 0.7);
+        assert_eq!(toml_string(r#"a\b"c"#), r#""a\\b\"c""#);
+    }
+}

@@ -1,0 +1,127 @@
+//! `lavascape new-scene`: a drafted scene runs, its vent where the DEM's crater is, the
+//! reader's flags kept as `[terrain]` keys; nothing is written over a file or for a DEM a
+//! scene cannot take.
+
+mod common;
+
+use std::path::Path;
+
+use common::{lavascape, paper_cone, s};
+use lavascape::campaign::Scene;
+use lavascape::dem::{ReadOptions, read_dem};
+
+fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// On the paper cone the vent is the crater's floor, at its centre, below the rim; the
+/// scene runs (`--quick`) and erupts at the paper's pace, 25 particles every 250 units.
+#[test]
+fn a_drafted_scene_erupts_from_the_cones_crater_and_runs() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = dir.path().join("cone.toml");
+    let o = lavascape(&["new-scene", s(&paper_cone()), "--out", s(&scene)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let parsed = Scene::load(&scene).expect("the drafted scene loads");
+    assert_eq!(parsed.eruption.len(), 1);
+    let vent = parsed.eruption[0].vent.expect("a point vent");
+    let cone = read_dem(&paper_cone(), &ReadOptions::default())
+        .expect("cone")
+        .dem;
+    let (_, top) = cone.min_max().expect("heights");
+    let floor = cone.height_at(vent[0], vent[1]).expect("on the terrain");
+    // The cone's crater is at its centre (100, 100), 1 m cells; its floor below the rim.
+    assert!(
+        (vent[0] - 100.0).abs() <= 2.0 && (vent[1] - 100.0).abs() <= 2.0,
+        "{vent:?}"
+    );
+    assert!(floor < top - 1.0, "{floor} against the summit's {top}");
+    let out = dir.path().join("out");
+    let o = lavascape(&["run", s(&scene), "--quick", "--out", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("report"))
+            .expect("json");
+    let e = &report["eruptions"][0];
+    let emitted = e["particles_emitted"].as_u64().expect("emitted");
+    // 5,000 units at 25 per 250: 500 particles (the duration is rounded to two digits).
+    assert!((450..=510).contains(&emitted), "{emitted}");
+    assert!(e["volume_error"].as_f64().expect("error").abs() < 1e-6);
+    assert!(e["deposited_volume_m3"].as_f64().expect("deposit") > 50.0);
+}
+
+/// A heightmap read with flags (a cell size, a vertical scale) gets them as `[terrain]`
+/// keys, so that `run` reads it as `new-scene` did.
+#[test]
+fn the_readers_flags_become_the_scenes_terrain_keys() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let png = dir.path().join("cone.png");
+    let o = lavascape(&["convert", s(&paper_cone()), s(&png)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // A terrain tool's heightmap: no world file, no scale.
+    std::fs::remove_file(dir.path().join("cone.pgw")).expect("pgw");
+    std::fs::remove_file(dir.path().join("cone.png.json")).expect("json");
+    let scene = dir.path().join("map.toml");
+    let o = lavascape(&[
+        "new-scene",
+        s(&png),
+        "--out",
+        s(&scene),
+        "--cell-size",
+        "2",
+        "--z-scale",
+        "0.001",
+        "--z-offset",
+        "-5",
+        "--origin",
+        "1000,2000",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let parsed = Scene::load(&scene).expect("loads");
+    let text = std::fs::read_to_string(&scene).expect("text");
+    for key in [
+        "cell_size = 2.0",
+        "z_scale = 0.001",
+        "z_offset = -5.0",
+        "origin = [1000.0, 2000.0]",
+    ] {
+        assert!(text.contains(key), "{key} in {text}");
+    }
+    assert_eq!(parsed.terrain.dem.as_deref(), Some(Path::new("cone.png")));
+    // The vent lies in the grid the flags place: 400 m across from (1000, 2000).
+    let vent = parsed.eruption[0].vent.expect("vent");
+    assert!((1000.0..1400.0).contains(&vent[0]) && (2000.0..2400.0).contains(&vent[1]));
+}
+
+/// Refused, with nothing written: an existing file (left as it was), a name without .toml,
+/// a vent off the DEM, and a DEM in degrees (with run's own message and its command).
+#[test]
+fn new_scene_refuses_what_it_should_and_writes_nothing() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cone = paper_cone();
+    let taken = dir.path().join("mine.toml");
+    std::fs::write(&taken, "# my own scene\n").expect("w");
+    let o = lavascape(&["new-scene", s(&cone), "--out", s(&taken)]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("exists"), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(&taken).expect("r"),
+        "# my own scene\n"
+    );
+    let txt = dir.path().join("scene.txt");
+    let o = lavascape(&["new-scene", s(&cone), "--out", s(&txt)]);
+    assert!(stderr(&o).contains(".toml"), "{}", stderr(&o));
+    let off = dir.path().join("off.toml");
+    let o = lavascape(&["new-scene", s(&cone), "--out", s(&off), "--vent", "-50,300"]);
+    assert!(stderr(&o).contains("off the DEM"), "{}", stderr(&o));
+    assert!(!off.exists() && !txt.exists());
+    // The cone declared in degrees.
+    let o = lavascape(&["new-scene", s(&cone), "--out", s(&off), "--epsg", "4326"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("in degrees") && stderr(&o).contains("gdalwarp"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!off.exists());
+}
