@@ -8,7 +8,39 @@ use common::{convert, gdal_translate, gdalinfo, have_gdal, lavascape, paper_cone
 use std::path::Path;
 
 use lavascape::dem::{ReadOptions, read_dem};
+use lavascape::terrain::Heightfield;
 use serde_json::Value;
+
+/// The paper cone and a folder to write in, where GDAL's tools are installed.
+fn gdal_case() -> Option<(std::path::PathBuf, tempfile::TempDir)> {
+    have_gdal().then(|| (paper_cone(), tempfile::tempdir().expect("tempdir")))
+}
+
+/// `src` as GDAL reads it, sidecars and all, in Float32 heights (`gdal_translate -unscale`),
+/// written beside it as `unscaled_by_gdal.tif`.
+fn unscaled_by_gdal(src: &Path) -> Heightfield {
+    let out = src.with_file_name("unscaled_by_gdal.tif");
+    common::run_ok(
+        std::process::Command::new("gdal_translate")
+            .args(["-q", "-unscale", "-ot", "Float32"])
+            .arg(src)
+            .arg(&out),
+    );
+    read_dem(&out, &ReadOptions::default())
+        .expect("GDAL's unscaled copy")
+        .dem
+}
+
+/// Every cell the same height, or nodata in both.
+fn assert_same_cells(ours: &Heightfield, gdal: &Heightfield) {
+    assert_eq!(ours.nodata_count(), gdal.nodata_count());
+    for (a, b) in ours.values().iter().zip(gdal.values()) {
+        assert!(
+            a == b || (a.is_nan() && b.is_nan()),
+            "{a} against GDAL's {b}"
+        );
+    }
+}
 
 /// An integer DEM with GDAL's band scale and offset (heights in decimetres above 100 m, say)
 /// reads as the heights they give, as `gdal_translate -unscale` (and QGIS) gives them: the
@@ -16,11 +48,9 @@ use serde_json::Value;
 /// warning says so. lavascape's own GeoTIFFs of it are in metres, without a scale.
 #[test]
 fn a_band_scale_and_offset_give_the_heights() {
-    if !have_gdal() {
+    let Some((cone, dir)) = gdal_case() else {
         return;
-    }
-    let cone = paper_cone();
-    let dir = tempfile::tempdir().expect("tempdir");
+    };
     let scaled = dir.path().join("dm.tif");
     let args = [
         "-ot",
@@ -33,22 +63,11 @@ fn a_band_scale_and_offset_give_the_heights() {
         "0",
     ];
     gdal_translate(&args, &cone, &scaled);
-    let unscaled = dir.path().join("m.tif");
-    gdal_translate(&["-unscale", "-ot", "Float32"], &scaled, &unscaled);
     let ours = read_dem(&scaled, &ReadOptions::default()).expect("scaled");
-    let gdal = read_dem(&unscaled, &ReadOptions::default())
-        .expect("unscaled")
-        .dem;
-    let (a, b) = (ours.dem.values(), gdal.values());
-    let nodata = a.iter().filter(|v| v.is_nan()).count();
+    let nodata = ours.dem.nodata_count();
     // The cone's flat base (0 m, stored 0) is nodata: thousands of cells, not scaled to 100.
     assert!(nodata > 10_000, "{nodata}");
-    for (x, y) in a.iter().zip(b) {
-        assert!(
-            x == y || (x.is_nan() && y.is_nan()),
-            "{x} against GDAL's {y}"
-        );
-    }
+    assert_same_cells(&ours.dem, &unscaled_by_gdal(&scaled));
     let (lo, hi) = ours.dem.min_max().expect("heights");
     assert!(lo > 100.0 && hi <= 103.6 + 1e-4, "{lo}..{hi}");
     assert!(
@@ -66,9 +85,7 @@ fn a_band_scale_and_offset_give_the_heights() {
     assert!(band.get("scale").is_none_or(|v| v == 1.0), "{band}");
     assert!(band.get("offset").is_none_or(|v| v == 0.0), "{band}");
     let back = read_dem(&out, &ReadOptions::default()).expect("back").dem;
-    for (x, y) in back.values().iter().zip(a) {
-        assert!(x == y || (x.is_nan() && y.is_nan()));
-    }
+    assert_same_cells(&back, &ours.dem);
     // A scale of 0 (every height the offset) and one that takes heights past f32 are refused.
     for (scale, says) in [
         ("0", "a finite, non-zero scale"),
@@ -85,11 +102,9 @@ fn a_band_scale_and_offset_give_the_heights() {
 /// the message gives makes one that reads, with the same heights.
 #[test]
 fn a_south_up_geotiff_is_refused_with_a_remedy_that_works() {
-    if !have_gdal() {
+    let Some((cone, dir)) = gdal_case() else {
         return;
-    }
-    let cone = paper_cone();
-    let dir = tempfile::tempdir().expect("tempdir");
+    };
     let south_up = dir.path().join("south_up.tif");
     gdal_translate(&["-a_ullr", "0", "0", "200", "200"], &cone, &south_up);
     let err = read_dem(&south_up, &ReadOptions::default()).expect_err("south-up");
@@ -248,11 +263,9 @@ fn a_terrain_rgb_tile_is_refused_with_a_decoding_that_works() {
 /// reads as many valid cells in them as in the DEM, 0 where no lava lies.
 #[test]
 fn rasters_that_hold_the_dems_nodata_value_as_data_get_another() {
-    if !have_gdal() {
+    let Some((cone, dir)) = gdal_case() else {
         return;
-    }
-    let cone = paper_cone();
-    let dir = tempfile::tempdir().expect("tempdir");
+    };
     let dem = dir.path().join("nodata0.tif");
     gdal_translate(&["-a_nodata", "0"], &cone, &dem);
     let scene = dir.path().join("s.toml");
@@ -295,11 +308,9 @@ fn rasters_that_hold_the_dems_nodata_value_as_data_get_another() {
 /// as GDAL counts in the masked file.
 #[test]
 fn an_internal_or_external_nodata_mask_is_refused_with_a_remedy_that_works() {
-    if !have_gdal() {
+    let Some((cone, dir)) = gdal_case() else {
         return;
-    }
-    let cone = paper_cone();
-    let dir = tempfile::tempdir().expect("tempdir");
+    };
     let with_nodata = dir.path().join("nodata0.tif");
     gdal_translate(&["-a_nodata", "0"], &cone, &with_nodata);
     // GDAL_TIFF_INTERNAL_MASK=NO writes the mask beside the file, as NAME.tif.msk.
@@ -362,11 +373,9 @@ fn gdal_reads(path: &Path) -> Value {
 /// the old one.
 #[test]
 fn a_geotiffs_aux_xml_and_world_file_place_it_as_gdal_does() {
-    if !have_gdal() {
+    let Some((cone, dir)) = gdal_case() else {
         return;
-    }
-    let cone = paper_cone();
-    let dir = tempfile::tempdir().expect("tempdir");
+    };
     let baseline = dir.path().join("baseline.tif");
     // GDAL_PAM_ENABLED must stay on here: the sidecar is the point.
     common::run_ok(
@@ -390,30 +399,15 @@ fn a_geotiffs_aux_xml_and_world_file_place_it_as_gdal_does() {
     let g = &info["geoTransform"];
     assert_eq!((g[0].as_f64(), g[3].as_f64()), (Some(1000.0), Some(5200.0)));
     assert_eq!(r.dem.crs.epsg, Some(32610));
-    let unscaled = dir.path().join("unscaled.tif");
-    common::run_ok(
-        std::process::Command::new("gdal_translate")
-            .args(["-q", "-unscale", "-ot", "Float32"])
-            .arg(&baseline)
-            .arg(&unscaled),
-    );
-    let gdal = read_dem(&unscaled, &ReadOptions::default())
-        .expect("unscaled")
-        .dem;
+    let gdal = unscaled_by_gdal(&baseline);
     assert_eq!(gdal.transform, r.dem.transform);
-    let nodata = gdal.nodata_count();
-    assert!(nodata > 1_000, "{nodata}");
-    assert_eq!(r.dem.nodata_count(), nodata);
-    for (a, b) in r.dem.values().iter().zip(gdal.values()) {
-        assert!(
-            a == b || (a.is_nan() && b.is_nan()),
-            "{a} against GDAL's {b}"
-        );
-    }
+    assert!(gdal.nodata_count() > 1_000, "{}", gdal.nodata_count());
+    assert_same_cells(&r.dem, &gdal);
     // Without the sidecar, the world file places it (GDAL has no CRS for it then either).
     std::fs::remove_file(&aux).expect("rm aux");
     let info = gdal_reads(&baseline);
     assert!(info.get("coordinateSystem").is_none(), "{info}");
+    let unscaled = dir.path().join("unscaled_by_gdal.tif");
     assert_eq!(info["geoTransform"], gdal_reads(&unscaled)["geoTransform"]);
     let w = read_dem(&baseline, &ReadOptions::default()).expect("tfw");
     assert_eq!(w.dem.transform, r.dem.transform);
@@ -462,11 +456,9 @@ fn a_geotiffs_aux_xml_and_world_file_place_it_as_gdal_does() {
 /// `-unscale` to GeoTIFF, and the placement and CRS of the DEM it came from.
 #[test]
 fn a_png_written_by_gdal_reads_with_its_aux_xml() {
-    if !have_gdal() {
+    let Some((cone, dir)) = gdal_case() else {
         return;
-    }
-    let cone = paper_cone();
-    let dir = tempfile::tempdir().expect("tempdir");
+    };
     let png = dir.path().join("cone.png");
     let args = [
         "-of",
@@ -497,25 +489,9 @@ fn a_png_written_by_gdal_reads_with_its_aux_xml() {
     assert_eq!(r.dem.transform, orig.transform);
     assert_eq!(r.dem.crs.local_name(), orig.crs.local_name());
     assert!(r.warnings.is_empty(), "nothing assumed: {:?}", r.warnings);
-    let tif = dir.path().join("unscaled.tif");
-    common::run_ok(
-        std::process::Command::new("gdal_translate")
-            .args(["-q", "-unscale", "-ot", "Float32"])
-            .arg(&png)
-            .arg(&tif),
-    );
-    let gdal = read_dem(&tif, &ReadOptions::default())
-        .expect("unscaled")
-        .dem;
-    let nodata = gdal.nodata_count();
-    assert!(nodata > 10_000, "{nodata}");
-    assert_eq!(r.dem.nodata_count(), nodata);
-    for (a, b) in r.dem.values().iter().zip(gdal.values()) {
-        assert!(
-            a == b || (a.is_nan() && b.is_nan()),
-            "{a} against GDAL's {b}"
-        );
-    }
+    let gdal = unscaled_by_gdal(&png);
+    assert!(gdal.nodata_count() > 10_000, "{}", gdal.nodata_count());
+    assert_same_cells(&r.dem, &gdal);
     // lavascape writing over that PNG (another DEM, elsewhere) drops GDAL's sidecar of the
     // old image, whose geotransform would place the new one.
     let moved = dir.path().join("moved.asc");
@@ -537,11 +513,9 @@ fn a_png_written_by_gdal_reads_with_its_aux_xml() {
 /// nodata, and every other cell the heights' own value.
 #[test]
 fn an_alpha_band_makes_its_transparent_cells_nodata() {
-    if !have_gdal() {
+    let Some((cone, dir)) = gdal_case() else {
         return;
-    }
-    let cone = paper_cone();
-    let dir = tempfile::tempdir().expect("tempdir");
+    };
     let with_nodata = dir.path().join("nodata0.tif");
     gdal_translate(&["-a_nodata", "0"], &cone, &with_nodata);
     let orig = read_dem(&cone, &ReadOptions::default()).expect("cone").dem;
