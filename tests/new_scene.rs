@@ -94,7 +94,8 @@ fn the_readers_flags_become_the_scenes_terrain_keys() {
 }
 
 /// Refused, with nothing written: an existing file (left as it was), a name without .toml,
-/// a vent off the DEM, and a DEM in degrees (with run's own message and its command).
+/// a vent off the DEM, a volume or particle count that makes no eruption or one too large
+/// for the machine, and a DEM in degrees (with run's own message and its command).
 #[test]
 fn new_scene_refuses_what_it_should_and_writes_nothing() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -114,6 +115,18 @@ fn new_scene_refuses_what_it_should_and_writes_nothing() {
     let off = dir.path().join("off.toml");
     let o = lavascape(&["new-scene", s(&cone), "--out", s(&off), "--vent", "-50,300"]);
     assert!(stderr(&o).contains("off the DEM"), "{}", stderr(&o));
+    for (flag, value, says) in [
+        ("--volume-m3", "-5", "a positive number of m^3"),
+        ("--particles", "0", "at least one particle"),
+        (
+            "--particles",
+            "1000000000",
+            "--particles and --volume-m3 set",
+        ),
+    ] {
+        let o = lavascape(&["new-scene", s(&cone), "--out", s(&off), flag, value]);
+        assert!(stderr(&o).contains(says), "{flag} {value}: {}", stderr(&o));
+    }
     assert!(!off.exists() && !txt.exists());
     // The cone declared in degrees.
     let o = lavascape(&["new-scene", s(&cone), "--out", s(&off), "--epsg", "4326"]);

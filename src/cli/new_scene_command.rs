@@ -20,7 +20,7 @@ pub struct NewSceneArgs {
     #[arg(long, value_parser = parse_xy, allow_hyphen_values = true)]
     vent: Option<(f64, f64)>,
     /// The lava to erupt, m^3 (default: sized to the DEM: a flow over a twentieth of it).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     volume_m3: Option<f64>,
     /// The particles the eruption emits (default 3000); the particle spacing follows from
     /// the volume.
@@ -100,7 +100,12 @@ pub fn new_scene(args: &NewSceneArgs, quiet: bool) -> Result<()> {
         .context("the drafted scene (a lavascape bug: please report it)")?;
     scene.check_vent_temperatures()?;
     lavascape::campaign::run::preflight(&scene, dem, None)
-        .with_context(|| format!("the scene drafted for {}", args.dem.display()))?;
+        .with_context(|| {
+            format!(
+                "the scene drafted for {} (--particles and --volume-m3 set its particles and their spacing)",
+                args.dem.display()
+            )
+        })?;
     lavascape::dem::atomic::write_bytes_atomic(out, d.toml.as_bytes())?;
     if !quiet {
         let [x, y, z] = d.vent;
