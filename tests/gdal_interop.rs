@@ -403,6 +403,16 @@ fn a_geotiffs_aux_xml_and_world_file_place_it_as_gdal_does() {
     assert_eq!(gdal.transform, r.dem.transform);
     assert!(gdal.nodata_count() > 1_000, "{}", gdal.nodata_count());
     assert_same_cells(&r.dem, &gdal);
+    // lavascape's GeoTIFF of it carries that placement and CRS in its own tags.
+    let tagged_copy = dir.path().join("tagged_copy.tif");
+    convert(&["convert", s(&baseline), s(&tagged_copy)]);
+    let copy = gdal_reads(&tagged_copy);
+    assert_eq!(copy["geoTransform"], gdal_reads(&baseline)["geoTransform"]);
+    let wkt = copy["coordinateSystem"]["wkt"].as_str().expect("a CRS");
+    assert!(
+        wkt.contains("UTM zone 10N") && wkt.contains("32610"),
+        "{wkt}"
+    );
     // Without the sidecar, the world file places it (GDAL has no CRS for it then either).
     std::fs::remove_file(&aux).expect("rm aux");
     let info = gdal_reads(&baseline);
