@@ -427,6 +427,33 @@ fn a_geotiffs_aux_xml_and_world_file_place_it_as_gdal_does() {
             .iter()
             .all(|w| !w.text.contains("georeferencing"))
     );
+    // A .prj beside it, as ArcGIS writes one, is read by neither; the warning gives the
+    // command that writes it into a copy, which then has both.
+    let prj = dir.path().join("baseline.prj");
+    let wkt1 = common::run_ok(std::process::Command::new("gdalsrsinfo").args([
+        "-o",
+        "wkt1",
+        "EPSG:32610",
+    ]));
+    std::fs::write(&prj, wkt1).expect("prj");
+    let w = read_dem(&baseline, &ReadOptions::default()).expect("tfw and prj");
+    let hint = w
+        .warnings
+        .iter()
+        .find(|w| w.text.contains("baseline.prj beside it is not read"))
+        .unwrap_or_else(|| panic!("{:?}", w.warnings));
+    let with_crs = dir.path().join("with_crs.tif");
+    common::run_suggested(
+        &hint.text,
+        "`gdal_translate",
+        &[("OUT.tif", &with_crs)],
+        "-q",
+    );
+    let c = read_dem(&with_crs, &ReadOptions::default()).expect("with its CRS");
+    assert_eq!(
+        (c.dem.crs.epsg, c.dem.transform),
+        (Some(32610), r.dem.transform)
+    );
     // A sidecar's placement wins over the file's own tags, in GDAL and here.
     let tagged = dir.path().join("tagged.tif");
     gdal_translate(&["-a_ullr", "0", "200", "200", "0"], &cone, &tagged);

@@ -239,7 +239,21 @@ fn decode<R: std::io::Read + std::io::Seek>(
         (None, Some(k)) => Crs::from_geokeys(k),
         (None, None) => {
             if opts.epsg.is_none() {
-                warnings.push(ReadWarning::settled_by("no CRS (no GeoKeys)", Remedy::Crs));
+                // ArcGIS writes a world file and a .prj beside a plain TIFF; GDAL reads the
+                // first and not the second, and so does lavascape.
+                let prj = path.with_extension("prj");
+                let text = if sidecars && prj.is_file() {
+                    format!(
+                        "no CRS (no GeoKeys; the {} beside it is not read, as GDAL reads none beside a TIFF: `gdal_translate -a_srs {} {} {}` writes it into a copy)",
+                        prj.display(),
+                        prj.display(),
+                        path.display(),
+                        crate::dem::suggested_output(path)
+                    )
+                } else {
+                    "no CRS (no GeoKeys)".to_string()
+                };
+                warnings.push(ReadWarning::settled_by(text, Remedy::Crs));
             }
             Crs::default()
         }
