@@ -485,6 +485,21 @@ fn a_geotiffs_aux_xml_and_world_file_place_it_as_gdal_does() {
     }
     let g = &gdal_reads(&tagged)["geoTransform"];
     assert_eq!((g[0].as_f64(), g[3].as_f64()), (Some(0.0), Some(200.0)));
+    // A sidecar lavascape cannot make sense of is named, with what to do (GDAL ignores
+    // such a geotransform with a warning and reads the file unplaced).
+    std::fs::write(
+        dir.path().join("tagged.tif.aux.xml"),
+        "<PAMDataset><GeoTransform>1, 2</GeoTransform></PAMDataset>",
+    )
+    .expect("aux");
+    let text = read_dem(&tagged, &ReadOptions::default())
+        .expect_err("a broken sidecar")
+        .to_string();
+    assert!(
+        text.contains("tagged.tif.aux.xml: its GeoTransform has 2 numbers")
+            && text.contains("correct it, or remove it"),
+        "{text}"
+    );
 }
 
 /// A PNG written by GDAL (`gdal_translate -of PNG`) keeps its geotransform and CRS in

@@ -40,7 +40,15 @@ pub fn read_beside(path: &Path) -> Result<Option<Pam>> {
         return Ok(None);
     }
     let text = std::fs::read_to_string(&pam).map_err(|e| Error::io(&pam, e))?;
-    parse(&text).map(Some).map_err(|m| Error::format(&pam, m))
+    parse(&text).map(Some).map_err(|m| {
+        Error::format(
+            &pam,
+            format!(
+                "{m}; this GDAL sidecar says how to read {} (its placement, CRS, nodata or scale): correct it, or remove it where the file says those itself",
+                path.display()
+            ),
+        )
+    })
 }
 
 /// The placement the PAM geotransform of `raster` gives, north-up only (`file`, the sidecar,
