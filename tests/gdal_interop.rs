@@ -614,7 +614,8 @@ fn an_alpha_band_makes_its_transparent_cells_nodata() {
     }
 }
 
-/// Rasters GDAL reads and lavascape does not (a VRT mosaic, an SRTM tile) are refused with
+/// Rasters GDAL reads and lavascape does not (a VRT mosaic, Surfer grids named .grd, an SRTM
+/// tile) are refused with
 /// the `gdal_translate` command that converts them; the SRTM tile's conversion, in degrees,
 /// then gets the `gdalwarp` command to metres, writing to a name of its own though the tile
 /// was converted to `OUT.tif` as told: the commands, run, give a terrain a scene takes.
@@ -644,6 +645,26 @@ fn rasters_lavascape_does_not_read_are_refused_with_conversions_that_work() {
         .dem;
     assert_eq!(back.values(), orig.values());
     assert_eq!(back.transform, orig.transform);
+    // A .grd that is no ESRI grid (Surfer's, ASCII or binary), known by its first bytes.
+    for (driver, says) in [
+        ("GSAG", "Surfer ASCII grid"),
+        ("GS7BG", "Surfer 7 binary grid"),
+    ] {
+        let grd = dir.path().join(format!("{driver}.grd"));
+        gdal_translate(&["-of", driver], &cone, &grd);
+        let text = read_dem(&grd, &ReadOptions::default())
+            .expect_err(driver)
+            .to_string();
+        assert!(text.contains(says), "{text}");
+        let tif = dir.path().join(format!("{driver}.tif"));
+        common::run_suggested(&text, "`gdal_translate", &[("OUT.tif", &tif)], "-q");
+        let back = read_dem(&tif, &ReadOptions::default())
+            .expect("converted")
+            .dem;
+        for (a, b) in back.values().iter().zip(orig.values()) {
+            assert!((a - b).abs() < 1e-3, "{driver}: {a} against {b}");
+        }
+    }
     // An SRTM tile of Hawaii's Big Island's longitudes (UTM zone 5N).
     let hgt = dir.path().join("N19W156.hgt");
     let half = 0.5 / 1200.0;

@@ -169,6 +169,28 @@ impl DemFormat {
         let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
         let n = f.read(&mut head).map_err(|e| Error::io(path, e))?;
         let head = &head[..n];
+        // A .grd is often no ESRI grid: Surfer's (ASCII or binary) and GMT's (netCDF) are
+        // known by their first bytes.
+        let other_grid = [
+            (&b"DSAA"[..], "a Surfer ASCII grid"),
+            (b"DSBB", "a Surfer 6 binary grid"),
+            (b"DSRB", "a Surfer 7 binary grid"),
+            (b"CDF\x01", "a netCDF grid (GMT's)"),
+            (b"CDF\x02", "a netCDF grid (GMT's)"),
+            (b"\x89HDF", "a netCDF-4 grid (GMT's)"),
+        ]
+        .into_iter()
+        .find(|(magic, _)| head.starts_with(magic));
+        if let Some((_, kind)) = other_grid {
+            return Err(Error::format(
+                path,
+                format!(
+                    "this is {kind}, which lavascape does not read; convert it with `gdal_translate -of GTiff {} {out}` and give {out}",
+                    path.display(),
+                    out = crate::dem::suggested_output(path)
+                ),
+            ));
+        }
         let by_magic = if head.starts_with(b"II*\0")
             || head.starts_with(b"MM\0*")
             || head.starts_with(b"II+\0")
