@@ -615,10 +615,10 @@ fn an_alpha_band_makes_its_transparent_cells_nodata() {
 }
 
 /// Rasters GDAL reads and lavascape does not (a VRT mosaic, Surfer grids named .grd, an SRTM
-/// tile) are refused with
-/// the `gdal_translate` command that converts them; the SRTM tile's conversion, in degrees,
-/// then gets the `gdalwarp` command to metres, writing to a name of its own though the tile
-/// was converted to `OUT.tif` as told: the commands, run, give a terrain a scene takes.
+/// tile) are refused with the `gdal_translate` command that converts them; the SRTM tile's
+/// conversion, in degrees, then gets the `gdalwarp` command to metres, writing to a name of
+/// its own though the tile was converted to `OUT.tif` as told: the commands, run, give a
+/// terrain a scene takes.
 #[test]
 fn rasters_lavascape_does_not_read_are_refused_with_conversions_that_work() {
     if !have_gdal() {
