@@ -1,6 +1,7 @@
 //! A first scene for a DEM (`lavascape new-scene`): one eruption of basalt from the crater
-//! by the DEM's summit (or the summit, or a given vent), sized to the DEM and to a particle budget, every key commented
-//! with its alternatives, checked as `run` checks a scene before it is written.
+//! by the DEM's summit (or the summit, or a given vent), sized to the DEM and to a particle
+//! budget, every key commented with its alternatives; the caller checks it as `run` checks
+//! a scene before writing it.
 //!
 //! Reads: a loaded DEM (in metres) and the reader settings it was loaded with. Writes
 //! nothing: returns the scene's TOML text and what was chosen.
