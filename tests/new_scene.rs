@@ -51,7 +51,7 @@ fn a_drafted_scene_erupts_from_the_cones_crater_and_runs() {
 }
 
 /// A heightmap read with flags (a cell size, a vertical scale) gets them as `[terrain]`
-/// keys, so that `run` reads it as `new-scene` did.
+/// keys, so that `run` reads it as `new-scene` did; `--preset` is the scene's preset.
 #[test]
 fn the_readers_flags_become_the_scenes_terrain_keys() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -75,11 +75,14 @@ fn the_readers_flags_become_the_scenes_terrain_keys() {
         "-5",
         "--origin",
         "1000,2000",
+        "--preset",
+        "paper",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let parsed = Scene::load(&scene).expect("loads");
     let text = std::fs::read_to_string(&scene).expect("text");
     for key in [
+        "preset = \"paper\"",
         "cell_size = 2.0",
         "z_scale = 0.001",
         "z_offset = -5.0",
@@ -123,6 +126,7 @@ fn new_scene_refuses_what_it_should_and_writes_nothing() {
             "1000000000",
             "--particles and --volume-m3 set",
         ),
+        ("--preset", "lava", "unknown model preset 'lava'"),
     ] {
         let o = lavascape(&["new-scene", s(&cone), "--out", s(&off), flag, value]);
         assert!(stderr(&o).contains(says), "{flag} {value}: {}", stderr(&o));

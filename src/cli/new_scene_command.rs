@@ -26,6 +26,10 @@ pub struct NewSceneArgs {
     /// the volume.
     #[arg(long)]
     particles: Option<usize>,
+    /// The model preset: basalt (the paper's model with the gravity calibrated on mapped
+    /// flows), paper or paper-fig6.
+    #[arg(long, default_value = "basalt")]
+    preset: String,
     #[command(flatten)]
     read: ReadArgs,
 }
@@ -86,6 +90,7 @@ pub fn new_scene(args: &NewSceneArgs, quiet: bool) -> Result<()> {
         vent: args.vent,
         volume_m3: args.volume_m3,
         particles: args.particles,
+        preset: Some(args.preset.clone()),
     };
     let d = draft(
         dem_ref,
@@ -110,9 +115,10 @@ pub fn new_scene(args: &NewSceneArgs, quiet: bool) -> Result<()> {
     if !quiet {
         let [x, y, z] = d.vent;
         println!(
-            "wrote {}: {} m^3 of basalt from ({x}, {y}, {z:.1} m){}, {} m particles, erupting for {} s, the run {} s",
+            "wrote {}: {} m^3 of lava ({} preset) from ({x}, {y}, {z:.1} m){}, {} m particles, erupting for {} s, the run {} s",
             out.display(),
             d.volume_m3,
+            args.preset,
             match d.vent_chosen {
                 VentChoice::Summit => ", the summit".to_string(),
                 VentChoice::Crater { depth } =>

@@ -1,4 +1,5 @@
-//! A first scene for a DEM (`lavascape new-scene`): one eruption of basalt from the crater
+//! A first scene for a DEM (`lavascape new-scene`): one eruption (of basalt unless another
+//! preset is asked for) from the crater
 //! by the DEM's summit (or the summit, or a given vent), sized to the DEM and to a particle
 //! budget, every key commented with its alternatives; the caller checks it as `run` checks
 //! a scene before writing it.
@@ -23,6 +24,8 @@ pub struct DraftOptions {
     /// The particles the eruption should emit (default [`DEFAULT_PARTICLES`]): the spacing
     /// follows from the volume.
     pub particles: Option<usize>,
+    /// The model preset (default `basalt`; `paper`, `paper-fig6`).
+    pub preset: Option<String>,
 }
 
 /// The particles a drafted eruption emits unless told otherwise: a run of a minute or two
@@ -277,8 +280,9 @@ pub fn draft(
     let spacing_m = two_digits((volume_m3 / (particles as f64 * PACKING)).cbrt());
     // The paper's pace, 25 particles every 250 units of model time, for the vent's
     // emission; as long again for the lava to spread and cool.
-    let basalt = ModelParams::preset("basalt")?;
-    let units = Units::new(spacing_m, basalt.g, PACKING);
+    let preset = opts.preset.as_deref().unwrap_or("basalt");
+    let params = ModelParams::preset(preset)?;
+    let units = Units::new(spacing_m, params.g, PACKING);
     let emitted = volume_m3 / units.particle_volume_m3;
     let duration_s = two_digits(10.0 * emitted * units.time_s);
     let run_s = 2.0 * duration_s;
@@ -296,7 +300,8 @@ pub fn draft(
     };
     let toml = format!(
         r#"# A first scene for its DEM, drafted by `lavascape new-scene`: one eruption of
-# {volume} m^3 of basalt from {where_from},
+# {volume} m^3 of lava (the {preset} preset) from
+# {where_from},
 # in {particles} particles of {spacing} m. Edit any key: `lavascape run THIS.toml --quick`
 # runs its first 5,000 model time units in seconds, without --quick the whole eruption.
 # Every key: README.md, "Scenes".
@@ -308,9 +313,9 @@ dem = {dem}
 # z_offset (metres = grey level x z_scale + z_offset).
 
 [model]
-# The paper's model with the gravity calibrated on mapped basalt flows (docs/validation.md);
-# or "paper" (its own parameters, per particle), "paper-fig6".
-preset = "basalt"
+# "basalt": the paper's model with the gravity calibrated on mapped basalt flows
+# (docs/validation.md); "paper": its own parameters, per particle; "paper-fig6".
+preset = {preset_key}
 # Particle spacing c in metres: halving it costs about 16 times the time (8 times the
 # particles, and shorter steps), docs/tradeoff.md.
 spacing_m = {spacing}
@@ -336,6 +341,7 @@ dir = {out_dir}
 views = ["top", "bird"]
 "#,
         dem = toml_string(dem_ref),
+        preset_key = toml_string(preset),
         terrain_keys = terrain_keys(read),
         volume = toml_number(volume_m3),
         spacing = toml_number(spacing_m),
