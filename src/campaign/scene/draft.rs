@@ -103,14 +103,15 @@ fn summit(dem: &Heightfield) -> Option<(usize, usize)> {
     highest(cols / 20, rows / 20).or_else(|| highest(0, 0))
 }
 
-/// How deep each cell lies below the level water would fill it to before draining off the
-/// DEM (its edges and nodata are the outlets): priority flood (Barnes et al. 2014), 8
-/// neighbours, ties broken by cell index. 0 outside closed depressions; NaN on nodata.
-fn depression_depths(dem: &Heightfield) -> Vec<f64> {
+/// The level water would fill each cell to before draining off the DEM (its edges and
+/// nodata are the outlets): priority flood (Barnes et al. 2014), 8 neighbours, ties broken
+/// by cell index. The cell's own height outside closed depressions; NaN on nodata. In the
+/// DEM's f32 (every level is one of its heights): 4 bytes a cell.
+fn fill_levels(dem: &Heightfield) -> Vec<f32> {
     use std::cmp::Reverse;
     use std::collections::BinaryHeap;
     #[derive(PartialEq)]
-    struct Level(f64);
+    struct Level(f32);
     impl Eq for Level {}
     impl PartialOrd for Level {
         fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
@@ -123,8 +124,8 @@ fn depression_depths(dem: &Heightfield) -> Vec<f64> {
         }
     }
     let (cols, rows) = (dem.cols(), dem.rows());
-    let z = |k: usize| dem.get(k % cols, k / cols);
-    let mut filled = vec![f64::NAN; cols * rows];
+    let z = |k: usize| dem.values()[k];
+    let mut filled = vec![f32::NAN; cols * rows];
     let mut heap = BinaryHeap::new();
     let neighbours = |k: usize| {
         let (c, r) = ((k % cols) as i64, (k / cols) as i64);
@@ -133,13 +134,16 @@ fn depression_depths(dem: &Heightfield) -> Vec<f64> {
             .filter(move |&(nc, nr)| (nc, nr) != (c, r))
     };
     for (k, level) in filled.iter_mut().enumerate() {
-        let Some(h) = z(k) else { continue };
+        let h = z(k);
+        if h.is_nan() {
+            continue;
+        }
         let outlet = neighbours(k).any(|(nc, nr)| {
             nc < 0
                 || nr < 0
                 || nc >= cols as i64
                 || nr >= rows as i64
-                || z(nr as usize * cols + nc as usize).is_none()
+                || z(nr as usize * cols + nc as usize).is_nan()
         });
         if outlet {
             *level = h;
@@ -152,15 +156,24 @@ fn depression_depths(dem: &Heightfield) -> Vec<f64> {
                 continue;
             }
             let n = nr as usize * cols + nc as usize;
-            let Some(h) = z(n) else { continue };
-            if filled[n].is_nan() {
+            let h = z(n);
+            if !h.is_nan() && filled[n].is_nan() {
                 filled[n] = h.max(level);
                 heap.push(Reverse((Level(filled[n]), n)));
             }
         }
     }
-    (0..cols * rows)
-        .map(|k| z(k).map_or(f64::NAN, |h| filled[k] - h))
+    filled
+}
+
+/// How deep each cell lies below its [`fill_levels`] level: 0 outside closed depressions,
+/// NaN on nodata.
+#[cfg(test)]
+fn depression_depths(dem: &Heightfield) -> Vec<f64> {
+    fill_levels(dem)
+        .iter()
+        .zip(dem.values())
+        .map(|(&l, &h)| l as f64 - h as f64)
         .collect()
 }
 
@@ -171,12 +184,12 @@ fn depression_depths(dem: &Heightfield) -> Vec<f64> {
 fn crater(dem: &Heightfield) -> Option<(usize, usize, f64)> {
     let (min, max) = dem.min_max()?;
     let relief = max - min;
-    let depths = depression_depths(dem);
+    let levels = fill_levels(dem);
     let mut best: Option<(usize, usize, f64)> = None;
     for r in 0..dem.rows() {
         for c in 0..dem.cols() {
-            let d = depths[r * dem.cols() + c];
             let Some(z) = dem.get(c, r) else { continue };
+            let d = levels[r * dem.cols() + c] as f64 - z;
             if d > best.map_or(relief / 50.0, |b| b.2) && z + d >= max - relief / 4.0 {
                 best = Some((c, r, d));
             }
