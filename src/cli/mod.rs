@@ -52,8 +52,8 @@ enum Command {
         #[command(flatten)]
         read: dem_commands::ReadArgs,
     },
-    /// Draft a scene for a DEM: one eruption of basalt from its summit (or --vent), sized to
-    /// the DEM, every key commented; checked as `run` checks a scene.
+    /// Draft a scene for a DEM: one eruption from the crater by its summit, or the summit,
+    /// or --vent, sized to the DEM, every key commented; checked as `run` checks a scene.
     NewScene(new_scene_command::NewSceneArgs),
     /// Run a scene's eruptions and write DIR/report.json.
     Run {

@@ -90,19 +90,16 @@ pub fn vector_refusal(
 /// ```
 pub fn unread_raster(path: &Path) -> Option<String> {
     let ext = path.extension()?.to_str()?.to_ascii_lowercase();
-    let gdal_then = |kind: &str, then: &str| {
-        format!(
-            "this is {kind}, which lavascape does not read; convert it with `gdal_translate -of GTiff {} {out}` and give {out}{then}",
-            path.display(),
-            out = crate::dem::suggested_output(path),
-        )
-    };
+    let gdal_then = |kind: &str, then: &str| crate::dem::gdal_conversion(path, kind, then);
     let gdal = |kind: &str| gdal_then(kind, "");
-    let degrees = " (its cells are in degrees: `lavascape info OUT.tif` then gives the `gdalwarp` command that puts it in metres)";
+    let degrees = format!(
+        " (its cells are in degrees: `lavascape info {}` then gives the `gdalwarp` command that puts it in metres)",
+        crate::dem::suggested_output(path)
+    );
     Some(match ext.as_str() {
         "vrt" => gdal("a GDAL virtual raster (VRT)"),
-        "hgt" => gdal_then("an SRTM height tile (HGT)", degrees),
-        "dt0" | "dt1" | "dt2" => gdal_then("a DTED tile", degrees),
+        "hgt" => gdal_then("an SRTM height tile (HGT)", &degrees),
+        "dt0" | "dt1" | "dt2" => gdal_then("a DTED tile", &degrees),
         "img" => gdal("an ERDAS Imagine image"),
         "dem" => gdal("a .dem file (USGS DEM, or another format GDAL reads)"),
         "bil" | "bip" | "bsq" => gdal("an ESRI band-interleaved raster (BIL, BIP or BSQ)"),
@@ -184,11 +181,7 @@ impl DemFormat {
         if let Some((_, kind)) = other_grid {
             return Err(Error::format(
                 path,
-                format!(
-                    "this is {kind}, which lavascape does not read; convert it with `gdal_translate -of GTiff {} {out}` and give {out}",
-                    path.display(),
-                    out = crate::dem::suggested_output(path)
-                ),
+                crate::dem::gdal_conversion(path, kind, ""),
             ));
         }
         let by_magic = if head.starts_with(b"II*\0")

@@ -231,11 +231,7 @@ pub fn read_dem(path: &Path, opts: &ReadOptions) -> Result<LoadedDem> {
     if path.is_dir() {
         // An ArcInfo binary grid is a folder of .adf files, which GDAL reads by the folder.
         let what = if path.join("hdr.adf").is_file() {
-            format!(
-                "an ArcInfo binary grid (a folder with hdr.adf), which lavascape does not read; convert it with `gdal_translate -of GTiff {} {out}` and give {out}",
-                path.display(),
-                out = crate::dem::suggested_output(path),
-            )
+            gdal_conversion(path, "an ArcInfo binary grid (a folder with hdr.adf)", "")
         } else {
             "a folder, not a DEM file (.tif, .asc or .png)".to_string()
         };
@@ -323,9 +319,7 @@ pub fn write_dem(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
 /// out). GDAL removes them when it writes a raster of that name; so does lavascape.
 fn remove_stale_sidecars(path: &Path) -> Result<()> {
     for suffix in [".aux.xml", ".msk", ".ovr"] {
-        let mut name = path.as_os_str().to_owned();
-        name.push(suffix);
-        let stale = std::path::PathBuf::from(name);
+        let stale = beside(path, suffix);
         if stale.is_file() {
             std::fs::remove_file(&stale).map_err(|e| Error::io(&stale, e))?;
         }
@@ -385,6 +379,24 @@ pub(crate) fn check_size(path: &Path, cols: u64, rows: u64, opts: &ReadOptions) 
         ));
     }
     Ok(())
+}
+
+/// The file named `path` with `suffix` added (`dem.tif` + `.aux.xml`): where GDAL and
+/// lavascape keep what belongs to a raster beside it.
+pub fn beside(path: &Path, suffix: &str) -> std::path::PathBuf {
+    let mut name = path.as_os_str().to_owned();
+    name.push(suffix);
+    std::path::PathBuf::from(name)
+}
+
+/// The message for a raster lavascape does not read that GDAL does: what it is (`kind`),
+/// the `gdal_translate` command that makes a GeoTIFF of it, and `then`, what else to know.
+pub fn gdal_conversion(path: &Path, kind: &str, then: &str) -> String {
+    format!(
+        "this is {kind}, which lavascape does not read; convert it with `gdal_translate -of GTiff {} {out}` and give {out}{then}",
+        path.display(),
+        out = suggested_output(path),
+    )
 }
 
 /// The output name a suggested command writes to: `OUT.tif`, or `OUT_2.tif` where the input

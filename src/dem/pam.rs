@@ -28,9 +28,7 @@ pub struct Pam {
 
 /// `NAME.aux.xml` beside `NAME`.
 pub fn pam_path(path: &Path) -> PathBuf {
-    let mut s = path.as_os_str().to_owned();
-    s.push(".aux.xml");
-    PathBuf::from(s)
+    crate::dem::beside(path, ".aux.xml")
 }
 
 /// The PAM sidecar of `path`, where it has one.

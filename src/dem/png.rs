@@ -36,9 +36,7 @@ pub struct PngSidecar {
 
 /// `NAME.png.json` beside `NAME.png`.
 pub fn sidecar_path(path: &Path) -> PathBuf {
-    let mut s = path.as_os_str().to_owned();
-    s.push(".json");
-    PathBuf::from(s)
+    crate::dem::beside(path, ".json")
 }
 
 /// Reads a grayscale PNG heightmap and its sidecars.

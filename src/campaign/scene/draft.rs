@@ -1,8 +1,7 @@
 //! A first scene for a DEM (`lavascape new-scene`): one eruption (of basalt unless another
-//! preset is asked for) from the crater
-//! by the DEM's summit (or the summit, or a given vent), sized to the DEM and to a particle
-//! budget, every key commented with its alternatives; the caller checks it as `run` checks
-//! a scene before writing it.
+//! preset is asked for) from the crater by the DEM's summit (or the summit, or a given
+//! vent), sized to the DEM and to a particle budget, every key commented with its
+//! alternatives; the caller checks it as `run` checks a scene before writing it.
 //!
 //! Reads: a loaded DEM (in metres) and the reader settings it was loaded with. Writes
 //! nothing: returns the scene's TOML text and what was chosen.
@@ -127,35 +126,28 @@ fn fill_levels(dem: &Heightfield) -> Vec<f32> {
     let z = |k: usize| dem.values()[k];
     let mut filled = vec![f32::NAN; cols * rows];
     let mut heap = BinaryHeap::new();
+    // The neighbours of cell k within the grid, row by row.
     let neighbours = |k: usize| {
-        let (c, r) = ((k % cols) as i64, (k / cols) as i64);
-        (-1..=1i64)
-            .flat_map(move |dr| (-1..=1i64).map(move |dc| (c + dc, r + dr)))
-            .filter(move |&(nc, nr)| (nc, nr) != (c, r))
+        let (c, r) = (k % cols, k / cols);
+        let (c0, c1) = (c.saturating_sub(1), (c + 1).min(cols - 1));
+        let (r0, r1) = (r.saturating_sub(1), (r + 1).min(rows - 1));
+        (r0..=r1)
+            .flat_map(move |nr| (c0..=c1).map(move |nc| nr * cols + nc))
+            .filter(move |&n| n != k)
+    };
+    let on_edge = |k: usize| {
+        let (c, r) = (k % cols, k / cols);
+        c == 0 || r == 0 || c + 1 == cols || r + 1 == rows
     };
     for (k, level) in filled.iter_mut().enumerate() {
         let h = z(k);
-        if h.is_nan() {
-            continue;
-        }
-        let outlet = neighbours(k).any(|(nc, nr)| {
-            nc < 0
-                || nr < 0
-                || nc >= cols as i64
-                || nr >= rows as i64
-                || z(nr as usize * cols + nc as usize).is_nan()
-        });
-        if outlet {
+        if !h.is_nan() && (on_edge(k) || neighbours(k).any(|n| z(n).is_nan())) {
             *level = h;
             heap.push(Reverse((Level(h), k)));
         }
     }
     while let Some(Reverse((Level(level), k))) = heap.pop() {
-        for (nc, nr) in neighbours(k) {
-            if nc < 0 || nr < 0 || nc >= cols as i64 || nr >= rows as i64 {
-                continue;
-            }
-            let n = nr as usize * cols + nc as usize;
+        for n in neighbours(k) {
             let h = z(n);
             if !h.is_nan() && filled[n].is_nan() {
                 filled[n] = h.max(level);
@@ -198,19 +190,14 @@ fn crater(dem: &Heightfield) -> Option<(usize, usize, f64)> {
     best
 }
 
-/// A TOML number: the shortest text that reads back as `x` (a `.0` on whole numbers).
+/// A TOML number, as the toml crate writes it (reads back as `x`).
 fn toml_number(x: f64) -> String {
-    let s = format!("{x:?}");
-    if s.contains('e') && !s.contains('.') {
-        s.replacen('e', ".0e", 1)
-    } else {
-        s
-    }
+    toml::Value::Float(x).to_string()
 }
 
-/// A TOML string: quoted, with `\` and `"` escaped.
+/// A TOML string, quoted and escaped as the toml crate writes it.
 fn toml_string(s: &str) -> String {
-    format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""))
+    toml::Value::String(s.to_string()).to_string()
 }
 
 /// The `[terrain]` keys that tell the reader what `read` told it (a heightmap's cell size,
@@ -257,15 +244,15 @@ pub fn draft(
     let t = dem.transform;
     let (vent_chosen, (vx, vy)) = match opts.vent {
         Some(v) => (VentChoice::Given, v),
-        None => {
-            let top = summit(dem).ok_or_else(|| {
-                Error::invalid("the DEM has no valid cell (every cell is nodata)")
-            })?;
-            match crater(dem) {
-                Some((c, r, depth)) => (VentChoice::Crater { depth }, dem.node_xy(c, r)),
-                None => (VentChoice::Summit, dem.node_xy(top.0, top.1)),
+        None => match crater(dem) {
+            Some((c, r, depth)) => (VentChoice::Crater { depth }, dem.node_xy(c, r)),
+            None => {
+                let (c, r) = summit(dem).ok_or_else(|| {
+                    Error::invalid("the DEM has no valid cell (every cell is nodata)")
+                })?;
+                (VentChoice::Summit, dem.node_xy(c, r))
             }
-        }
+        },
     };
     let (x0, y0, x1, y1) = dem.bounds();
     if !(x0..=x1).contains(&vx) || !(y0..=y1).contains(&vy) {
@@ -473,6 +460,9 @@ mod tests {
         assert_eq!(two_digits(4_876_543.0), 4_900_000.0);
         assert_eq!(two_digits(0.064_49), 0.064);
         assert_eq!(two_digits(0.7012), 0.7);
-        assert_eq!(toml_string(r#"a\b"c"#), r#""a\\b\"c""#);
+        for text in [r#"a\b"c"#, "../dems/my dem.tif", r"C:\dems\it's.tif"] {
+            let t: toml::Value = toml::from_str(&format!("x = {}", toml_string(text))).unwrap();
+            assert_eq!(t["x"].as_str(), Some(text), "{text}");
+        }
     }
 }

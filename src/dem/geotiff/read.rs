@@ -273,11 +273,7 @@ fn decode<R: std::io::Read + std::io::Seek>(
             "the band's unit type is '{unit}' (GDAL_METADATA), not a unit lavascape knows; its heights are taken as metres"
         )));
     }
-    let mask_file = {
-        let mut name = path.as_os_str().to_owned();
-        name.push(".msk");
-        std::path::PathBuf::from(name)
-    };
+    let mask_file = crate::dem::beside(path, ".msk");
     if sidecars && mask_file.is_file() {
         return Err(Error::format(
             path,
