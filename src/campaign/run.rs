@@ -52,12 +52,7 @@ pub fn load_terrain_logged(scene: &Scene, log_warnings: bool) -> Result<Heightfi
     let size = t.size.unwrap_or(200);
     let cell = t.cell.unwrap_or(1.0);
     match kind {
-        "paper-cone" => synthetic::PaperCone {
-            size,
-            cell,
-            ..Default::default()
-        }
-        .build(),
+        "paper-cone" => synthetic::PaperCone::over(size, cell).build(),
         "plane" => synthetic::plane(size, cell, t.elevation.unwrap_or(0.0)),
         "incline" => synthetic::incline(size, cell, t.slope.unwrap_or(25.0)),
         other => Err(Error::invalid(format!(

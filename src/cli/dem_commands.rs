@@ -234,7 +234,7 @@ pub fn convert(input: &Path, output: &Path, read: &ReadArgs, quiet: bool) -> Res
 
 #[derive(ValueEnum, Clone, Copy, Debug)]
 pub enum TerrainKind {
-    /// The paper's figure-3 cone with a crater and a valley (200 x 200 nodes).
+    /// The paper's figure-3 cone with a crater and a valley, scaled to the grid (its shape at any --size and --cell: 200 x 200 nodes of 1 m by default, 40 m tall)
     PaperCone,
     /// A flat plane.
     Plane,
@@ -261,12 +261,7 @@ pub struct TerrainArgs {
 pub fn terrain(kind: TerrainKind, output: &Path, a: &TerrainArgs, quiet: bool) -> Result<()> {
     dem::atomic::check_output_path(output, &[])?;
     let h = match kind {
-        TerrainKind::PaperCone => synthetic::PaperCone {
-            size: a.size,
-            cell: a.cell,
-            ..Default::default()
-        }
-        .build()?,
+        TerrainKind::PaperCone => synthetic::PaperCone::over(a.size, a.cell).build()?,
         TerrainKind::Plane => synthetic::plane(a.size, a.cell, a.elevation)?,
         TerrainKind::Incline => synthetic::incline(a.size, a.cell, a.slope)?,
     };

@@ -44,6 +44,39 @@ impl Default for PaperCone {
 }
 
 impl PaperCone {
+    /// The cone over a grid of `size` x `size` nodes of `cell` metres: the default's shape
+    /// (200 nodes of 1 m) scaled to the grid, across and up alike, so that a finer grid holds
+    /// the same cone with more nodes and a larger one the same shape with the same slopes
+    /// (with its radii in cells and its heights in metres, 5,000 nodes of 0.04 m held a spike
+    /// 3.6 m wide and 40 m tall).
+    ///
+    /// ```
+    /// use lavascape::terrain::synthetic::PaperCone;
+    ///
+    /// let (coarse, fine) = (PaperCone::over(200, 1.0), PaperCone::over(1000, 0.2));
+    /// assert_eq!(coarse, PaperCone::default());
+    /// // The same place of the cone, 40 m from its centre: 40 and 200 cells.
+    /// assert!((coarse.elevation(40.0, 10.0) - fine.elevation(200.0, 50.0)).abs() < 1e-9);
+    /// // Twice the extent: twice the height at twice the distance.
+    /// let big = PaperCone::over(200, 2.0);
+    /// assert!((big.elevation(40.0, 0.0) - 2.0 * coarse.elevation(40.0, 0.0)).abs() < 1e-9);
+    /// ```
+    pub fn over(size: usize, cell: f64) -> PaperCone {
+        let d = PaperCone::default();
+        let across = size as f64 / d.size as f64;
+        let up = size as f64 * cell / (d.size as f64 * d.cell);
+        PaperCone {
+            size,
+            cell,
+            height: d.height * up,
+            radius_cells: d.radius_cells * across,
+            crater_radius_cells: d.crater_radius_cells * across,
+            crater_depth: d.crater_depth * up,
+            valley_depth: d.valley_depth * up,
+            valley_width_cells: d.valley_width_cells * across,
+        }
+    }
+
     /// Elevation at a point given in cells from the centre.
     pub fn elevation(&self, dx: f64, dy: f64) -> f64 {
         let r = (dx * dx + dy * dy).sqrt();

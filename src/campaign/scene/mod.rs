@@ -4,6 +4,7 @@
 //! [terrain]
 //! dem = "../terrains/paper_cone.tif"      # relative to the scene file; or
 //! # synthetic = "paper-cone" | "plane" | "incline", with size, cell, slope, elevation
+//! # (the paper-cone scaled to the grid of size x cell metres: 200 nodes of 1 m by default)
 //! # For a file without georeferencing or vertical scale (a heightmap PNG, a plain TIFF):
 //! # cell_size = 90.0 (or [w, h]), origin = [x, y] (lower-left corner), epsg = 32610,
 //! # z_scale = 0.0577, z_offset = -7.8 (PNG: metres = grey level x z_scale + z_offset)
