@@ -26,7 +26,7 @@ fn problem() -> (
             xy.extend(std::iter::repeat_n([x, y], k));
         }
     }
-    let (w, target, vol) = splat(&dem, &xy, 0.05, 0).expect("splat");
+    let (w, target, vol) = splat(&dem, &xy, 0.05, 0.5, 0).expect("splat");
     eprintln!(
         "window {} x {} nodes, {} particles",
         w.cols,

@@ -44,7 +44,7 @@ fn a_gaussian_mound_comes_back() {
         0.5,
         v,
     );
-    let (window, target, vol) = splat(&dem, &xy, v, 0).expect("particles on the grid");
+    let (window, target, vol) = splat(&dem, &xy, v, 0.5, 0).expect("particles on the grid");
     let mut solver = FitSolver::new(FitOptions::default());
     let t = solver.fit(&dem, window, &target, vol).expect("fit");
     // RMSE against the planted mound over the window's nodes.
@@ -85,7 +85,7 @@ fn a_box_deposit_is_non_negative_smoother_and_zero_outside() {
         1.0,
         v,
     );
-    let (window, target, vol) = splat(&dem, &xy, v, 0).expect("splat");
+    let (window, target, vol) = splat(&dem, &xy, v, 0.5, 0).expect("splat");
     let opts = FitOptions {
         smoothness: 4.0,
         margin: 2,
@@ -133,5 +133,76 @@ fn a_box_deposit_is_non_negative_smoother_and_zero_outside() {
         (gained - t.volume_m3).abs() / t.volume_m3 < 1e-4,
         "{gained} vs {}",
         t.volume_m3
+    );
+}
+
+#[test]
+fn particles_wider_than_the_cells_make_the_same_deposit_on_a_finer_dem() {
+    // A heap of 2 m particles (a cone of columns, 4 m tall at its centre) on a plane of
+    // 2 m cells and on one of 0.25 m cells: the same volume and footprint, and on the finer
+    // grid the heap's top as planted (the coarser one smooths it), not one spike of a
+    // particle's volume in four small cells at every particle (32 m each before).
+    let (v, s) = (8.0, 2.0);
+    let heap =
+        |x: f64, y: f64| (4.0 - 0.25 * ((x - 60.0).powi(2) + (y - 60.0).powi(2)).sqrt()).max(0.0);
+    let xy = particles_for(heap, 120.0, s, v);
+    let fit = |cell: f64| {
+        let dem = synthetic::plane((120.0 / cell) as usize, cell, 0.0).expect("dem");
+        let (window, target, vol) = splat(&dem, &xy, v, s, 0).expect("on the grid");
+        let t = FitSolver::new(FitOptions::default())
+            .fit(&dem, window, &target, vol)
+            .expect("fit");
+        let area = cell * cell;
+        let footprint = t.footprint_nodes(0.01 * s) as f64 * area;
+        // The heap's height at its centre, as the mean over the nodes within 1.5 m of it.
+        let (mut sum, mut n) = (0.0, 0);
+        for r in 0..t.window.rows {
+            for c in 0..t.window.cols {
+                let (x, y) = dem.node_xy(t.window.col0 + c, t.window.row0 + r);
+                if (x - 60.0).hypot(y - 60.0) < 1.5 {
+                    sum += t.values[r * t.window.cols + c];
+                    n += 1;
+                }
+            }
+        }
+        (t.volume_m3, t.max(), footprint, sum / n as f64)
+    };
+    let (v2, max2, area2, top2) = fit(2.0);
+    let (v_fine, max_fine, area_fine, top_fine) = fit(0.25);
+    eprintln!(
+        "2 m: {v2:.1} m3 max {max2:.2} area {area2:.0} top {top2:.2}; 0.25 m: {v_fine:.1} max {max_fine:.2} area {area_fine:.0} top {top_fine:.2}"
+    );
+    let planted = xy.len() as f64 * v;
+    assert!((v2 - planted).abs() < 1e-6 * planted && (v_fine - planted).abs() < 1e-6 * planted);
+    // The columns stand on 2 m squares: their area is the heap's footprint.
+    let mut columns: Vec<[u64; 2]> = xy.iter().map(|p| p.map(f64::to_bits)).collect();
+    columns.dedup();
+    let planted_area = columns.len() as f64 * s * s;
+    // The tallest column: 2 particles of 8 m^3 on 4 m^2 by the centre.
+    let tallest = columns
+        .iter()
+        .map(|c| xy.iter().filter(|p| p.map(f64::to_bits) == *c).count())
+        .max()
+        .expect("columns") as f64
+        * v
+        / (s * s);
+    assert_eq!(tallest, 4.0);
+    assert!(
+        (top_fine - tallest).abs() < 0.05 * tallest && (top2 - tallest).abs() < 0.15 * tallest,
+        "the heap's top: {top_fine:.2} m (0.25 m cells), {top2:.2} m (2 m cells), the columns {tallest} m"
+    );
+    assert!(
+        max_fine < 1.1 * tallest,
+        "the finer grid's highest node {max_fine:.2} m, the columns' {tallest} m"
+    );
+    for (cell, area) in [(2.0, area2), (0.25, area_fine)] {
+        assert!(
+            (area - planted_area).abs() < 0.3 * planted_area,
+            "{cell} m cells: footprint {area:.0} against the columns' {planted_area:.0} m^2"
+        );
+    }
+    assert!(
+        (area_fine - area2).abs() < 0.08 * area2,
+        "the finer grid's footprint {area_fine:.0} against the coarser's {area2:.0} m^2"
     );
 }

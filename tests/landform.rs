@@ -217,7 +217,7 @@ fn a_crust_wall_across_a_valley_deflects_the_flow() {
             }
         }
     }
-    let (w, target, vol) = splat(&pristine, &xy, 0.25, 0).expect("splat");
+    let (w, target, vol) = splat(&pristine, &xy, 0.25, 0.5, 0).expect("splat");
     let wall = FitSolver::new(FitOptions {
         smoothness: 0.2,
         ..Default::default()

@@ -155,10 +155,11 @@ pub fn run_campaign(
                 [x, y]
             })
             .collect();
-        let thickness: Option<Thickness> = match splat(&dem, &xy, units.particle_volume_m3, 0) {
-            Some((window, target, volume)) => Some(fitter.fit(&dem, window, &target, volume)?),
-            None => None,
-        };
+        let thickness: Option<Thickness> =
+            match splat(&dem, &xy, units.particle_volume_m3, units.length_m, 0) {
+                Some((window, target, volume)) => Some(fitter.fit(&dem, window, &target, volume)?),
+                None => None,
+            };
         report.fit_s = fit_start.elapsed().as_secs_f64();
         // The campaign applies it.
         if let Some(t) = &thickness {

@@ -4,16 +4,20 @@
 //! (m^3), and the DEM (for its grid and nodata). Returns: a [`Thickness`] (metres, per DEM
 //! node, over a window) that the campaign adds to the DEM; nothing is modified here.
 //!
-//! Data term: each particle's volume is spread over the four DEM nodes around it by bilinear
-//! (cloud-in-cell) weights, giving a target thickness per node (volume / cell area). The fit
+//! Data term: each particle's volume is spread over the DEM nodes under it ([`splat`]: the
+//! four around it by bilinear, cloud-in-cell, weights where a particle is no wider than a
+//! cell, the nodes its own footprint covers on a finer DEM), giving a target thickness per
+//! node (volume / cell area). The fit
 //! ([`fit`]) then finds the smooth, non-negative thickness closest to it with exactly the
 //! particles' volume, zero outside the footprint plus a margin.
 
 pub mod fit;
 mod flow_length;
+mod splat;
 
 pub use fit::{FitOptions, FitSolver};
 pub use flow_length::flow_length_m;
+pub use splat::splat;
 
 use serde::{Deserialize, Serialize};
 
@@ -214,76 +218,6 @@ impl Thickness {
         }
         Ok(out)
     }
-}
-
-/// Target thickness per node from particle volumes by bilinear (cloud-in-cell) weights.
-/// Returns the window of nodes touched (grown by `margin` nodes, clipped to the grid), the
-/// target thickness over it, and the volume that landed on valid nodes. Particles outside
-/// the node hull or next to nodata are skipped (their volume is not in the total).
-pub fn splat(
-    dem: &Heightfield,
-    xy: &[[f64; 2]],
-    volume_m3: f64,
-    margin: usize,
-) -> Option<(Window, Vec<f64>, f64)> {
-    let area = dem.transform.cell_width * dem.transform.cell_height;
-    let mut hits: Vec<(usize, usize, f64)> = Vec::with_capacity(xy.len() * 4);
-    let (mut c0, mut r0, mut c1, mut r1) = (usize::MAX, usize::MAX, 0, 0);
-    let mut total = 0.0;
-    for p in xy {
-        let (gc, gr) = dem.map_to_grid(p[0], p[1]);
-        if !(gc >= 0.0
-            && gr >= 0.0
-            && gc <= (dem.cols() - 1) as f64
-            && gr <= (dem.rows() - 1) as f64)
-        {
-            continue;
-        }
-        let ca = (gc.floor() as usize).min(dem.cols().saturating_sub(2));
-        let ra = (gr.floor() as usize).min(dem.rows().saturating_sub(2));
-        let (fx, fy) = (gc - ca as f64, gr - ra as f64);
-        let corners = [
-            (ca, ra, (1.0 - fx) * (1.0 - fy)),
-            ((ca + 1).min(dem.cols() - 1), ra, fx * (1.0 - fy)),
-            (ca, (ra + 1).min(dem.rows() - 1), (1.0 - fx) * fy),
-            (
-                (ca + 1).min(dem.cols() - 1),
-                (ra + 1).min(dem.rows() - 1),
-                fx * fy,
-            ),
-        ];
-        if corners.iter().any(|&(c, r, _)| !dem.is_valid(c, r)) {
-            continue;
-        }
-        for (c, r, w) in corners {
-            if w > 0.0 {
-                hits.push((c, r, w * volume_m3));
-                c0 = c0.min(c);
-                r0 = r0.min(r);
-                c1 = c1.max(c);
-                r1 = r1.max(r);
-            }
-        }
-        total += volume_m3;
-    }
-    if hits.is_empty() {
-        return None;
-    }
-    let c0 = c0.saturating_sub(margin);
-    let r0 = r0.saturating_sub(margin);
-    let c1 = (c1 + margin).min(dem.cols() - 1);
-    let r1 = (r1 + margin).min(dem.rows() - 1);
-    let window = Window {
-        col0: c0,
-        row0: r0,
-        cols: c1 - c0 + 1,
-        rows: r1 - r0 + 1,
-    };
-    let mut target = vec![0.0; window.cols * window.rows];
-    for (c, r, v) in hits {
-        target[(r - r0) * window.cols + (c - c0)] += v / area;
-    }
-    Some((window, target, total))
 }
 
 #[cfg(test)]
