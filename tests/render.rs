@@ -107,6 +107,45 @@ fn an_empty_scene_renders_only_terrain() {
 }
 
 #[test]
+fn a_dem_finer_than_the_frame_renders_as_the_same_terrain() {
+    // The paper cone at 200 x 200 nodes and 25 times as many (1000 x 1000 of 0.2 m): in a
+    // 320 x 200 frame the fine one is drawn through every fourth node, and both show the
+    // same cone: the same pixels are terrain, and their shades agree.
+    let coarse = synthetic::PaperCone::over(200, 1.0).build().expect("dem");
+    let fine = synthetic::PaperCone::over(1000, 0.2).build().expect("dem");
+    let sky = to_bytes(lavascape::render::SKY);
+    for view in [View::Top, View::Bird] {
+        let a = render_view(&coarse, None, view, 320, 200, None);
+        let b = render_view(&fine, None, view, 320, 200, None);
+        let (mut both, mut differ, mut diff) = (0usize, 0usize, 0.0f64);
+        for (p, q) in a.pixels().zip(b.pixels()) {
+            match (p.0 == sky, q.0 == sky) {
+                (false, false) => {
+                    both += 1;
+                    diff += (0..3)
+                        .map(|i| (p.0[i] as f64 - q.0[i] as f64).abs())
+                        .sum::<f64>()
+                        / 3.0;
+                }
+                (true, true) => {}
+                _ => differ += 1,
+            }
+        }
+        assert!(both > 320 * 200 / 10, "{view:?}: terrain in both ({both})");
+        assert!(
+            differ * 100 < both,
+            "{view:?}: {differ} pixels terrain in one and sky in the other, of {both}"
+        );
+        let mean = diff / both as f64;
+        assert!(
+            mean < 4.0,
+            "{view:?}: mean shade difference {mean:.2} of 255"
+        );
+        eprintln!("{view:?}: {both} terrain pixels, {differ} differ, mean shade diff {mean:.2}");
+    }
+}
+
+#[test]
 fn particle_ply_files_read_in_python_plyfile() {
     let ok = std::process::Command::new("python3")
         .args(["-c", "import plyfile"])

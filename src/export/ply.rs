@@ -177,63 +177,97 @@ pub fn read_particles(path: &Path) -> Result<ParticleCloud> {
 }
 
 /// Writes the terrain as a PLY triangle mesh (two triangles per cell between valid nodes),
-/// in the same local frame as the particles.
+/// in the same local frame as the particles. Streamed to the file (its vertices numbered
+/// from the valid nodes, one row of them at a time): a 5,000 x 5,000 DEM's 950 MB mesh
+/// was built in memory whole, 2.4 GB at the peak of a run.
 pub fn write_terrain_mesh(path: &Path, dem: &Heightfield) -> Result<()> {
     let (x0, y0, _, _) = dem.bounds();
     let (cols, rows) = (dem.cols(), dem.rows());
-    let mut index = vec![u32::MAX; cols * rows];
-    let mut verts = Vec::new();
-    for r in 0..rows {
-        for c in 0..cols {
-            if let Some(z) = dem.get(c, r) {
-                let (x, y) = dem.node_xy(c, r);
-                index[r * cols + c] = verts.len() as u32;
-                verts.push([(x - x0) as f32, (y - y0) as f32, z as f32]);
-            }
-        }
+    let valid = |c: usize, r: usize| dem.get(c, r).is_some();
+    let vertices: usize = (0..rows)
+        .map(|r| (0..cols).filter(|&c| valid(c, r)).count())
+        .sum();
+    let triangles = |r: usize, c: usize| {
+        let q = [
+            valid(c, r),
+            valid(c + 1, r),
+            valid(c, r + 1),
+            valid(c + 1, r + 1),
+        ];
+        [[q[0], q[2], q[1]], [q[1], q[2], q[3]]].map(|t| t.iter().all(|&v| v))
+    };
+    let faces: usize = (0..rows.saturating_sub(1))
+        .map(|r| {
+            (0..cols.saturating_sub(1))
+                .map(|c| triangles(r, c).iter().filter(|&&t| t).count())
+                .sum::<usize>()
+        })
+        .sum();
+    if vertices > u32::MAX as usize {
+        return Err(Error::invalid(format!(
+            "{}: the DEM has {vertices} valid nodes, more than a PLY mesh's int indices hold",
+            path.display()
+        )));
     }
-    let mut faces = Vec::new();
-    for r in 0..rows.saturating_sub(1) {
-        for c in 0..cols.saturating_sub(1) {
-            let q = [
-                index[r * cols + c],
-                index[r * cols + c + 1],
-                index[(r + 1) * cols + c],
-                index[(r + 1) * cols + c + 1],
-            ];
-            // Counter-clockwise seen from above (normals up).
-            for t in [[q[0], q[2], q[1]], [q[1], q[2], q[3]]] {
-                if t.iter().all(|&i| i != u32::MAX) {
-                    faces.push(t);
+    let mut head = Vec::with_capacity(512);
+    let _ = writeln!(head, "ply\nformat binary_little_endian 1.0");
+    header_comments(&mut head, "terrain mesh", [x0, y0], dem.crs.epsg);
+    let _ = writeln!(
+        head,
+        "element vertex {vertices}\nproperty float x\nproperty float y\nproperty float z"
+    );
+    let _ = writeln!(
+        head,
+        "element face {faces}\nproperty list uchar int vertex_indices\nend_header"
+    );
+    let io = |e: std::io::Error| Error::io(path, e);
+    atomic::write_atomic(path, |w| {
+        w.write_all(&head).map_err(io)?;
+        for r in 0..rows {
+            for c in 0..cols {
+                if let Some(z) = dem.get(c, r) {
+                    let (x, y) = dem.node_xy(c, r);
+                    for v in [(x - x0) as f32, (y - y0) as f32, z as f32] {
+                        w.write_all(&v.to_le_bytes()).map_err(io)?;
+                    }
                 }
             }
         }
-    }
-    let mut b = Vec::with_capacity(256 + verts.len() * 12 + faces.len() * 13);
-    let _ = writeln!(b, "ply\nformat binary_little_endian 1.0");
-    header_comments(&mut b, "terrain mesh", [x0, y0], dem.crs.epsg);
-    let _ = writeln!(
-        b,
-        "element vertex {}\nproperty float x\nproperty float y\nproperty float z",
-        verts.len()
-    );
-    let _ = writeln!(
-        b,
-        "element face {}\nproperty list uchar int vertex_indices\nend_header",
-        faces.len()
-    );
-    for v in &verts {
-        for c in v {
-            b.extend_from_slice(&c.to_le_bytes());
+        // Each row's first vertex index, from the valid nodes above it.
+        let mut row_start = 0u32;
+        let mut this_row: Vec<u32> = vec![u32::MAX; cols];
+        let mut next_row: Vec<u32> = vec![u32::MAX; cols];
+        let number = |row: &mut Vec<u32>, r: usize, start: &mut u32| {
+            for (c, slot) in row.iter_mut().enumerate() {
+                *slot = if valid(c, r) {
+                    *start += 1;
+                    *start - 1
+                } else {
+                    u32::MAX
+                };
+            }
+        };
+        if rows > 0 {
+            number(&mut this_row, 0, &mut row_start);
         }
-    }
-    for f in &faces {
-        b.push(3);
-        for &i in f {
-            b.extend_from_slice(&(i as i32).to_le_bytes());
+        for r in 0..rows.saturating_sub(1) {
+            number(&mut next_row, r + 1, &mut row_start);
+            for c in 0..cols.saturating_sub(1) {
+                let q = [this_row[c], this_row[c + 1], next_row[c], next_row[c + 1]];
+                // Counter-clockwise seen from above (normals up).
+                for t in [[q[0], q[2], q[1]], [q[1], q[2], q[3]]] {
+                    if t.iter().all(|&i| i != u32::MAX) {
+                        w.write_all(&[3]).map_err(io)?;
+                        for i in t {
+                            w.write_all(&(i as i32).to_le_bytes()).map_err(io)?;
+                        }
+                    }
+                }
+            }
+            std::mem::swap(&mut this_row, &mut next_row);
         }
-    }
-    atomic::write_bytes_atomic(path, &b)
+        Ok(())
+    })
 }
 
 #[cfg(test)]
@@ -257,5 +291,51 @@ mod tests {
         write_particles(&p, &cloud).expect("write");
         assert_eq!(read_particles(&p).expect("read"), cloud);
         assert_eq!(cloud.map_positions()[1], [561199.0, 5115059.75, 6.5]);
+    }
+
+    #[test]
+    fn a_terrain_mesh_with_nodata_numbers_its_vertices_and_faces_consistently() {
+        use crate::terrain::{Crs, GeoTransform};
+        // 4 x 3 nodes of 2 m, node (1, 1) nodata: 11 vertices; of the 6 cells' 12 triangles
+        // the 6 that touch (1, 1), in the 4 cells around it, are left out.
+        let mut z: Vec<f32> = (0..12).map(|k| k as f32).collect();
+        z[4 + 1] = f32::NAN;
+        let t = GeoTransform::new(100.0, 206.0, 2.0, 2.0).expect("t");
+        let dem = Heightfield::new(3, 4, z, t, Crs::local_metres("t"), None).expect("dem");
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("m.ply");
+        write_terrain_mesh(&path, &dem).expect("write");
+        let bytes = std::fs::read(&path).expect("read");
+        let end = b"end_header\n";
+        let at = bytes
+            .windows(end.len())
+            .position(|w| w == end)
+            .expect("header")
+            + end.len();
+        let head = String::from_utf8_lossy(&bytes[..at]);
+        assert!(head.contains("element vertex 11\n") && head.contains("element face 6\n"));
+        let f = |k: usize| f32::from_le_bytes(bytes[k..k + 4].try_into().expect("4"));
+        let verts: Vec<[f32; 3]> = (0..11)
+            .map(|v| [f(at + 12 * v), f(at + 12 * v + 4), f(at + 12 * v + 8)])
+            .collect();
+        // The vertices in row order, nodata skipped: their heights are the grid's values.
+        let want: Vec<f32> = (0..12).filter(|&k| k != 5).map(|k| k as f32).collect();
+        assert_eq!(verts.iter().map(|v| v[2]).collect::<Vec<_>>(), want);
+        let faces = at + 12 * 11;
+        assert_eq!(bytes.len(), faces + 6 * 13);
+        for k in 0..6 {
+            let rec = &bytes[faces + 13 * k..faces + 13 * (k + 1)];
+            assert_eq!(rec[0], 3);
+            let idx = |i: usize| {
+                i32::from_le_bytes(rec[1 + 4 * i..5 + 4 * i].try_into().expect("4")) as usize
+            };
+            let [a, b, c] = [0, 1, 2].map(|i| verts[idx(i)]);
+            // A triangle of one cell's corners, counter-clockwise seen from above.
+            for p in [a, b, c] {
+                assert!((p[0] - a[0]).abs() <= 2.0 && (p[1] - a[1]).abs() <= 2.0);
+            }
+            let cross = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+            assert!(cross > 0.0, "face {k} is clockwise");
+        }
     }
 }

@@ -60,23 +60,69 @@ fn terrain_colour(normal: [f64; 3], t: f64) -> [f32; 3] {
     base.map(|b| (b * shade) as f32)
 }
 
-/// Draws the heightfield (two triangles per cell between valid nodes).
+/// Grid nodes the terrain is drawn through: every `stride`-th one along an axis of `n`, and
+/// the last.
+fn strided(n: usize, stride: usize) -> Vec<usize> {
+    let mut v: Vec<usize> = (0..n).step_by(stride).collect();
+    if n > 0 && v.last() != Some(&(n - 1)) {
+        v.push(n - 1);
+    }
+    v
+}
+
+/// Draws the heightfield: two triangles per cell between valid nodes, through every
+/// `stride`-th node of a DEM with more nodes than the frame has pixels (a 5,000 x 5,000 DEM
+/// in a 1280 x 720 frame through every sixth: its cells would be smaller than a pixel),
+/// shaded by the normal of the surface drawn. Each band of rows draws the triangles that
+/// reach it, in the grid's order.
 pub fn draw_terrain(frame: &mut Frame, cam: &Camera, dem: &Heightfield) {
-    let (cols, rows) = (dem.cols(), dem.rows());
+    let (w, h) = (frame.width, frame.height);
+    let nodes = dem.cols() as f64 * dem.rows() as f64;
+    let stride = ((nodes / (w * h).max(1) as f64).sqrt().ceil() as usize).max(1);
+    let (cs, rs) = (strided(dem.cols(), stride), strided(dem.rows(), stride));
+    let (cols, rows) = (cs.len(), rs.len());
     let (lo, hi) = dem.min_max().unwrap_or((0.0, 1.0));
     let span = (hi - lo).max(1e-9);
+    let normal = |c: usize, r: usize, x: f64, y: f64| {
+        let fine = || dem.normal_at(x, y).unwrap_or([0.0, 0.0, 1.0]);
+        if stride == 1 {
+            return fine();
+        }
+        // Central differences over the drawn nodes around (c, r) (indices into cs, rs).
+        let (ca, cb) = (cs[c.saturating_sub(1)], cs[(c + 1).min(cols - 1)]);
+        let (ra, rb) = (rs[r.saturating_sub(1)], rs[(r + 1).min(rows - 1)]);
+        let (cc, rr) = (cs[c], rs[r]);
+        let (Some(za), Some(zb), Some(zn), Some(zs)) = (
+            dem.get(ca, rr),
+            dem.get(cb, rr),
+            dem.get(cc, ra),
+            dem.get(cc, rb),
+        ) else {
+            return fine();
+        };
+        let t = &dem.transform;
+        let gx = (zb - za) / ((cb - ca).max(1) as f64 * t.cell_width);
+        // Rows grow south.
+        let gy = -(zs - zn) / ((rb - ra).max(1) as f64 * t.cell_height);
+        let n = (gx * gx + gy * gy + 1.0).sqrt();
+        [-gx / n, -gy / n, 1.0 / n]
+    };
     let verts: Vec<Option<(Projected, [f32; 3])>> = (0..rows * cols)
         .into_par_iter()
         .map(|k| {
             let (c, r) = (k % cols, k / cols);
-            let z = dem.get(c, r)?;
-            let (x, y) = dem.node_xy(c, r);
-            let n = dem.normal_at(x, y).unwrap_or([0.0, 0.0, 1.0]);
+            let z = dem.get(cs[c], rs[r])?;
+            let (x, y) = dem.node_xy(cs[c], rs[r]);
             cam.project([x, y, z])
-                .map(|p| (p, terrain_colour(n, (z - lo) / span)))
+                .map(|p| (p, terrain_colour(normal(c, r, x, y), (z - lo) / span)))
         })
         .collect();
-    let mut tris: Vec<[usize; 3]> = Vec::with_capacity(2 * rows * cols);
+    let mut tris: Vec<[u32; 3]> = Vec::new();
+    let bands = h.div_ceil(BAND);
+    if bands == 0 {
+        return;
+    }
+    let mut in_band: Vec<Vec<u32>> = vec![Vec::new(); bands];
     for r in 0..rows.saturating_sub(1) {
         for c in 0..cols.saturating_sub(1) {
             let (a, b, d, e) = (
@@ -85,18 +131,30 @@ pub fn draw_terrain(frame: &mut Frame, cam: &Camera, dem: &Heightfield) {
                 (r + 1) * cols + c,
                 (r + 1) * cols + c + 1,
             );
-            tris.push([a, b, d]);
-            tris.push([b, e, d]);
+            for t in [[a, b, d], [b, e, d]] {
+                let (Some(p), Some(q), Some(s)) = (verts[t[0]], verts[t[1]], verts[t[2]]) else {
+                    continue;
+                };
+                let (y_lo, y_hi) = (p.0.y.min(q.0.y).min(s.0.y), p.0.y.max(q.0.y).max(s.0.y));
+                if !(y_hi >= 0.0 && y_lo < h as f64) {
+                    continue;
+                }
+                let first = (y_lo.max(0.0) as usize) / BAND;
+                let last = ((y_hi.ceil() as usize) / BAND).min(bands - 1);
+                for band in &mut in_band[first..=last] {
+                    band.push(tris.len() as u32);
+                }
+                tris.push(t.map(|k| k as u32));
+            }
         }
     }
-    let (w, h) = (frame.width, frame.height);
     frame.bands().for_each(|(y0, colour, depth)| {
         let y1 = (y0 + BAND).min(h);
-        for t in &tris {
-            let (Some(a), Some(b), Some(c)) = (verts[t[0]], verts[t[1]], verts[t[2]]) else {
-                continue;
-            };
-            fill_triangle([a, b, c], w, y0, y1, colour, depth);
+        for &t in &in_band[y0 / BAND] {
+            let v = tris[t as usize].map(|k| verts[k as usize]);
+            if let [Some(a), Some(b), Some(c)] = v {
+                fill_triangle([a, b, c], w, y0, y1, colour, depth);
+            }
         }
     });
 }
