@@ -206,3 +206,62 @@ fn particles_wider_than_the_cells_make_the_same_deposit_on_a_finer_dem() {
         "the finer grid's footprint {area_fine:.0} against the coarser's {area2:.0} m^2"
     );
 }
+
+#[test]
+fn a_deposit_fitted_on_every_kth_node_of_a_fine_dem_matches_the_full_fit() {
+    // 12 m particles (a heap of columns, 24 m tall at its centre) on 1 m cells: the fit runs
+    // on every third node, a ninth of the unknowns, and gives the full fit's deposit.
+    let (v, s) = (144.0 * 12.0 * 0.77, 12.0);
+    let heap =
+        |x: f64, y: f64| (24.0 - 0.4 * ((x - 120.0).powi(2) + (y - 110.0).powi(2)).sqrt()).max(0.0);
+    let xy = particles_for(heap, 240.0, s, v);
+    let dem = synthetic::plane(240, 1.0, 0.0).expect("dem");
+    assert_eq!(lavascape::deposit::fit_stride(&dem, s), 3);
+    let full = {
+        let (window, target, vol) = splat(&dem, &xy, v, s, 0).expect("on the grid");
+        FitSolver::new(FitOptions::default())
+            .fit(&dem, window, &target, vol)
+            .expect("fit")
+    };
+    let coarse = lavascape::deposit::deposit(&dem, &xy, v, s, &mut FitSolver::default())
+        .expect("fit")
+        .expect("on the grid");
+    let planted = xy.len() as f64 * v;
+    for t in [&full, &coarse] {
+        assert!(
+            (t.volume_m3 - planted).abs() < 1e-9 * planted,
+            "{}",
+            t.volume_m3
+        );
+        assert!(t.values.iter().all(|&x| x >= 0.0));
+    }
+    let (mut both, mut either, mut se) = (0, 0, 0.0);
+    for r in 0..240 {
+        for c in 0..240 {
+            let (a, b) = (full.at(c, r), coarse.at(c, r));
+            let (fa, fb) = (a > 0.12, b > 0.12);
+            if fa || fb {
+                either += 1;
+                se += (a - b).powi(2);
+            }
+            if fa && fb {
+                both += 1;
+            }
+        }
+    }
+    let jaccard = both as f64 / either as f64;
+    let rmse = (se / either as f64).sqrt();
+    let mean = full.volume_m3 / either as f64;
+    eprintln!(
+        "full {} nodes max {:.2}, every 3rd: max {:.2}; Jaccard {jaccard:.4}, RMSE {rmse:.3} m of a mean {mean:.2} m",
+        full.values.len(),
+        full.max(),
+        coarse.max()
+    );
+    assert!(jaccard > 0.97, "footprint Jaccard {jaccard}");
+    assert!(
+        rmse < 0.03 * mean,
+        "thickness RMSE {rmse} m against a mean {mean} m"
+    );
+    assert!((coarse.max() - full.max()).abs() < 0.03 * full.max());
+}

@@ -22,7 +22,7 @@ use crate::campaign::run::{
 };
 use crate::campaign::scene::Scene;
 use crate::dem;
-use crate::deposit::{FitSolver, Thickness, flow_length_m, splat};
+use crate::deposit::{FitSolver, Thickness, deposit, flow_length_m};
 use crate::error::{Error, Result};
 use crate::terrain::Heightfield;
 
@@ -155,11 +155,13 @@ pub fn run_campaign(
                 [x, y]
             })
             .collect();
-        let thickness: Option<Thickness> =
-            match splat(&dem, &xy, units.particle_volume_m3, units.length_m, 0) {
-                Some((window, target, volume)) => Some(fitter.fit(&dem, window, &target, volume)?),
-                None => None,
-            };
+        let thickness: Option<Thickness> = deposit(
+            &dem,
+            &xy,
+            units.particle_volume_m3,
+            units.length_m,
+            &mut fitter,
+        )?;
         report.fit_s = fit_start.elapsed().as_secs_f64();
         // The campaign applies it.
         if let Some(t) = &thickness {

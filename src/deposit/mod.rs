@@ -12,10 +12,12 @@
 //! particles' volume, zero outside the footprint plus a margin.
 
 pub mod fit;
+mod fit_grid;
 mod flow_length;
 mod splat;
 
 pub use fit::{FitOptions, FitSolver};
+pub use fit_grid::{deposit, fit_stride};
 pub use flow_length::flow_length_m;
 pub use splat::splat;
 
