@@ -19,8 +19,8 @@ use crate::terrain::{GeoTransform, Heightfield, Window};
 const CELLS_PER_PARTICLE: f64 = 4.0;
 
 /// The stride of the fit grid on `dem` for particles `width_m` wide: the largest k whose
-/// cells (k DEM cells wide) still fit [`CELLS_PER_PARTICLE`] to a particle's width, or 1
-/// (the DEM's own nodes) where that is less than 2.
+/// cells (k DEM cells wide) still fit four to a particle's width, or 1 (the DEM's own
+/// nodes) where that is less than 2.
 ///
 /// ```
 /// use lavascape::deposit::fit_stride;
@@ -70,9 +70,10 @@ pub fn deposit(
     let Some((window, target, volume)) = splat(&coarse, xy, volume_m3, as_on_the_dem, 0) else {
         return Ok(None);
     };
-    // The same trade between data and smoothness per square metre as on the DEM's own nodes
-    // (a second difference over k cells is k^2 times one over a cell, on k^2 times fewer
-    // nodes), and the same margin in metres, a node at the least.
+    // The same trade between data and smoothness as on the DEM's own nodes (on a surface of
+    // the same curvature, a second difference over k cells is k^2 times one over a cell, its
+    // square k^4 times; both terms lose the same k^2 nodes), and the same margin in metres,
+    // a node at the least.
     let own = solver.options.clone();
     solver.options.smoothness = own.smoothness / (k as f64).powi(4);
     solver.options.margin = own.margin.div_ceil(k).max(1);
