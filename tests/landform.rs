@@ -273,3 +273,51 @@ fn a_crust_wall_across_a_valley_deflects_the_flow() {
         "the wall deflects (mean y {y1} vs {y0}) or holds back ({n1} vs {n0}) the flow"
     );
 }
+
+#[test]
+fn the_same_eruption_on_a_dem_ten_times_finer_builds_the_same_deposit() {
+    // The paper cone over 200 m at 2 m cells and at 0.2 m cells (a hundred times the nodes),
+    // 2 m particles from its crater: the same lava, and the same deposit within a quarter
+    // (960 against 1,108 m^2, 6.8 against 5.9 m thick at most), where the finer DEM's was
+    // spikes 43 m tall on 365 m^2 when each particle's volume went to the four nodes around
+    // it.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let run = |size: usize, cell: f64| {
+        let scene = format!(
+            "[terrain]\nsynthetic = \"paper-cone\"\nsize = {size}\ncell = {cell}\n\
+             [model]\nspacing_m = 2.0\n{}[output]\nviews = []\n",
+            eruption("vent = [100.0, 100.0]", 3000)
+        );
+        let r = campaign(&scene, dir.path(), &dir.path().join(format!("{size}")));
+        r.eruptions[0].clone()
+    };
+    let (coarse, fine) = (run(100, 2.0), run(1000, 0.2));
+    for e in [&coarse, &fine] {
+        eprintln!(
+            "{} particles, {} lost: {:.1} m3 deposited of {:.1}, {:.0} m2, {:.2} m thick at most",
+            e.particles_emitted,
+            e.particles_lost,
+            e.deposited_volume_m3,
+            e.erupted_volume_m3,
+            e.footprint_area_m2,
+            e.max_thickness_m
+        );
+        assert_eq!(e.particles_lost, 0);
+        assert!(e.volume_error < 1e-6);
+        assert!((e.deposited_volume_m3 - e.erupted_volume_m3).abs() < 1e-6 * e.erupted_volume_m3);
+    }
+    assert_eq!(coarse.particles_emitted, fine.particles_emitted);
+    let near = |a: f64, b: f64| (a - b).abs() < 0.25 * b;
+    assert!(
+        near(fine.max_thickness_m, coarse.max_thickness_m),
+        "thickest {:.2} m on the finer DEM, {:.2} m on the coarser",
+        fine.max_thickness_m,
+        coarse.max_thickness_m
+    );
+    assert!(
+        near(fine.footprint_area_m2, coarse.footprint_area_m2),
+        "footprint {:.0} m^2 on the finer DEM, {:.0} m^2 on the coarser",
+        fine.footprint_area_m2,
+        coarse.footprint_area_m2
+    );
+}
