@@ -104,16 +104,50 @@ pub fn run_digest(scene_source: &str, max_model_time: Option<f64>) -> u64 {
     }
 }
 
+/// A checkpoint to save, borrowing the campaign's state: encoded field for field as
+/// [`Checkpoint`] is (and read back as one), without copying the DEM and the thickness (on a
+/// 10,000 x 10,000 DEM 800 MB, which a copy and an encoded buffer doubled twice).
+#[derive(Debug, Serialize)]
+pub struct CheckpointOf<'a> {
+    pub scene_digest: u64,
+    pub eruption: usize,
+    pub dem: &'a Heightfield,
+    pub total_thickness: &'a [f32],
+    pub reports: &'a [EruptionReport],
+    pub in_progress: Option<InProgress>,
+    pub spacing_m: f64,
+    pub t_max: f64,
+}
+
+impl CheckpointOf<'_> {
+    /// Writes the checkpoint atomically, encoded straight into the file.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        atomic::write_atomic(path, |w| {
+            use std::io::Write;
+            w.write_all(MAGIC)
+                .and_then(|()| w.write_all(&VERSION.to_le_bytes()))
+                .map_err(|e| Error::io(path, e))?;
+            postcard::to_io(self, &mut *w)
+                .map_err(|e| Error::format(path, format!("could not write the checkpoint: {e}")))?;
+            Ok(())
+        })
+    }
+}
+
 impl Checkpoint {
     /// Writes the checkpoint atomically.
     pub fn save(&self, path: &Path) -> Result<()> {
-        let body = postcard::to_stdvec(self)
-            .map_err(|e| Error::format(path, format!("could not encode the checkpoint: {e}")))?;
-        let mut bytes = Vec::with_capacity(body.len() + 12);
-        bytes.extend_from_slice(MAGIC);
-        bytes.extend_from_slice(&VERSION.to_le_bytes());
-        bytes.extend_from_slice(&body);
-        atomic::write_bytes_atomic(path, &bytes)
+        CheckpointOf {
+            scene_digest: self.scene_digest,
+            eruption: self.eruption,
+            dem: &self.dem,
+            total_thickness: &self.total_thickness,
+            reports: &self.reports,
+            in_progress: self.in_progress.clone(),
+            spacing_m: self.spacing_m,
+            t_max: self.t_max,
+        }
+        .save(path)
     }
 
     /// Whether this checkpoint was saved by the scene of this source text (with the
@@ -219,4 +253,51 @@ fn describe(s: &SolidParams) -> String {
         "colder than {} and slower than {} for {window}, woken by a push above {}",
         s.temperature, s.speed, s.wake_force
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::terrain::{Crs, GeoTransform};
+
+    #[test]
+    fn a_borrowed_checkpoint_is_written_as_the_owned_one_encodes_and_reads_back() {
+        let mut z: Vec<f32> = (0..12).map(|k| k as f32 * 0.5).collect();
+        z[3] = f32::NAN;
+        let t = GeoTransform::new(10.0, 20.0, 1.0, 2.0).expect("t");
+        let dem = Heightfield::new(3, 4, z, t, Crs::local_metres("t"), Some(-9999.0)).expect("d");
+        let owned = Checkpoint {
+            scene_digest: 7,
+            eruption: 2,
+            dem,
+            total_thickness: (0..12).map(|k| k as f32 * 0.25).collect(),
+            reports: Vec::new(),
+            in_progress: None,
+            spacing_m: 1.5,
+            t_max: 1000.0,
+        };
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("checkpoint.bin");
+        CheckpointOf {
+            scene_digest: owned.scene_digest,
+            eruption: owned.eruption,
+            dem: &owned.dem,
+            total_thickness: &owned.total_thickness,
+            reports: &owned.reports,
+            in_progress: None,
+            spacing_m: owned.spacing_m,
+            t_max: owned.t_max,
+        }
+        .save(&path)
+        .expect("save");
+        let mut want = MAGIC.to_vec();
+        want.extend_from_slice(&VERSION.to_le_bytes());
+        want.extend(postcard::to_stdvec(&owned).expect("encode"));
+        assert_eq!(std::fs::read(&path).expect("read"), want);
+        let back = Checkpoint::load(&path).expect("load");
+        assert_eq!(back.total_thickness, owned.total_thickness);
+        assert_eq!((back.eruption, back.spacing_m), (2, 1.5));
+        assert_eq!(back.dem.transform, owned.dem.transform);
+        assert!(back.dem.get(3, 0).is_none() && back.dem.get(2, 1) == owned.dem.get(2, 1));
+    }
 }

@@ -14,7 +14,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use crate::campaign::checkpoint::{self, Checkpoint, InProgress};
+use crate::campaign::checkpoint::{self, Checkpoint, CheckpointOf, InProgress};
 use crate::campaign::outputs;
 use crate::campaign::run::{
     CampaignSummary, EruptionReport, RunOptions, RunReport, load_terrain_logged, run_eruption,
@@ -110,12 +110,12 @@ pub fn run_campaign(
                 if !(due || interrupted) {
                     return Ok(());
                 }
-                Checkpoint {
+                CheckpointOf {
                     scene_digest: digest,
                     eruption: k,
-                    dem: dem.clone(),
-                    total_thickness: total.clone(),
-                    reports: reports.clone(),
+                    dem: &dem,
+                    total_thickness: &total,
+                    reports: &reports,
                     in_progress: Some(InProgress::of(sim, emitter, wall_s, timeline)),
                     spacing_m: units.length_m,
                     t_max: sim.params.t_max,
@@ -195,12 +195,12 @@ pub fn run_campaign(
             &mut total,
         )?;
         reports.push(report);
-        Checkpoint {
+        CheckpointOf {
             scene_digest: digest,
             eruption: k + 1,
-            dem: dem.clone(),
-            total_thickness: total.clone(),
-            reports: reports.clone(),
+            dem: &dem,
+            total_thickness: &total,
+            reports: &reports,
             in_progress: None,
             spacing_m: units.length_m,
             t_max: sim.params.t_max,
