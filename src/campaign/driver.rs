@@ -84,6 +84,8 @@ pub fn run_campaign(
     let mut fitter = FitSolver::new(scene.fit.clone());
     let footprint_threshold = 0.01 * units.length_m;
     let cell_area = dem.transform.cell_width * dem.transform.cell_height;
+    // The DEM the last eruption run here left, as written to its eruption_K/dem.tif.
+    let mut last_dem_written = None;
     for k in first..scene.eruption.len() {
         let prior_steps: u64 = reports.iter().map(|r: &EruptionReport| r.steps).sum();
         let o = &scene.output;
@@ -186,14 +188,14 @@ pub fn run_campaign(
                 t.footprint_nodes_over(footprint_threshold, &total, before.cols()) as f64
                     * cell_area;
         }
-        outputs::write_eruption_rasters(
+        last_dem_written = Some(outputs::write_eruption_rasters(
             dir,
             k,
             &dem,
             thickness.as_ref(),
             footprint_threshold,
             &mut total,
-        )?;
+        )?);
         reports.push(report);
         CheckpointOf {
             scene_digest: digest,
@@ -224,7 +226,12 @@ pub fn run_campaign(
             },
         )?;
     }
-    dem::write_dem(&dem, &dir.join("dem_final.tif"))?;
+    // The final DEM is the last eruption's: copied where this run wrote that (the same
+    // bytes; encoding a large DEM again took seconds).
+    match &last_dem_written {
+        Some(written) => dem::copy_written_geotiff(written, &dir.join("dem_final.tif"))?,
+        None => dem::write_dem(&dem, &dir.join("dem_final.tif"))?,
+    };
     outputs::write_deposit_map(dir, &dem, scene.eruption.len(), footprint_threshold)?;
     crate::export::write_terrain_mesh(&dir.join("terrain_final.ply"), &dem)?;
     if scene.output.animation

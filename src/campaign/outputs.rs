@@ -13,7 +13,8 @@ use crate::particles::{Phase, Simulation};
 use crate::render::{self, ParticleLayer, View};
 use crate::terrain::Heightfield;
 
-/// `DIR/eruption_K/{dem,thickness,footprint}.tif`; adds the thickness to `total`.
+/// `DIR/eruption_K/{dem,thickness,footprint}.tif`; adds the thickness to `total`. Returns the
+/// path of the DEM written.
 pub fn write_eruption_rasters(
     dir: &Path,
     k: usize,
@@ -21,7 +22,7 @@ pub fn write_eruption_rasters(
     t: Option<&Thickness>,
     threshold: f64,
     total: &mut [f32],
-) -> Result<()> {
+) -> Result<PathBuf> {
     let sub = eruption_dir(dir, k)?;
     let at = |c: usize, r: usize| t.map_or(0.0, |t| t.at(c, r));
     for r in 0..dem.rows() {
@@ -38,7 +39,7 @@ pub fn write_eruption_rasters(
         &dem.raster_like(|c, r| if at(c, r) > threshold { 1.0 } else { 0.0 })?,
         &sub.join("footprint.tif"),
     )?;
-    Ok(())
+    Ok(sub.join("dem.tif"))
 }
 
 /// `DIR/eruption_K/`, created.
@@ -131,6 +132,7 @@ pub fn write_surface_temperature(
         &pos,
         &sim.all_particles().temp,
         sim.params.t_max,
+        0.5 * units.length_m,
         map_scale(dem),
     );
     write_png(&eruption_dir(dir, k)?.join("surface_temperature.png"), &img)

@@ -313,6 +313,23 @@ pub fn write_dem(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
     Ok(report)
 }
 
+/// Copies a GeoTIFF that [`write_dem`] wrote to `to`, as `write_dem` would write the same
+/// raster there (atomically, stale GDAL sidecars of `to` removed): the same bytes without
+/// encoding them again (DEFLATE of a 10,000 x 10,000 DEM takes about 10 s).
+pub fn copy_written_geotiff(from: &Path, to: &Path) -> Result<WriteReport> {
+    atomic::check_output_path(to, &[from])?;
+    let mut src = std::fs::File::open(from).map_err(|e| Error::io(from, e))?;
+    atomic::write_atomic(to, |w| {
+        std::io::copy(&mut src, w).map_err(|e| Error::io(from, e))?;
+        Ok(())
+    })?;
+    remove_stale_sidecars(to)?;
+    Ok(WriteReport {
+        files: vec![to.to_path_buf()],
+        ..Default::default()
+    })
+}
+
 /// GDAL's files beside a raster of this name written before, of another image: its PAM
 /// sidecar (whose geotransform, CRS and statistics GDAL and QGIS would take over the new
 /// file's own), its external mask and its external overviews (which QGIS shows when zoomed

@@ -4,6 +4,7 @@
 //! caller writes them (atomically, see [`crate::dem::atomic`]).
 
 use image::{Rgb, RgbImage};
+use rayon::prelude::*;
 
 use crate::render::legend;
 
@@ -28,8 +29,9 @@ pub fn hillshade(dem: &Heightfield) -> Vec<f32> {
     let (dx, dy) = (dem.transform.cell_width, dem.transform.cell_height);
     let (az, alt) = (315f64.to_radians(), 45f64.to_radians());
     let mut out = vec![f32::NAN; w * h];
-    for r in 0..h {
-        for c in 0..w {
+    // Rows in parallel: each node's shade depends on the DEM alone.
+    out.par_chunks_mut(w).enumerate().for_each(|(r, row)| {
+        for (c, cell) in row.iter_mut().enumerate() {
             let Some(z) = dem.get(c, r) else { continue };
             let at = |cc: usize, rr: usize| dem.get(cc, rr).unwrap_or(z);
             let (c0, c1) = (c.saturating_sub(1), (c + 1).min(w - 1));
@@ -40,9 +42,9 @@ pub fn hillshade(dem: &Heightfield) -> Vec<f32> {
             let slope = (gx * gx + gy * gy).sqrt().atan();
             let aspect = (-gx).atan2(-gy); // direction the slope faces, from north, clockwise
             let v = alt.sin() * slope.cos() + alt.cos() * slope.sin() * (az - aspect).cos();
-            out[r * w + c] = v.clamp(0.0, 1.0) as f32;
+            *cell = v.clamp(0.0, 1.0) as f32;
         }
-    }
+    });
     out
 }
 
@@ -129,14 +131,20 @@ fn blend(c: [u8; 3], under: [u8; 3], a: f32) -> [u8; 3] {
     [0, 1, 2].map(|k| (a * c[k] as f32 + (1.0 - a) * under[k] as f32) as u8)
 }
 
-/// Paints a node-sized block per node with `pixel(k)`.
-fn node_image(dem: &Heightfield, scale: u32, pixel: impl Fn(usize) -> [u8; 3]) -> RgbImage {
+/// Paints a node-sized block per node with `pixel(k)`, rows of pixels in parallel.
+fn node_image(dem: &Heightfield, scale: u32, pixel: impl Fn(usize) -> [u8; 3] + Sync) -> RgbImage {
     let (w, h) = (dem.cols() as u32, dem.rows() as u32);
     let mut img = RgbImage::new(w * scale, h * scale);
-    for (x, y, px) in img.enumerate_pixels_mut() {
-        let k = (y / scale) as usize * dem.cols() + (x / scale) as usize;
-        *px = Rgb(pixel(k));
-    }
+    let row_bytes = 3 * (w * scale) as usize;
+    let cols = dem.cols();
+    img.par_chunks_mut(row_bytes)
+        .enumerate()
+        .for_each(|(y, row)| {
+            let first = (y / scale as usize) * cols;
+            for (x, px) in row.chunks_exact_mut(3).enumerate() {
+                px.copy_from_slice(&pixel(first + x / scale as usize));
+            }
+        });
     img
 }
 
@@ -208,35 +216,58 @@ pub fn footprint_map(dem: &Heightfield, thickness: &[f32], threshold: f32, scale
 }
 
 /// The temperature of the top-most particle over each node (eq. 12 colours) over the
-/// hillshade, with a colour bar of temperatures.
+/// hillshade, with a colour bar of temperatures. A particle covers the nodes within
+/// `radius_m` of it, and the node nearest it where none is (particles smaller than a cell):
+/// on a DEM finer than the particles each shows as a disc, not a dot. Only the nodes under
+/// particles are held (a 10,000 x 10,000 DEM's grid of them took 1.6 GB).
 pub fn surface_temperature_map(
     dem: &Heightfield,
     pos: &[[f64; 3]],
     temp: &[f64],
     t_max: f64,
+    radius_m: f64,
     scale: u32,
 ) -> RgbImage {
     let shade = hillshade(dem);
-    let mut top: Vec<(f64, f64)> = vec![(f64::NEG_INFINITY, 0.0); dem.rows() * dem.cols()];
+    let (cols, rows) = (dem.cols(), dem.rows());
+    let rx = radius_m / dem.transform.cell_width;
+    let ry = radius_m / dem.transform.cell_height;
+    let mut top: std::collections::HashMap<usize, (f64, f64)> = Default::default();
     for (p, &t) in pos.iter().zip(temp) {
         let (gc, gr) = dem.map_to_grid(p[0], p[1]);
-        let (c, r) = (gc.round(), gr.round());
-        if c >= 0.0 && r >= 0.0 && (c as usize) < dem.cols() && (r as usize) < dem.rows() {
-            let k = r as usize * dem.cols() + c as usize;
-            if p[2] > top[k].0 {
-                top[k] = (p[2], t);
+        let mut cover = |c: f64, r: f64| {
+            if c >= 0.0 && r >= 0.0 && (c as usize) < cols && (r as usize) < rows {
+                let k = r as usize * cols + c as usize;
+                let e = top.entry(k).or_insert((f64::NEG_INFINITY, 0.0));
+                if p[2] > e.0 {
+                    *e = (p[2], t);
+                }
+            }
+        };
+        let (nc, nr) = (gc.round(), gr.round());
+        cover(nc, nr);
+        if rx >= 0.5 || ry >= 0.5 {
+            let (c0, c1) = ((gc - rx).ceil(), (gc + rx).floor());
+            let (r0, r1) = ((gr - ry).ceil(), (gr + ry).floor());
+            let mut r = r0;
+            while r <= r1 {
+                let mut c = c0;
+                while c <= c1 {
+                    let inside = ((c - gc) / rx).powi(2) + ((r - gr) / ry).powi(2) <= 1.0;
+                    if inside && (c, r) != (nc, nr) {
+                        cover(c, r);
+                    }
+                    c += 1.0;
+                }
+                r += 1.0;
             }
         }
     }
     let lava =
         |t: f32| crate::render::colour::to_bytes(crate::render::colour::lava_colour(t as f64, 1.0));
-    let img = node_image(dem, scale, |k| {
-        let (z, t) = top[k];
-        if z.is_finite() {
-            lava((t / t_max) as f32)
-        } else {
-            grey(shade[k])
-        }
+    let img = node_image(dem, scale, |k| match top.get(&k) {
+        Some(&(z, t)) if z.is_finite() => lava((t / t_max) as f32),
+        _ => grey(shade[k]),
     });
     legend::with_colour_bar(&img, 0.0, t_max, "", lava)
 }
@@ -253,6 +284,26 @@ mod tests {
         let east = hillshade(&synthetic::incline(5, 1.0, 30.0).expect("dem"));
         assert!((flat[12] - 45f32.to_radians().sin()).abs() < 1e-6);
         assert!(east[12] < flat[12]);
+    }
+
+    #[test]
+    fn a_particle_covers_the_nodes_within_its_radius_and_a_small_one_its_nearest() {
+        // 0.1 m cells: a particle of radius 0.5 m at a node covers the nodes within 5 cells;
+        // one of 0.04 m, smaller than a cell, its nearest node alone.
+        let dem = synthetic::plane(40, 0.1, 0.0).expect("dem");
+        let (x, y) = dem.node_xy(20, 20);
+        let lava_pixels = |radius: f64, pos: &[[f64; 3]], temp: &[f64]| {
+            let img = surface_temperature_map(&dem, pos, temp, 1000.0, radius, 1);
+            (0..40 * 40)
+                .filter(|&k| {
+                    let p = img.get_pixel((k % 40) as u32, (k / 40) as u32).0;
+                    p[0] as i32 - p[2] as i32 > 60
+                })
+                .count()
+        };
+        // Nodes within 5 cells of a node: 81 (the lattice points of a disc of radius 5).
+        assert_eq!(lava_pixels(0.5, &[[x, y, 1.0]], &[900.0]), 81);
+        assert_eq!(lava_pixels(0.04, &[[x + 0.03, y, 1.0]], &[900.0]), 1);
     }
 
     #[test]
