@@ -634,3 +634,41 @@ fn the_fuji_heightmap_scene_runs_in_metres() {
         "deposit centred at col {cx:.1}, row {cy:.1}"
     );
 }
+
+/// `[output] terrain_mesh = false`: no terrain_final.ply; an earlier run's is named and kept.
+#[test]
+fn a_scene_without_the_terrain_mesh_writes_none_and_keeps_an_earlier_one() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("run");
+    let scene = dir.path().join("s.toml");
+    std::fs::write(
+        &scene,
+        "[terrain]\nsynthetic = \"plane\"\nsize = 30\n[[eruption]]\nvent_cell = [15, 15]\n\
+         particles_per_burst = 5\nburst_interval_steps = 50\nsteps = 300\n\
+         [output]\nviews = []\nterrain_mesh = false\n",
+    )
+    .expect("scene");
+    let args = [
+        "run",
+        scene.to_str().expect("utf8"),
+        "--out",
+        out.to_str().expect("utf8"),
+    ];
+    let o = lavascape(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("dem_final.tif").is_file());
+    assert!(!out.join("terrain_final.ply").exists());
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("terrain_final.ply"));
+    std::fs::write(out.join("terrain_final.ply"), b"earlier").expect("write");
+    let o = lavascape(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("terrain_final.ply: from an earlier run"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(out.join("terrain_final.ply")).expect("kept"),
+        b"earlier"
+    );
+}

@@ -233,7 +233,9 @@ pub fn run_campaign(
         None => dem::write_dem(&dem, &dir.join("dem_final.tif"))?,
     };
     outputs::write_deposit_map(dir, &dem, scene.eruption.len(), footprint_threshold)?;
-    crate::export::write_terrain_mesh(&dir.join("terrain_final.ply"), &dem)?;
+    if scene.output.terrain_mesh {
+        crate::export::write_terrain_mesh(&dir.join("terrain_final.ply"), &dem)?;
+    }
     if scene.output.animation
         && let Some(&view) = scene.output.views.first()
     {

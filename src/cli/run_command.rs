@@ -106,6 +106,18 @@ fn warn_of_stale_eruptions(dir: &Path, eruptions: usize) {
     }
 }
 
+/// A `terrain_final.ply` in `dir` that this run, with `[output] terrain_mesh = false`, does
+/// not write: an earlier run's mesh, kept, and said so (it would pass for this run's).
+fn warn_of_a_stale_mesh(dir: &Path, writes_mesh: bool) {
+    let mesh = dir.join("terrain_final.ply");
+    if !writes_mesh && mesh.is_file() {
+        tracing::warn!(
+            "{}: from an earlier run; this scene has [output] terrain_mesh = false, writes none and leaves it as it is",
+            mesh.display()
+        );
+    }
+}
+
 /// A length for a message: four decimals at most, no trailing zeros (1.4145, 2, 0.5).
 fn short(x: f64) -> String {
     let s = format!("{x:.4}");
@@ -153,6 +165,7 @@ pub fn run(
     }
     let dir = output_dir(&scene, out.map(PathBuf::as_path), resume)?;
     warn_of_stale_eruptions(&dir, scene.eruption.len());
+    warn_of_a_stale_mesh(&dir, scene.output.terrain_mesh);
     if !quiet
         && let (Some(from), Some(to)) = (scene.model.similar_to_spacing_m, scene.model.spacing_m)
     {
@@ -236,9 +249,14 @@ pub fn run(
             Some(v) if scene.output.animation => format!(", animation_{}.gif", v.name()),
             _ => String::new(),
         };
+        let mesh = if scene.output.terrain_mesh {
+            ", terrain_final.ply"
+        } else {
+            ""
+        };
         println!(
             "wrote {}/: report.json, dem_final.tif (the terrain with the new lava), thickness.tif, \
-             deposits.png, maps/, particles_final.ply, terrain_final.ply{animation}, {eruptions}",
+             deposits.png, maps/, particles_final.ply{mesh}{animation}, {eruptions}",
             dir.display()
         );
     }

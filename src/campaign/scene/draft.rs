@@ -339,6 +339,9 @@ run_s = {run}
 # Relative to this file's folder.
 dir = {out_dir}
 views = ["top", "bird"]
+# The final DEM as a mesh, DIR/terrain_final.ply, about {mesh_mb} MB for this DEM: false
+# skips it.
+terrain_mesh = true
 "#,
         dem = toml_string(dem_ref),
         preset_key = toml_string(preset),
@@ -350,6 +353,8 @@ views = ["top", "bird"]
         duration = toml_number(duration_s),
         run = toml_number(run_s),
         out_dir = toml_string(out_dir),
+        // 12 bytes a vertex, 13 a triangle, two triangles a cell.
+        mesh_mb = (38.0 * dem.cols() as f64 * dem.rows() as f64 / 1e6).ceil(),
     );
     Ok(Draft {
         toml,

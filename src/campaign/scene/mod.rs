@@ -33,6 +33,8 @@
 //! # vent_radius_m = 3.0                   # a point vent's radius (default: 2 sqrt 2 spacings)
 //! [output]
 //! dir = "out/paper"
+//! # terrain_mesh = false                  # no DIR/terrain_final.ply (the final DEM as a
+//!                                         #   mesh: 38 bytes a node, 3.8 GB for 10^8)
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -231,6 +233,14 @@ pub struct OutputSpec {
     pub particles_every: u64,
     /// The bird's-eye camera (default: from the south-east, above).
     pub camera: Option<crate::render::BirdCamera>,
+    /// Write the final DEM as a triangle mesh, `DIR/terrain_final.ply` (at the DEM's full
+    /// resolution: 3.8 GB for a DEM of 10^8 nodes).
+    #[serde(default = "yes")]
+    pub terrain_mesh: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 fn default_views() -> Vec<crate::render::View> {
@@ -261,6 +271,7 @@ impl Default for OutputSpec {
             animation: false,
             particles_every: 0,
             camera: None,
+            terrain_mesh: true,
         }
     }
 }
