@@ -1,15 +1,17 @@
 //! The deposit stage: solid lava particles become a thickness on the DEM grid.
 //!
-//! Reads: particle positions (map coordinates, metres) and the volume each stands for
-//! (m^3), and the DEM (for its grid and nodata). Returns: a [`Thickness`] (metres, per DEM
-//! node, over a window) that the campaign adds to the DEM; nothing is modified here.
+//! Reads: particle positions (map coordinates, metres), the volume each stands for (m^3)
+//! and their width (the spacing, metres), and the DEM (for its grid and nodata). Returns:
+//! a [`Thickness`] (metres, per DEM node, over a window) that the campaign adds to the DEM;
+//! nothing is modified here. [`deposit`] does it all.
 //!
 //! Data term: each particle's volume is spread over the DEM nodes under it ([`splat`]: the
-//! four around it by bilinear, cloud-in-cell, weights where a particle is no wider than a
-//! cell, the nodes its own footprint covers on a finer DEM), giving a target thickness per
-//! node (volume / cell area). The fit
-//! ([`fit`]) then finds the smooth, non-negative thickness closest to it with exactly the
-//! particles' volume, zero outside the footprint plus a margin.
+//! four around it by bilinear, cloud-in-cell, weights where a particle is at most two cells
+//! wide, a tent as wide as it less a cell on a finer DEM), giving a target thickness per
+//! node (volume / cell area). The fit ([`fit`]) then finds the smooth, non-negative
+//! thickness closest to it with exactly the particles' volume, zero outside the footprint
+//! plus a margin: on the DEM's own nodes, or on every k-th node of a DEM with eight or more
+//! cells to a particle, interpolated back ([`fit_stride`]).
 
 pub mod fit;
 mod fit_grid;

@@ -1,8 +1,8 @@
 //! The data term of the deposit fit: particle volumes spread onto the DEM's nodes.
 //!
 //! Reads: particle positions (map coordinates, metres), the volume each stands for (m^3)
-//! and the side of the square it stands on (its spacing, metres), and the DEM's grid and
-//! nodata. Returns: a window of nodes and a target thickness (metres) over it.
+//! and its width (the spacing, metres), and the DEM's grid and nodata. Returns: a window of
+//! nodes and a target thickness (metres) over it.
 
 use crate::terrain::{Heightfield, Window};
 
