@@ -436,3 +436,35 @@ fn a_files_own_georeferencing_wins_over_a_given_cell_size() {
         assert!(plain.warnings.iter().all(|w| !w.text.contains("ignored")));
     }
 }
+
+/// A GeoTIFF of more than 4096 x 4096 nodes is DEFLATE-encoded at the fast level: larger,
+/// and the same heights (read back here; GDAL, where installed, sees DEFLATE).
+#[test]
+fn a_large_geotiff_is_written_fast_and_reads_back_the_same() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (small, large) = (
+        lavascape::terrain::synthetic::PaperCone::over(4096, 0.05)
+            .build()
+            .expect("dem"),
+        lavascape::terrain::synthetic::PaperCone::over(4097, 0.05)
+            .build()
+            .expect("dem"),
+    );
+    let mut sizes = Vec::new();
+    for (name, dem) in [("small.tif", &small), ("large.tif", &large)] {
+        let path = dir.path().join(name);
+        lavascape::dem::write_dem(dem, &path).expect("write");
+        sizes.push(
+            std::fs::metadata(&path).expect("size").len() as f64 / (dem.cols() * dem.rows()) as f64,
+        );
+        let back = read_dem(&path, &ReadOptions::default()).expect("read").dem;
+        assert_eq!(back.values(), dem.values(), "{name}");
+        assert_eq!(back.transform, dem.transform);
+        if common::have_gdal() {
+            let info = common::gdalinfo(&path);
+            assert!(info.to_string().contains("DEFLATE"), "{name}: {info}");
+        }
+    }
+    // Bytes per node: the fast level's file is the larger.
+    assert!(sizes[1] > 1.02 * sizes[0], "bytes per node {sizes:?}");
+}

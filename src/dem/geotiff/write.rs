@@ -49,7 +49,8 @@ fn encode<W: std::io::Write + std::io::Seek, K: TiffKind>(
     data: &[f32],
     nodata: Option<f64>,
 ) -> tiff::TiffResult<()> {
-    let mut enc = enc.with_compression(Compression::Deflate(DeflateLevel::Balanced));
+    let level = deflate_level(dem.cols() * dem.rows());
+    let mut enc = enc.with_compression(Compression::Deflate(level));
     let mut img = enc.new_image::<colortype::Gray32Float>(dem.cols() as u32, dem.rows() as u32)?;
     let t = dem.transform;
     let d = img.encoder();
@@ -84,6 +85,21 @@ fn encode<W: std::io::Write + std::io::Seek, K: TiffKind>(
         d.write_tag(Tag::GdalNodata, format_nodata(nd).as_str())?;
     }
     img.write_data(data)
+}
+
+/// Nodes above which a GeoTIFF is DEFLATE-encoded at the fast level: the tiff crate encodes
+/// on one thread, and at the balanced level a 10,000 x 10,000 DEM took 10 s.
+const FAST_DEFLATE_ABOVE: usize = 4096 * 4096;
+
+/// DEFLATE's level for a raster of `nodes`: balanced (the smaller file) up to
+/// [`FAST_DEFLATE_ABOVE`], fast above (a 10,000 x 10,000 DEM in 3-4 s instead of 11-13 s,
+/// the file 10 % larger).
+fn deflate_level(nodes: usize) -> DeflateLevel {
+    if nodes > FAST_DEFLATE_ABOVE {
+        DeflateLevel::Fast
+    } else {
+        DeflateLevel::Balanced
+    }
 }
 
 /// The GDAL_NODATA text for a value: integers without a decimal point, NaN as `nan`.
