@@ -26,8 +26,8 @@ impl AxisShare {
     /// cells): its weights add up to about h, and are normalised.
     fn set(&mut self, g: f64, width: f64, n: usize) {
         self.nodes.clear();
-        let width = width - 1.0;
-        self.wide = width > 1.0;
+        let half = width - 1.0;
+        self.wide = half > 1.0;
         if !self.wide {
             let a = (g.floor() as usize).min(n.saturating_sub(2));
             let f = g - a as f64;
@@ -35,10 +35,10 @@ impl AxisShare {
             self.nodes.push(((a + 1).min(n - 1), f));
             return;
         }
-        let first = (g - width).floor().max(0.0) as usize;
-        let last = ((g + width).ceil() as usize).min(n - 1);
+        let first = (g - half).floor().max(0.0) as usize;
+        let last = ((g + half).ceil() as usize).min(n - 1);
         for k in first..=last {
-            let w = 1.0 - (k as f64 - g).abs() / width;
+            let w = 1.0 - (k as f64 - g).abs() / half;
             if w > 0.0 {
                 self.nodes.push((k, w));
             }
@@ -85,22 +85,11 @@ pub fn splat(
     // The nodes of a particle with their share of its volume (none where it is skipped).
     let mut shares = |p: &[f64; 2], out: &mut Vec<(usize, usize, f64)>| {
         out.clear();
+        // Outside the node hull or next to nodata: where the DEM has no bilinear height.
+        if dem.height_at(p[0], p[1]).is_none() {
+            return;
+        }
         let (gc, gr) = dem.map_to_grid(p[0], p[1]);
-        if !(gc >= 0.0 && gr >= 0.0 && gc <= (cols - 1) as f64 && gr <= (rows - 1) as f64) {
-            return;
-        }
-        // Next to nodata: the four nodes around it.
-        let (ca, ra) = (
-            (gc.floor() as usize).min(cols.saturating_sub(2)),
-            (gr.floor() as usize).min(rows.saturating_sub(2)),
-        );
-        let (cb, rb) = ((ca + 1).min(cols - 1), (ra + 1).min(rows - 1));
-        if [(ca, ra), (cb, ra), (ca, rb), (cb, rb)]
-            .iter()
-            .any(|&(c, r)| !dem.is_valid(c, r))
-        {
-            return;
-        }
         ax.set(gc, width_x, cols);
         ay.set(gr, width_y, rows);
         for &(r, wy) in &ay.nodes {

@@ -247,19 +247,14 @@ pub fn surface_temperature_map(
         let (nc, nr) = (gc.round(), gr.round());
         cover(nc, nr);
         if rx >= 0.5 || ry >= 0.5 {
-            let (c0, c1) = ((gc - rx).ceil(), (gc + rx).floor());
-            let (r0, r1) = ((gr - ry).ceil(), (gr + ry).floor());
-            let mut r = r0;
-            while r <= r1 {
-                let mut c = c0;
-                while c <= c1 {
+            let span = |g: f64, h: f64| (g - h).ceil() as i64..=(g + h).floor() as i64;
+            for r in span(gr, ry).map(|r| r as f64) {
+                for c in span(gc, rx).map(|c| c as f64) {
                     let inside = ((c - gc) / rx).powi(2) + ((r - gr) / ry).powi(2) <= 1.0;
                     if inside && (c, r) != (nc, nr) {
                         cover(c, r);
                     }
-                    c += 1.0;
                 }
-                r += 1.0;
             }
         }
     }
