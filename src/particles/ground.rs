@@ -6,11 +6,29 @@
 //! on the bilinear surface at the lattice points (i s, j s), s = `GroundParams::spacing`;
 //! they are computed in tiles of 32 x 32 only where lava comes near ("model only what a scene
 //! requires"), so a large DEM costs memory for the heightfield alone.
+//!
+//! A DEM with two or more cells to a lattice spacing (a lidar grid under particles of
+//! metres) is seen through its means over windows of about a lattice spacing
+//! ([`crate::terrain::window_means`]): the ground particles and a particle's surface are
+//! heights of that smoothed surface, not point samples of bumps smaller than a particle
+//! (which alias: where a lattice point lands decides which bump the lava feels). Where the
+//! ground is, the DEM's own node hull and nodata decide, as at any resolution; coarser DEMs
+//! are read as they are.
 
 use rayon::prelude::*;
 
 use crate::particles::team::Team;
 use crate::terrain::Heightfield;
+use crate::terrain::window_means::window_means;
+
+/// The window means' steps (columns, rows) for a lattice spacing of `spacing_m` metres over
+/// `dem`: the whole cells in a spacing, along each axis; `None` where no axis has two.
+pub fn smoothing_steps(dem: &Heightfield, spacing_m: f64) -> Option<(usize, usize)> {
+    let t = &dem.transform;
+    let steps = |cell: f64| ((spacing_m / cell) * (1.0 + 1e-9)).floor().max(1.0) as usize;
+    let (kx, ky) = (steps(t.cell_width), steps(t.cell_height));
+    (kx >= 2 || ky >= 2).then_some((kx, ky))
+}
 
 const TILE: usize = 32;
 /// Lattice points per side of a block, the unit of the height skip in `for_each_within`.
@@ -39,6 +57,9 @@ pub struct GroundPoint {
 /// The terrain as the particles see it.
 pub struct GroundModel {
     dem: Heightfield,
+    /// The DEM's window means at the lattice's scale, where the DEM has two or more cells
+    /// to a lattice spacing (see the module docs); the heights the particles see.
+    smoothed: Option<Heightfield>,
     length_m: f64,
     left: f64,
     bottom: f64,
@@ -64,8 +85,11 @@ impl GroundModel {
         let tiles_x = nx.div_ceil(TILE);
         let tiles_y = ny.div_ceil(TILE);
         let top = dem.min_max().map_or(0.0, |m| m.1) / length_m;
+        let smoothed = smoothing_steps(&dem, length_m * spacing)
+            .and_then(|(kx, ky)| window_means(&dem, kx, ky).ok());
         GroundModel {
             dem,
+            smoothed,
             length_m,
             left,
             bottom,
@@ -78,8 +102,14 @@ impl GroundModel {
         }
     }
 
+    /// The DEM as read (what the deposit is fitted on and the outputs are written over).
     pub fn dem(&self) -> &Heightfield {
         &self.dem
+    }
+
+    /// The DEM's window means the particles see, where the DEM is finer than the lattice.
+    pub fn smoothed(&self) -> Option<&Heightfield> {
+        self.smoothed.as_ref()
     }
 
     /// Metres per model length.
@@ -111,13 +141,22 @@ impl GroundModel {
     /// Surface height (model units) under a model point; `None` off the DEM or at nodata.
     pub fn surface(&self, x: f64, y: f64) -> Option<f64> {
         let (mx, my) = self.to_map(x, y);
-        self.dem.height_at(mx, my).map(|z| z / self.length_m)
+        let z = self.dem.height_at(mx, my)?;
+        let z = match &self.smoothed {
+            Some(s) => s.height_at(mx, my).unwrap_or(z),
+            None => z,
+        };
+        Some(z / self.length_m)
     }
 
-    /// Upward unit normal under a model point.
+    /// Upward unit normal under a model point (of the surface [`GroundModel::surface`] gives).
     pub fn normal(&self, x: f64, y: f64) -> Option<[f64; 3]> {
         let (mx, my) = self.to_map(x, y);
-        self.dem.normal_at(mx, my)
+        let n = self.dem.normal_at(mx, my)?;
+        match &self.smoothed {
+            Some(s) => Some(s.normal_at(mx, my).unwrap_or(n)),
+            None => Some(n),
+        }
     }
 
     /// The lattice indices in `lo..=hi` (one axis, model units), clamped to `0..n`; `None`
@@ -431,6 +470,76 @@ mod tests {
         assert_eq!(g.lattice_range(0.0, f64::NAN, n), None);
         assert_eq!(g.lattice_range(1e300, 1e301, n), None);
         assert_eq!(g.lattice_range(-1e301, 1e301, n), Some((0, n - 1)));
+    }
+
+    /// A plane of 0.1 m cells with every node up to 0.4 m up or down (a hash of its
+    /// indices), under a lattice every 0.5 m: the ground sees the DEM's 5 x 5 means, and its
+    /// lattice points lie within 0.2 m of the plane (the DEM's own heights there stray by up
+    /// to 0.4 m), on the same node hull; a DEM as coarse as the lattice is read as it is.
+    #[test]
+    fn bumps_finer_than_the_lattice_are_averaged() {
+        let hash = |c: usize, r: usize| {
+            let mut h = ((c as u64) << 32 | r as u64).wrapping_mul(0x9e3779b97f4a7c15);
+            h = (h ^ (h >> 29)).wrapping_mul(0xbf58476d1ce4e5b9);
+            h ^= h >> 32;
+            (h >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let (n, cell, base) = (400, 0.1, 50.0);
+        let clean = synthetic::plane(n, cell, base).expect("dem");
+        let rough = clean
+            .raster_like(|c, r| (base + 0.4 * hash(c, r)) as f32)
+            .expect("dem");
+        let mut g = GroundModel::new(rough.clone(), 1.0, 0.5);
+        assert!(g.smoothed().is_some());
+        let (mut worst_ground, mut worst_dem, mut sum, mut count) = (0.0f64, 0.0f64, 0.0, 0);
+        for j in 2..78 {
+            for i in 2..78 {
+                let (x, y) = (i as f64 * 0.5, j as f64 * 0.5);
+                let z = g.surface(x, y).expect("on the DEM");
+                worst_ground = worst_ground.max((z - base).abs());
+                let (mx, my) = g.to_map(x, y);
+                let point = rough.height_at(mx, my).expect("on the DEM");
+                worst_dem = worst_dem.max((point - base).abs());
+                sum += z - base;
+                count += 1;
+            }
+        }
+        eprintln!("ground within {worst_ground:.3} m of the plane, the DEM {worst_dem:.3} m");
+        assert!(worst_ground < 0.2, "the ground strays {worst_ground:.3} m");
+        assert!(
+            worst_dem > 0.3,
+            "the DEM strays {worst_dem:.3} m at the lattice points"
+        );
+        assert!((sum / count as f64).abs() < 0.01);
+        // The lattice points themselves: the ground particles sit on the means too.
+        let p = [20.0, 20.0, base + 0.5];
+        g.ensure_tiles(std::iter::once(&p), 1.2);
+        let mut found = 0;
+        g.for_each_within(&p, 1.2, |d, _| {
+            found += 1;
+            assert!(
+                (p[2] - d[2] - base).abs() < 0.2,
+                "a ground particle at {}",
+                p[2] - d[2]
+            );
+        });
+        assert!(found > 10);
+        // Where the ground is: the DEM's node hull, at any smoothing.
+        for (x, y) in [(0.05, 0.05), (39.95, 39.95), (0.049, 20.0), (20.0, 39.951)] {
+            let (mx, my) = g.to_map(x, y);
+            assert_eq!(
+                g.surface(x, y).is_some(),
+                rough.height_at(mx, my).is_some(),
+                "({x}, {y})"
+            );
+        }
+        // Cells wider than half a lattice spacing: the DEM as it is.
+        assert!(
+            GroundModel::new(clean.clone(), 0.39, 0.5)
+                .smoothed()
+                .is_none()
+        );
+        assert!(GroundModel::new(clean, 0.4, 0.5).smoothed().is_some());
     }
 
     /// A DEM with no lava near costs its heightfield and an index of a few bytes per tile:

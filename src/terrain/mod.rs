@@ -6,6 +6,7 @@ pub mod flow_removal;
 pub mod georef;
 pub mod heightfield;
 pub mod synthetic;
+pub mod window_means;
 pub mod wkt;
 
 pub use georef::{Crs, GeoKeys, GeoTransform};
