@@ -10,6 +10,7 @@ use crate::deposit::Thickness;
 use crate::error::{Error, Result};
 use crate::export::{self, ParticleCloud};
 use crate::particles::{Phase, Simulation};
+use crate::render::maps::MapGrid;
 use crate::render::{self, ParticleLayer, View};
 use crate::terrain::Heightfield;
 
@@ -66,7 +67,7 @@ pub fn write_deposit_map(
     eruptions: usize,
     threshold: f64,
 ) -> Result<()> {
-    let mut deposits = Vec::with_capacity(eruptions);
+    let mut deposits: Vec<Vec<f32>> = Vec::with_capacity(eruptions);
     for k in 1..=eruptions {
         let p = dir.join(format!("eruption_{k}/thickness.tif"));
         let t = dem::read_dem(&p, &dem::ReadOptions::default())?.dem;
@@ -77,20 +78,22 @@ pub fn write_deposit_map(
                 .collect(),
         );
     }
-    let img = render::maps::deposit_map(dem, &deposits, threshold as f32, map_scale(dem));
+    let grid = MapGrid::new(dem)?;
+    let deposits = deposits
+        .iter()
+        .map(|d: &Vec<f32>| grid.layer(d).map(|l| l.into_owned()))
+        .collect::<Result<Vec<Vec<f32>>>>()?;
+    let img = render::maps::deposit_map(grid.dem(), &deposits, threshold as f32, grid.scale());
     write_png(&dir.join("deposits.png"), &img)
 }
 
 /// A fraction per node (an ensemble's inundation) as a map over `dem`'s hillshade.
 pub fn write_fraction_map(path: &Path, dem: &Heightfield, fraction: &[f32]) -> Result<()> {
+    let grid = MapGrid::new(dem)?;
     write_png(
         path,
-        &render::maps::fraction_map(dem, fraction, map_scale(dem)),
+        &render::maps::fraction_map(grid.dem(), &grid.layer(fraction)?, grid.scale()),
     )
-}
-
-fn map_scale(dem: &Heightfield) -> u32 {
-    (1200 / dem.cols().max(dem.rows())).clamp(1, 4) as u32
 }
 
 /// `DIR/maps/{elevation,thickness,footprint}.png` for the final DEM and total thickness.
@@ -102,18 +105,19 @@ pub fn write_final_maps(
 ) -> Result<()> {
     let maps = dir.join("maps");
     std::fs::create_dir_all(&maps).map_err(|e| Error::io(&maps, e))?;
-    let s = map_scale(dem);
+    let grid = MapGrid::new(dem)?;
+    let (dem, total, s) = (grid.dem(), grid.layer(total)?, grid.scale());
     write_png(
         &maps.join("elevation.png"),
         &render::maps::elevation_map(dem, s),
     )?;
     write_png(
         &maps.join("thickness.png"),
-        &render::maps::thickness_map(dem, total, threshold as f32, s),
+        &render::maps::thickness_map(dem, &total, threshold as f32, s),
     )?;
     write_png(
         &maps.join("footprint.png"),
-        &render::maps::footprint_map(dem, total, threshold as f32, s),
+        &render::maps::footprint_map(dem, &total, threshold as f32, s),
     )
 }
 
@@ -126,14 +130,14 @@ pub fn write_surface_temperature(
 ) -> Result<()> {
     let cloud = particle_cloud(sim, units);
     let pos = cloud.map_positions();
-    let dem = sim.ground.dem();
+    let grid = MapGrid::new(sim.ground.dem())?;
     let img = render::maps::surface_temperature_map(
-        dem,
+        grid.dem(),
         &pos,
         &sim.all_particles().temp,
         sim.params.t_max,
         0.5 * units.length_m,
-        map_scale(dem),
+        grid.scale(),
     );
     write_png(&eruption_dir(dir, k)?.join("surface_temperature.png"), &img)
 }

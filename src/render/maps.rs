@@ -3,12 +3,79 @@
 //! Reads: heightfields (metres) and per-eruption thickness grids. Returns: RGB images; the
 //! caller writes them (atomically, see [`crate::dem::atomic`]).
 
+use std::borrow::Cow;
+
 use image::{Rgb, RgbImage};
 use rayon::prelude::*;
 
+use crate::error::Result;
 use crate::render::legend;
-
 use crate::terrain::Heightfield;
+use crate::terrain::window_means::{window_maxima, window_means};
+
+/// The most nodes a map draws along either side (a 4096 x 4096 map is 48 MiB of pixels;
+/// a 10,000 x 10,000 DEM's took 5 s to encode as PNG, on one thread, per map).
+pub const MAX_MAP_SIDE: usize = 4096;
+
+/// The grid a map is drawn on: the DEM itself, a node a block of `scale` x `scale` pixels
+/// (about 1,200 pixels a side for a small DEM), or, for a DEM of more than
+/// [`MAX_MAP_SIDE`] nodes a side, its window means every k nodes, the fewest that fit
+/// ([`window_means`]), a node a pixel. A layer on the DEM's nodes (a thickness, a
+/// fraction) is drawn through its window maxima, so that lava narrower than k nodes still
+/// shows.
+pub struct MapGrid<'a> {
+    dem: Cow<'a, Heightfield>,
+    /// Nodes of the DEM per node of the map's grid.
+    k: usize,
+    /// The DEM's columns and rows.
+    source_cols: usize,
+    source_rows: usize,
+}
+
+impl<'a> MapGrid<'a> {
+    pub fn new(dem: &'a Heightfield) -> Result<Self> {
+        let side = dem.cols().max(dem.rows());
+        let k = if side > MAX_MAP_SIDE {
+            (side - 1).div_ceil(MAX_MAP_SIDE - 1)
+        } else {
+            1
+        };
+        Ok(MapGrid {
+            dem: if k > 1 {
+                Cow::Owned(window_means(dem, k, k)?)
+            } else {
+                Cow::Borrowed(dem)
+            },
+            k,
+            source_cols: dem.cols(),
+            source_rows: dem.rows(),
+        })
+    }
+
+    /// The heights the map is drawn over.
+    pub fn dem(&self) -> &Heightfield {
+        &self.dem
+    }
+
+    /// Pixels per node a side.
+    pub fn scale(&self) -> u32 {
+        (1200 / self.dem.cols().max(self.dem.rows())).clamp(1, 4) as u32
+    }
+
+    /// `values` (one per node of the DEM) on the map's grid.
+    pub fn layer<'b>(&self, values: &'b [f32]) -> Result<Cow<'b, [f32]>> {
+        if self.k == 1 {
+            return Ok(Cow::Borrowed(values));
+        }
+        Ok(Cow::Owned(window_maxima(
+            values,
+            self.source_cols,
+            self.source_rows,
+            self.k,
+            self.k,
+        )?))
+    }
+}
 
 /// Colours for eruptions 1, 2, ... (repeating).
 pub const ERUPTION_COLOURS: [[u8; 3]; 8] = [
@@ -359,5 +426,38 @@ mod tests {
         assert_eq!(img.get_pixel(0, 0).0, [g, g, g], "no member");
         // The colour bar to the right of the 8 x 8 map.
         assert!(img.width() > 8);
+    }
+
+    /// A DEM of 9,000 x 20 nodes is drawn through every third node (3,001 pixels wide, the
+    /// map of a smaller one through its own nodes at 4 pixels each), and a flow one node
+    /// wide still shows on it.
+    #[test]
+    fn a_map_of_a_large_dem_is_at_most_max_map_side_wide_and_keeps_a_thin_flow() {
+        let t = crate::terrain::GeoTransform::new(0.0, 20.0, 1.0, 1.0).expect("transform");
+        let dem = Heightfield::constant(20, 9000, 10.0, t).expect("dem");
+        let grid = MapGrid::new(&dem).expect("grid");
+        assert_eq!(
+            (grid.dem().cols(), grid.dem().rows(), grid.scale()),
+            (3001, 8, 1)
+        );
+        assert!((grid.dem().get(100, 3).expect("valid") - 10.0).abs() < 1e-6);
+        let mut thickness = vec![0.0f32; 20 * 9000];
+        for r in 0..20 {
+            thickness[r * 9000 + 4001] = 2.0;
+        }
+        let on_grid = grid.layer(&thickness).expect("layer");
+        let img = footprint_map(grid.dem(), &on_grid, 0.5, grid.scale());
+        assert_eq!((img.width(), img.height()), (3001, 8));
+        let g = grey(hillshade(grid.dem())[0]);
+        // Column 4001 is in the window of map node 1334 (DEM column 4002).
+        assert_eq!(img.get_pixel(1334, 4).0, blend([220, 30, 20], g, 0.6));
+        assert_eq!(img.get_pixel(1330, 4).0, g);
+        let small = synthetic::plane(200, 1.0, 5.0).expect("dem");
+        let grid = MapGrid::new(&small).expect("grid");
+        assert_eq!((grid.dem().cols(), grid.scale()), (200, 4));
+        assert!(matches!(
+            grid.layer(&thickness[..40_000]).expect("layer"),
+            Cow::Borrowed(_)
+        ));
     }
 }
