@@ -3,6 +3,7 @@
 mod common;
 
 use common::lavascape;
+use lavascape::dem::{ReadOptions, read_dem};
 use serde_json::Value;
 
 const PAPER_SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/paper_fig4.toml");
@@ -670,5 +671,78 @@ fn a_scene_without_the_terrain_mesh_writes_none_and_keeps_an_earlier_one() {
     assert_eq!(
         std::fs::read(out.join("terrain_final.ply")).expect("kept"),
         b"earlier"
+    );
+}
+
+/// `[output] terrain_mesh_max_side = 50` on a 200 x 200 DEM: terrain_final.ply is the final
+/// DEM's window means every 5 nodes (41 x 41 vertices, 3,200 triangles), each vertex the mean
+/// of the 5 x 5 nodes of dem_final.tif around it; 1 is refused before the run.
+#[test]
+fn a_mesh_of_a_dem_larger_than_its_max_side_is_made_of_window_means() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("run");
+    let scene = dir.path().join("s.toml");
+    let text = |max_side: usize| {
+        format!(
+            "[terrain]\nsynthetic = \"paper-cone\"\n[[eruption]]\nvent_cell = [99.5, 99.5]\n\
+             particles_per_burst = 5\nburst_interval_steps = 50\nsteps = 300\n\
+             [output]\nviews = []\nterrain_mesh_max_side = {max_side}\n"
+        )
+    };
+    std::fs::write(&scene, text(50)).expect("scene");
+    let args = [
+        "run",
+        scene.to_str().expect("utf8"),
+        "--out",
+        out.to_str().expect("utf8"),
+    ];
+    let o = lavascape(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ply = std::fs::read(out.join("terrain_final.ply")).expect("mesh");
+    let end = b"end_header\n";
+    let body = ply
+        .windows(end.len())
+        .position(|w| w == end)
+        .expect("a PLY header")
+        + end.len();
+    let head = String::from_utf8_lossy(&ply[..body]);
+    assert!(head.contains("element vertex 1681\n"), "{head}");
+    assert!(head.contains("element face 3200\n"), "{head}");
+    let dem = read_dem(&out.join("dem_final.tif"), &ReadOptions::default())
+        .expect("dem_final.tif")
+        .dem;
+    let vertex = |k: usize| {
+        let f = |i: usize| {
+            let at = body + 12 * k + 4 * i;
+            f32::from_le_bytes(ply[at..at + 4].try_into().expect("4 bytes")) as f64
+        };
+        [f(0), f(1), f(2)]
+    };
+    // Vertex 42: row 1, column 1 of the mesh, on the DEM's node (5, 5), its window 3..=7.
+    let mut sum = 0.0;
+    for r in 3..=7 {
+        for c in 3..=7 {
+            sum += dem.get(c, r).expect("valid");
+        }
+    }
+    let v = vertex(42);
+    assert!(
+        (v[2] - sum / 25.0).abs() < 1e-4,
+        "{v:?} against {}",
+        sum / 25.0
+    );
+    let (x, y) = dem.node_xy(5, 5);
+    let (x0, y0, _, _) = dem.bounds();
+    assert!(
+        (v[0] - (x - x0)).abs() < 1e-4 && (v[1] - (y - y0)).abs() < 1e-4,
+        "{v:?}"
+    );
+    std::fs::write(&scene, text(1)).expect("scene");
+    let o = lavascape(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("terrain_mesh_max_side must be at least 2"),
+        "{err}"
     );
 }

@@ -234,7 +234,20 @@ pub fn run_campaign(
     };
     outputs::write_deposit_map(dir, &dem, scene.eruption.len(), footprint_threshold)?;
     if scene.output.terrain_mesh {
-        crate::export::write_terrain_mesh(&dir.join("terrain_final.ply"), &dem)?;
+        let max_side = scene.output.terrain_mesh_max_side;
+        let mesh = crate::terrain::window_means::fitted(&dem, max_side)?;
+        if mesh.cols() != dem.cols() || mesh.rows() != dem.rows() {
+            tracing::info!(
+                "terrain_final.ply: the final DEM's window means, {} x {} nodes of its {} x {} \
+                 ([output] terrain_mesh_max_side = {max_side})",
+                mesh.cols(),
+                mesh.rows(),
+                dem.cols(),
+                dem.rows()
+            );
+        }
+        let (x0, y0, _, _) = dem.bounds();
+        crate::export::write_terrain_mesh(&dir.join("terrain_final.ply"), &mesh, [x0, y0])?;
     }
     if scene.output.animation
         && let Some(&view) = scene.output.views.first()

@@ -177,11 +177,14 @@ pub fn read_particles(path: &Path) -> Result<ParticleCloud> {
 }
 
 /// Writes the terrain as a PLY triangle mesh (two triangles per cell between valid nodes),
-/// in the same local frame as the particles. Streamed to the file (its vertices numbered
-/// from the valid nodes, one row of them at a time): a 5,000 x 5,000 DEM's 950 MB mesh
-/// was built in memory whole, 2.4 GB at the peak of a run.
-pub fn write_terrain_mesh(path: &Path, dem: &Heightfield) -> Result<()> {
-    let (x0, y0, _, _) = dem.bounds();
+/// in a local frame with its origin at `origin` (map coordinates): the particles' frame is
+/// the DEM's lower-left corner, `dem.bounds()`' first two, which a mesh of the DEM's window
+/// means ([`crate::terrain::window_means::fitted`]) has to be given, its own corner lying
+/// elsewhere. Streamed to the file (its vertices numbered from the valid nodes, one row of
+/// them at a time): a 5,000 x 5,000 DEM's 950 MB mesh was built in memory whole, 2.4 GB at
+/// the peak of a run.
+pub fn write_terrain_mesh(path: &Path, dem: &Heightfield, origin: [f64; 2]) -> Result<()> {
+    let [x0, y0] = origin;
     let (cols, rows) = (dem.cols(), dem.rows());
     let valid = |c: usize, r: usize| dem.get(c, r).is_some();
     let vertices: usize = (0..rows)
@@ -304,7 +307,8 @@ mod tests {
         let dem = Heightfield::new(3, 4, z, t, Crs::local_metres("t"), None).expect("dem");
         let dir = tempfile::tempdir().expect("tempdir");
         let path = dir.path().join("m.ply");
-        write_terrain_mesh(&path, &dem).expect("write");
+        let (x0, y0, _, _) = dem.bounds();
+        write_terrain_mesh(&path, &dem, [x0, y0]).expect("write");
         let bytes = std::fs::read(&path).expect("read");
         let end = b"end_header\n";
         let at = bytes

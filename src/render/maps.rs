@@ -11,7 +11,7 @@ use rayon::prelude::*;
 use crate::error::Result;
 use crate::render::legend;
 use crate::terrain::Heightfield;
-use crate::terrain::window_means::{window_maxima, window_means};
+use crate::terrain::window_means::{fitted, steps_to_fit, window_maxima};
 
 /// The most nodes a map draws along either side (a 4096 x 4096 map is 48 MiB of pixels;
 /// a 10,000 x 10,000 DEM's took 5 s to encode as PNG, on one thread, per map).
@@ -20,7 +20,7 @@ pub const MAX_MAP_SIDE: usize = 4096;
 /// The grid a map is drawn on: the DEM itself, a node a block of `scale` x `scale` pixels
 /// (about 1,200 pixels a side for a small DEM), or, for a DEM of more than
 /// [`MAX_MAP_SIDE`] nodes a side, its window means every k nodes, the fewest that fit
-/// ([`window_means`]), a node a pixel. A layer on the DEM's nodes (a thickness, a
+/// ([`crate::terrain::window_means`]), a node a pixel. A layer on the DEM's nodes (a thickness, a
 /// fraction) is drawn through its window maxima, so that lava narrower than k nodes still
 /// shows.
 pub struct MapGrid<'a> {
@@ -34,19 +34,9 @@ pub struct MapGrid<'a> {
 
 impl<'a> MapGrid<'a> {
     pub fn new(dem: &'a Heightfield) -> Result<Self> {
-        let side = dem.cols().max(dem.rows());
-        let k = if side > MAX_MAP_SIDE {
-            (side - 1).div_ceil(MAX_MAP_SIDE - 1)
-        } else {
-            1
-        };
         Ok(MapGrid {
-            dem: if k > 1 {
-                Cow::Owned(window_means(dem, k, k)?)
-            } else {
-                Cow::Borrowed(dem)
-            },
-            k,
+            dem: fitted(dem, MAX_MAP_SIDE)?,
+            k: steps_to_fit(dem, MAX_MAP_SIDE),
             source_cols: dem.cols(),
             source_rows: dem.rows(),
         })

@@ -57,14 +57,44 @@ pub fn window_means(dem: &Heightfield, kx: usize, ky: usize) -> Result<Heightfie
         t.cell_width * kx as f64,
         t.cell_height * ky as f64,
     )?;
+    let (out_cols, out_rows) = coarse_size(cols, rows, kx, ky);
     Heightfield::new(
-        (rows - 1).div_ceil(ky) + 1,
-        (cols - 1).div_ceil(kx) + 1,
+        out_rows,
+        out_cols,
         out,
         transform,
         dem.crs.clone(),
         dem.nodata_value,
     )
+}
+
+/// The columns and rows of [`window_means`]' grid every `kx`, `ky` nodes of a `cols` x
+/// `rows` grid (at least one node each way, steps at least 1).
+pub fn coarse_size(cols: usize, rows: usize, kx: usize, ky: usize) -> (usize, usize) {
+    (
+        cols.saturating_sub(1).div_ceil(kx.max(1)) + 1,
+        rows.saturating_sub(1).div_ceil(ky.max(1)) + 1,
+    )
+}
+
+/// The steps k of [`window_means`] that bring `dem` to at most `max_side` nodes along
+/// either side: 1 where it fits (`max_side` at least 2).
+pub fn steps_to_fit(dem: &Heightfield, max_side: usize) -> usize {
+    let side = dem.cols().max(dem.rows());
+    if side > max_side {
+        (side - 1).div_ceil(max_side.max(2) - 1)
+    } else {
+        1
+    }
+}
+
+/// `dem` itself where it has at most `max_side` nodes along either side, else its window
+/// means every k nodes, the fewest k that fit ([`steps_to_fit`]).
+pub fn fitted(dem: &Heightfield, max_side: usize) -> Result<std::borrow::Cow<'_, Heightfield>> {
+    Ok(match steps_to_fit(dem, max_side) {
+        1 => std::borrow::Cow::Borrowed(dem),
+        k => std::borrow::Cow::Owned(window_means(dem, k, k)?),
+    })
 }
 
 /// The largest valid value of `values` (row-major, `cols` x `rows`, NaN for nodata) in the
@@ -110,8 +140,7 @@ fn over_windows(
              {ky} over {cols} x {rows}"
         )));
     }
-    let out_cols = (cols - 1).div_ceil(kx) + 1;
-    let out_rows = (rows - 1).div_ceil(ky) + 1;
+    let (out_cols, out_rows) = coarse_size(cols, rows, kx, ky);
     let (hx, hy) = (kx / 2, ky / 2);
     let mut out = vec![f32::NAN; out_cols * out_rows];
     out.par_chunks_mut(out_cols)
@@ -190,6 +219,28 @@ mod tests {
             }
         }
         assert!(window_means(&dem, 0, 1).is_err());
+    }
+
+    #[test]
+    fn a_dem_is_fitted_to_a_side_by_the_fewest_steps() {
+        let dem = grid(9000, 20, |c, _| c as f32);
+        assert_eq!(steps_to_fit(&dem, 9000), 1);
+        assert!(matches!(
+            fitted(&dem, 9000),
+            Ok(std::borrow::Cow::Borrowed(_))
+        ));
+        for max_side in [2, 3, 50, 4096, 8999] {
+            let k = steps_to_fit(&dem, max_side);
+            let f = fitted(&dem, max_side).expect("fitted");
+            assert!(f.cols() <= max_side, "{max_side}: {} columns", f.cols());
+            assert_eq!((f.cols(), f.rows()), coarse_size(9000, 20, k, k));
+            // One step fewer would not fit.
+            assert!(
+                coarse_size(9000, 20, k - 1, k - 1).0 > max_side,
+                "{max_side}: k = {k}"
+            );
+        }
+        assert_eq!(steps_to_fit(&dem, 4096), 3);
     }
 
     #[test]

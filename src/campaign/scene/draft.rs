@@ -60,6 +60,32 @@ pub struct Draft {
     pub run_s: f64,
 }
 
+/// The draft's words on the terrain mesh of `dem`: its size, and where the DEM is larger
+/// than the default `terrain_mesh_max_side`, the window means it is made of.
+fn mesh_note(dem: &Heightfield) -> String {
+    // 12 bytes a vertex, 13 a triangle, two triangles a cell.
+    let mb = |cols: usize, rows: usize| (38.0 * cols as f64 * rows as f64 / 1e6).ceil();
+    let max_side = crate::campaign::scene::DEFAULT_MESH_MAX_SIDE;
+    match crate::terrain::window_means::steps_to_fit(dem, max_side) {
+        1 => format!(
+            "about {} MB for this DEM; one of more nodes a side than terrain_mesh_max_side\n# \
+             is meshed through its window means",
+            mb(dem.cols(), dem.rows())
+        ),
+        k => {
+            let (cols, rows) =
+                crate::terrain::window_means::coarse_size(dem.cols(), dem.rows(), k, k);
+            format!(
+                "for this DEM its window means every {k} nodes, {cols} x {rows} nodes, about {} \
+                 MB\n# (terrain_mesh_max_side = {} for all its nodes, {} MB)",
+                mb(cols, rows),
+                dem.cols().max(dem.rows()),
+                mb(dem.cols(), dem.rows())
+            )
+        }
+    }
+}
+
 /// A volume for a first eruption on `dem`: a flow over a twentieth of its valid area, as
 /// thick as the DEM is wide / 500 (0.1 to 10 m): 800 m^3 on the 200 m paper cone, 4.9e6 m^3
 /// on the 3 x 4.4 km St Helens crater DEM; two significant digits.
@@ -339,9 +365,10 @@ run_s = {run}
 # Relative to this file's folder.
 dir = {out_dir}
 views = ["top", "bird"]
-# The final DEM as a mesh, DIR/terrain_final.ply, about {mesh_mb} MB for this DEM: false
-# skips it.
+# The final DEM as a mesh, DIR/terrain_final.ply (false skips it):
+# {mesh_note}.
 terrain_mesh = true
+terrain_mesh_max_side = {mesh_max_side}
 "#,
         dem = toml_string(dem_ref),
         preset_key = toml_string(preset),
@@ -353,8 +380,8 @@ terrain_mesh = true
         duration = toml_number(duration_s),
         run = toml_number(run_s),
         out_dir = toml_string(out_dir),
-        // 12 bytes a vertex, 13 a triangle, two triangles a cell.
-        mesh_mb = (38.0 * dem.cols() as f64 * dem.rows() as f64 / 1e6).ceil(),
+        mesh_note = mesh_note(dem),
+        mesh_max_side = crate::campaign::scene::DEFAULT_MESH_MAX_SIDE,
     );
     Ok(Draft {
         toml,

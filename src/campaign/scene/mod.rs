@@ -34,7 +34,9 @@
 //! [output]
 //! dir = "out/paper"
 //! # terrain_mesh = false                  # no DIR/terrain_final.ply (the final DEM as a
-//!                                         #   mesh: 38 bytes a node, 3.8 GB for 10^8)
+//!                                         #   mesh: 38 bytes a node)
+//! # terrain_mesh_max_side = 4096          # a larger DEM's mesh through its window means
+//!                                         #   (the DEM's side: full resolution)
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -233,10 +235,21 @@ pub struct OutputSpec {
     pub particles_every: u64,
     /// The bird's-eye camera (default: from the south-east, above).
     pub camera: Option<crate::render::BirdCamera>,
-    /// Write the final DEM as a triangle mesh, `DIR/terrain_final.ply` (at the DEM's full
-    /// resolution: 3.8 GB for a DEM of 10^8 nodes).
+    /// Write the final DEM as a triangle mesh, `DIR/terrain_final.ply` (38 bytes a node).
     #[serde(default = "yes")]
     pub terrain_mesh: bool,
+    /// The mesh's most nodes along either side: a DEM with more is meshed through its window
+    /// means every k nodes, the fewest k that fit (`terrain::window_means::fitted`); as
+    /// large as the DEM for its full resolution (3.8 GB for 10^8 nodes).
+    #[serde(default = "default_mesh_max_side")]
+    pub terrain_mesh_max_side: usize,
+}
+
+/// [`OutputSpec::terrain_mesh_max_side`]'s default: a 4,096 x 4,096 mesh is 640 MB.
+pub const DEFAULT_MESH_MAX_SIDE: usize = 4096;
+
+fn default_mesh_max_side() -> usize {
+    DEFAULT_MESH_MAX_SIDE
 }
 
 fn yes() -> bool {
@@ -272,6 +285,7 @@ impl Default for OutputSpec {
             particles_every: 0,
             camera: None,
             terrain_mesh: true,
+            terrain_mesh_max_side: DEFAULT_MESH_MAX_SIDE,
         }
     }
 }
@@ -536,6 +550,13 @@ impl Scene {
             return Err(Error::invalid(format!(
                 "[output] width and height must be 16..=8192 pixels, got {} x {}",
                 o.width, o.height
+            )));
+        }
+        if o.terrain_mesh_max_side < 2 {
+            return Err(Error::invalid(format!(
+                "[output] terrain_mesh_max_side must be at least 2 nodes, got {}; set \
+                 terrain_mesh = false for no mesh",
+                o.terrain_mesh_max_side
             )));
         }
         if let Some(problem) = o.camera.as_ref().and_then(|c| c.problem()) {
