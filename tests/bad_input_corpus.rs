@@ -299,6 +299,15 @@ fn corpus() -> Vec<(Case, &'static str, Vec<u8>)> {
         ),
         (
             Case {
+                name: "scene: unknown ground heights",
+                args: &["run", "{IN}", "--out", "{OUT_DIR}"],
+                error: "ground_heights must be \"points\" or \"window-means\"",
+            },
+            "toml",
+            scene(&format!("{ERUPTION}[model]\nground_heights = \"smooth\"\n")),
+        ),
+        (
+            Case {
                 name: "scene: similar_to_spacing_m without spacing_m",
                 args: &["run", "{IN}", "--out", "{OUT_DIR}"],
                 error: "similar_to_spacing_m needs [model] spacing_m",

@@ -278,23 +278,38 @@ fn a_crust_wall_across_a_valley_deflects_the_flow() {
 fn the_same_eruption_on_a_dem_ten_times_finer_builds_the_same_deposit() {
     // The paper cone over 200 m at 2 m cells and at 0.2 m cells (a hundred times the nodes),
     // 2 m particles from its crater: the same lava, and the same deposit: the footprint
-    // within a quarter, the thickest node within 40 % (914 against 1,108 m^2, 7.85 against
-    // 5.93 m; the finer DEM's 960 m^2 and 6.83 m before the ground took its window means;
-    // over six runs on it and on it with up to 0.4 or 1 m of noise per node, with either
-    // ground, 914-960 m^2 and 6.8-7.9 m: the flow is chaotic), where the finer DEM's was spikes 43 m tall on 365 m^2 when each
-    // particle's volume went to the four nodes around it.
+    // within a quarter, the thickest node within 40 % (960 against 1,108 m^2, 6.83 against
+    // 5.93 m; with the ground on the fine DEM's window means 914 m^2 and 7.85 m; over six
+    // runs on the fine DEM and on it with up to 0.4 or 1 m of noise per node, with either
+    // ground, 914-960 m^2 and 6.8-7.9 m: the flow is chaotic), where the finer DEM's was
+    // spikes 43 m tall on 365 m^2 when each particle's volume went to the four nodes
+    // around it.
     let dir = tempfile::tempdir().expect("tempdir");
-    let run = |size: usize, cell: f64| {
+    let run = |size: usize, cell: f64, ground: &str| {
         let scene = format!(
             "[terrain]\nsynthetic = \"paper-cone\"\nsize = {size}\ncell = {cell}\n\
-             [model]\nspacing_m = 2.0\n{}[output]\nviews = []\n",
+             [model]\nspacing_m = 2.0\nground_heights = \"{ground}\"\n{}[output]\nviews = []\n",
             eruption("vent = [100.0, 100.0]", 3000)
         );
-        let r = campaign(&scene, dir.path(), &dir.path().join(format!("{size}")));
+        let r = campaign(
+            &scene,
+            dir.path(),
+            &dir.path().join(format!("{size}_{ground}")),
+        );
+        assert_eq!(r.ground_heights.as_deref(), Some(ground));
         r.eruptions[0].clone()
     };
-    let (coarse, fine) = (run(100, 2.0), run(1000, 0.2));
-    for e in [&coarse, &fine] {
+    let coarse = run(100, 2.0, "points");
+    for fine in [run(1000, 0.2, "points"), run(1000, 0.2, "window-means")] {
+        check_same_deposit(&coarse, &fine);
+    }
+}
+
+fn check_same_deposit(
+    coarse: &lavascape::campaign::EruptionReport,
+    fine: &lavascape::campaign::EruptionReport,
+) {
+    for e in [coarse, fine] {
         eprintln!(
             "{} particles, {} lost: {:.1} m3 deposited of {:.1}, {:.0} m2, {:.2} m thick at most",
             e.particles_emitted,

@@ -66,6 +66,7 @@ fn the_paper_scene_is_bit_identical_with_one_and_two_threads() {
     );
     // The scene's own numerics, recorded.
     assert_eq!(one["kernel"], "exact");
+    assert_eq!(one["ground_heights"], "points");
     assert_eq!(one["dt"], "auto");
     // The solidification rule: the defaults (the scene has no [solid]).
     assert_eq!(one["solid"]["temperature"], 850.0);
@@ -636,6 +637,11 @@ fn the_fuji_heightmap_scene_runs_in_metres() {
     );
 }
 
+/// `lavascape run SCENE --out OUT`.
+fn run_to(scene: &std::path::Path, out: &std::path::Path) -> std::process::Output {
+    lavascape(&["run", common::s(scene), "--out", common::s(out)])
+}
+
 /// `[output] terrain_mesh = false`: no terrain_final.ply; an earlier run's is named and kept.
 #[test]
 fn a_scene_without_the_terrain_mesh_writes_none_and_keeps_an_earlier_one() {
@@ -649,19 +655,13 @@ fn a_scene_without_the_terrain_mesh_writes_none_and_keeps_an_earlier_one() {
          [output]\nviews = []\nterrain_mesh = false\n",
     )
     .expect("scene");
-    let args = [
-        "run",
-        scene.to_str().expect("utf8"),
-        "--out",
-        out.to_str().expect("utf8"),
-    ];
-    let o = lavascape(&args);
+    let o = run_to(&scene, &out);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(out.join("dem_final.tif").is_file());
     assert!(!out.join("terrain_final.ply").exists());
     assert!(!String::from_utf8_lossy(&o.stdout).contains("terrain_final.ply"));
     std::fs::write(out.join("terrain_final.ply"), b"earlier").expect("write");
-    let o = lavascape(&args);
+    let o = run_to(&scene, &out);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert!(
@@ -690,13 +690,7 @@ fn a_mesh_of_a_dem_larger_than_its_max_side_is_made_of_window_means() {
         )
     };
     std::fs::write(&scene, text(50)).expect("scene");
-    let args = [
-        "run",
-        scene.to_str().expect("utf8"),
-        "--out",
-        out.to_str().expect("utf8"),
-    ];
-    let o = lavascape(&args);
+    let o = run_to(&scene, &out);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let ply = std::fs::read(out.join("terrain_final.ply")).expect("mesh");
     let end = b"end_header\n";
@@ -738,7 +732,7 @@ fn a_mesh_of_a_dem_larger_than_its_max_side_is_made_of_window_means() {
         "{v:?}"
     );
     std::fs::write(&scene, text(1)).expect("scene");
-    let o = lavascape(&args);
+    let o = run_to(&scene, &out);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success());
     assert!(

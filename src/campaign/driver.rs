@@ -79,6 +79,7 @@ pub fn run_campaign(
     let units = units(scene, &dem)?;
     let model = Some(scene.model_params()?);
     let kernel = Some(scene.pair_kernel()?.name().to_string());
+    let ground_heights = Some(scene.ground_heights()?.name().to_string());
     let dt = Some(scene.time.dt.clone());
     let solid = Some(scene.solid_params()?);
     let mut fitter = FitSolver::new(scene.fit.clone());
@@ -214,6 +215,7 @@ pub fn run_campaign(
                 units,
                 model: model.clone(),
                 kernel: kernel.clone(),
+                ground_heights: ground_heights.clone(),
                 dt: dt.clone(),
                 solid: solid.clone(),
                 campaign: Some(CampaignSummary::of(
@@ -261,6 +263,7 @@ pub fn run_campaign(
         units,
         model,
         kernel,
+        ground_heights,
         dt,
         solid,
         campaign: Some(CampaignSummary::of(

@@ -111,6 +111,10 @@ pub struct RunReport {
     /// `run --kernel`; none in reports written before it was recorded).
     #[serde(default)]
     pub kernel: Option<String>,
+    /// How the ground read the DEM, "points" or "window-means" (`[model] ground_heights`;
+    /// none in reports written before it was recorded).
+    #[serde(default)]
+    pub ground_heights: Option<String>,
     /// The time step: "auto" or the fixed step in model time units (`[time] dt` or `run
     /// --dt`; none in reports written before it was recorded).
     #[serde(default)]

@@ -220,7 +220,8 @@ pub fn preflight(scene: &Scene, dem: &Heightfield, max_model_time: Option<f64>) 
     let params = scene.model_params()?;
     let units = units(scene, dem)?;
     check_spacing(units.length_m, dem)?;
-    let ground = GroundModel::new(dem.clone(), units.length_m, params.ground.spacing);
+    let ground = GroundModel::new(dem.clone(), units.length_m, params.ground.spacing)
+        .reading(scene.ground_heights()?);
     let dem_bytes = crate::dem::dem_bytes((dem.rows() * dem.cols()) as u64);
     let time_step = scene.time_step()?;
     for (k, e) in scene.eruption.iter().enumerate() {
@@ -300,7 +301,8 @@ pub fn new_eruption(
     let e = &scene.eruption[index];
     let params = scene.model_params()?;
     let units = units(scene, dem)?;
-    let ground = GroundModel::new(dem.clone(), units.length_m, params.ground.spacing);
+    let ground = GroundModel::new(dem.clone(), units.length_m, params.ground.spacing)
+        .reading(scene.ground_heights()?);
     let emitter = emitter(e, &ground, &units, params.t_max, index)?;
     let mut sim = Simulation::new(params, scene.solid_params()?, ground, scene.time_step()?);
     sim.kernel = scene.pair_kernel()?;

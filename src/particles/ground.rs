@@ -7,19 +7,53 @@
 //! they are computed in tiles of 32 x 32 only where lava comes near ("model only what a scene
 //! requires"), so a large DEM costs memory for the heightfield alone.
 //!
-//! A DEM with two or more cells to a lattice spacing (a lidar grid under particles of
-//! metres) is seen through its means over windows of about a lattice spacing
-//! ([`crate::terrain::window_means`]): the ground particles and a particle's surface are
-//! heights of that smoothed surface, not point samples of bumps smaller than a particle
-//! (which alias: where a lattice point lands decides which bump the lava feels). Where the
-//! ground is, the DEM's own node hull and nodata decide, as at any resolution; coarser DEMs
-//! are read as they are.
+//! [`GroundHeights::WindowMeans`] (`[model] ground_heights = "window-means"`; the default
+//! is the DEM's own bilinear heights) reads a DEM with two or more cells to a lattice
+//! spacing (a lidar grid under particles of metres) through its means over windows of about
+//! a lattice spacing ([`crate::terrain::window_means`]): the ground particles and a
+//! particle's surface are heights of that smoothed surface, not point samples of bumps
+//! smaller than a particle (which alias: where a lattice point lands decides which bump the
+//! lava feels), at the price of smoothing relief a lattice spacing or two across too. Where
+//! the ground is, the DEM's own node hull and nodata decide either way; coarser DEMs are
+//! read as they are.
 
 use rayon::prelude::*;
 
 use crate::particles::team::Team;
 use crate::terrain::Heightfield;
 use crate::terrain::window_means::window_means;
+
+/// How the ground reads a DEM finer than its lattice.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum GroundHeights {
+    /// The DEM's bilinear heights at the lattice points and under each particle.
+    #[default]
+    Points,
+    /// The DEM's window means ([`smoothing_steps`]) where it has two or more cells to a
+    /// lattice spacing, else its bilinear heights.
+    WindowMeans,
+}
+
+impl GroundHeights {
+    /// The scene's word for it.
+    pub fn name(self) -> &'static str {
+        match self {
+            GroundHeights::Points => "points",
+            GroundHeights::WindowMeans => "window-means",
+        }
+    }
+}
+
+impl std::str::FromStr for GroundHeights {
+    type Err = ();
+    fn from_str(s: &str) -> std::result::Result<Self, ()> {
+        match s {
+            "points" => Ok(GroundHeights::Points),
+            "window-means" => Ok(GroundHeights::WindowMeans),
+            _ => Err(()),
+        }
+    }
+}
 
 /// The window means' steps (columns, rows) for a lattice spacing of `spacing_m` metres over
 /// `dem`: the whole cells in a spacing, along each axis; `None` where no axis has two.
@@ -57,8 +91,11 @@ pub struct GroundPoint {
 /// The terrain as the particles see it.
 pub struct GroundModel {
     dem: Heightfield,
-    /// The DEM's window means at the lattice's scale, where the DEM has two or more cells
-    /// to a lattice spacing (see the module docs); the heights the particles see.
+    /// How the DEM is read ([`GroundModel::reading`]).
+    heights: GroundHeights,
+    /// With [`GroundHeights::WindowMeans`], the DEM's window means at the lattice's scale
+    /// where the DEM has two or more cells to a lattice spacing; the heights the particles
+    /// see.
     smoothed: Option<Heightfield>,
     length_m: f64,
     left: f64,
@@ -85,11 +122,10 @@ impl GroundModel {
         let tiles_x = nx.div_ceil(TILE);
         let tiles_y = ny.div_ceil(TILE);
         let top = dem.min_max().map_or(0.0, |m| m.1) / length_m;
-        let smoothed = smoothing_steps(&dem, length_m * spacing)
-            .and_then(|(kx, ky)| window_means(&dem, kx, ky).ok());
         GroundModel {
             dem,
-            smoothed,
+            heights: GroundHeights::Points,
+            smoothed: None,
             length_m,
             left,
             bottom,
@@ -100,6 +136,23 @@ impl GroundModel {
             tiles: (0..tiles_x * tiles_y).map(|_| None).collect(),
             top,
         }
+    }
+
+    /// The ground reading the DEM by `heights` (a new model reads its bilinear heights).
+    pub fn reading(mut self, heights: GroundHeights) -> Self {
+        self.heights = heights;
+        self.smoothed = match heights {
+            GroundHeights::Points => None,
+            GroundHeights::WindowMeans => smoothing_steps(&self.dem, self.length_m * self.spacing)
+                .and_then(|(kx, ky)| window_means(&self.dem, kx, ky).ok()),
+        };
+        self.tiles.iter_mut().for_each(|t| *t = None);
+        self
+    }
+
+    /// How the DEM is read.
+    pub fn heights(&self) -> GroundHeights {
+        self.heights
     }
 
     /// The DEM as read (what the deposit is fitted on and the outputs are written over).
@@ -306,7 +359,7 @@ impl GroundModel {
 
     /// Drops every cached tile (after the DEM changed).
     pub fn replace_dem(&mut self, dem: Heightfield) {
-        *self = GroundModel::new(dem, self.length_m, self.spacing);
+        *self = GroundModel::new(dem, self.length_m, self.spacing).reading(self.heights);
     }
 
     /// Calls `f(d, r2)` for every ground particle q within `radius` of `p` (r2 = |d|^2 <
@@ -473,7 +526,8 @@ mod tests {
     }
 
     /// A plane of 0.1 m cells with every node up to 0.4 m up or down (a hash of its
-    /// indices), under a lattice every 0.5 m: the ground sees the DEM's 5 x 5 means, and its
+    /// indices), under a lattice every 0.5 m: read by window means the ground sees the
+    /// DEM's 5 x 5 means (by default its own heights), and its
     /// lattice points lie within 0.2 m of the plane (the DEM's own heights there stray by up
     /// to 0.4 m), on the same node hull; a DEM as coarse as the lattice is read as it is.
     #[test]
@@ -489,7 +543,12 @@ mod tests {
         let rough = clean
             .raster_like(|c, r| (base + 0.4 * hash(c, r)) as f32)
             .expect("dem");
-        let mut g = GroundModel::new(rough.clone(), 1.0, 0.5);
+        assert!(
+            GroundModel::new(rough.clone(), 1.0, 0.5)
+                .smoothed()
+                .is_none()
+        );
+        let mut g = GroundModel::new(rough.clone(), 1.0, 0.5).reading(GroundHeights::WindowMeans);
         assert!(g.smoothed().is_some());
         let (mut worst_ground, mut worst_dem, mut sum, mut count) = (0.0f64, 0.0f64, 0.0, 0);
         for j in 2..78 {
@@ -534,12 +593,14 @@ mod tests {
             );
         }
         // Cells wider than half a lattice spacing: the DEM as it is.
-        assert!(
-            GroundModel::new(clean.clone(), 0.39, 0.5)
-                .smoothed()
-                .is_none()
-        );
-        assert!(GroundModel::new(clean, 0.4, 0.5).smoothed().is_some());
+        let means = GroundHeights::WindowMeans;
+        let reads = |l: f64| GroundModel::new(clean.clone(), l, 0.5).reading(means);
+        assert!(reads(0.39).smoothed().is_none());
+        assert!(reads(0.4).smoothed().is_some());
+        assert_eq!("window-means".parse(), Ok(means));
+        assert_eq!(means.name().parse(), Ok(means));
+        assert_eq!("points".parse(), Ok(GroundHeights::Points));
+        assert!("means".parse::<GroundHeights>().is_err());
     }
 
     /// A DEM with no lava near costs its heightfield and an index of a few bytes per tile:

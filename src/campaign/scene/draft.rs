@@ -60,6 +60,21 @@ pub struct Draft {
     pub run_s: f64,
 }
 
+/// The draft's words on how the ground reads `dem` under particles of `spacing_m` metres:
+/// nothing where its cells are too coarse for the window means to apply.
+fn ground_note(dem: &Heightfield, spacing_m: f64) -> String {
+    let lattice_m = spacing_m * ModelParams::paper().ground.spacing;
+    match crate::particles::ground::smoothing_steps(dem, lattice_m) {
+        None => String::new(),
+        Some((kx, ky)) => format!(
+            "# The DEM has {kx} x {ky} cells to a ground-lattice spacing: \"window-means\" reads it\n# \
+             through its means over windows of that spacing, for detail below a particle that is\n# \
+             noise (vegetation, boulders); the default \"points\", its own heights.\n\
+             # ground_heights = \"window-means\"\n"
+        ),
+    }
+}
+
 /// The draft's words on the terrain mesh of `dem`: its size, and where the DEM is larger
 /// than the default `terrain_mesh_max_side`, the window means it is made of.
 fn mesh_note(dem: &Heightfield) -> String {
@@ -345,7 +360,7 @@ preset = {preset_key}
 # Particle spacing c in metres: halving it costs about 16 times the time (8 times the
 # particles, and shorter steps), docs/tradeoff.md.
 spacing_m = {spacing}
-
+{ground_note}
 [[eruption]]
 # Map coordinates; or vent_cell = [col, row], vents = [[x, y], ...], fissure = [[x, y], [x, y]].
 vent = [{vx}, {vy}]
@@ -381,6 +396,7 @@ terrain_mesh_max_side = {mesh_max_side}
         run = toml_number(run_s),
         out_dir = toml_string(out_dir),
         mesh_note = mesh_note(dem),
+        ground_note = ground_note(dem, spacing_m),
         mesh_max_side = crate::campaign::scene::DEFAULT_MESH_MAX_SIDE,
     );
     Ok(Draft {

@@ -12,6 +12,8 @@
 //! preset = "paper"                        # or "paper-fig6", "basalt"
 //! spacing_m = 1.0                         # particle spacing c in metres (default: DEM cell)
 //! R = 1.5                                 # any parameter by the paper's symbol
+//! # ground_heights = "window-means"       # a DEM finer than the ground lattice through its
+//!                                         #   window means (default "points": its heights)
 //! [model.ground]
 //! k_hg = 1e-6
 //! [time]
@@ -45,6 +47,7 @@ use serde::Deserialize;
 
 use crate::campaign::units::Units;
 use crate::error::{Error, Result};
+use crate::particles::ground::GroundHeights;
 use crate::particles::{ModelParams, PairKernel, SolidParams, TimeStep};
 
 mod draft;
@@ -93,6 +96,9 @@ pub struct ModelSpec {
     pub spacing_m: Option<f64>,
     /// Lava pair kernel: "exact" (default) or "fast" ([`crate::particles::PairKernel`]).
     pub kernel: Option<String>,
+    /// How the ground reads a DEM finer than its lattice: "points" (default: the DEM's
+    /// bilinear heights) or "window-means" ([`crate::particles::ground::GroundHeights`]).
+    pub ground_heights: Option<String>,
     /// The spacing (m) the parameters are meant for: at another `spacing_m` the cohesion,
     /// viscosity and heat exchange are rescaled to give the lava the same physical yield
     /// stress, viscosity and heat loss ([`crate::campaign::units::physically_similar`]).
@@ -113,6 +119,7 @@ impl Default for ModelSpec {
             preset: default_preset(),
             spacing_m: None,
             kernel: None,
+            ground_heights: None,
             similar_to_spacing_m: None,
             overrides: toml::Table::new(),
         }
@@ -492,6 +499,7 @@ impl Scene {
         self.time_step()?;
         self.compression()?;
         self.pair_kernel()?;
+        self.ground_heights()?;
         if self.eruption.is_empty() {
             return Err(Error::invalid(
                 "the scene has no [[eruption]]; add at least one",
@@ -666,6 +674,18 @@ impl Scene {
             Some(k) => k.parse().map_err(|_| {
                 Error::invalid(format!(
                     "[model] kernel must be \"exact\" or \"fast\", got {k:?}"
+                ))
+            }),
+        }
+    }
+
+    /// How the ground reads the DEM (`[model] ground_heights`, default points), checked.
+    pub fn ground_heights(&self) -> Result<GroundHeights> {
+        match self.model.ground_heights.as_deref() {
+            None => Ok(GroundHeights::Points),
+            Some(h) => h.parse().map_err(|_| {
+                Error::invalid(format!(
+                    "[model] ground_heights must be \"points\" or \"window-means\", got {h:?}"
                 ))
             }),
         }
