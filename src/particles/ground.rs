@@ -150,11 +150,6 @@ impl GroundModel {
         self
     }
 
-    /// How the DEM is read.
-    pub fn heights(&self) -> GroundHeights {
-        self.heights
-    }
-
     /// The DEM as read (what the deposit is fitted on and the outputs are written over).
     pub fn dem(&self) -> &Heightfield {
         &self.dem

@@ -60,10 +60,9 @@ pub struct Draft {
     pub run_s: f64,
 }
 
-/// The draft's words on how the ground reads `dem` under particles of `spacing_m` metres:
-/// nothing where its cells are too coarse for the window means to apply.
-fn ground_note(dem: &Heightfield, spacing_m: f64) -> String {
-    let lattice_m = spacing_m * ModelParams::paper().ground.spacing;
+/// The draft's words on how the ground reads `dem` under a ground lattice `lattice_m`
+/// metres apart: nothing where its cells are too coarse for the window means to apply.
+fn ground_note(dem: &Heightfield, lattice_m: f64) -> String {
     match crate::particles::ground::smoothing_steps(dem, lattice_m) {
         None => String::new(),
         Some((kx, ky)) => format!(
@@ -396,7 +395,7 @@ terrain_mesh_max_side = {mesh_max_side}
         run = toml_number(run_s),
         out_dir = toml_string(out_dir),
         mesh_note = mesh_note(dem),
-        ground_note = ground_note(dem, spacing_m),
+        ground_note = ground_note(dem, spacing_m * params.ground.spacing),
         mesh_max_side = crate::campaign::scene::DEFAULT_MESH_MAX_SIDE,
     );
     Ok(Draft {
