@@ -468,3 +468,110 @@ fn a_large_geotiff_is_written_fast_and_reads_back_the_same() {
     // Bytes per node: the fast level's file is the larger.
     assert!(sizes[1] > 1.02 * sizes[0], "bytes per node {sizes:?}");
 }
+
+/// GDAL reads every value of a GeoTIFF lavascape writes exactly (DEFLATE with the
+/// floating-point predictor, in strips compressed in parallel), nodata included; and
+/// lavascape reads GeoTIFFs GDAL writes, striped or tiled, with and without the predictor,
+/// the same whether their chunks are decoded on every core (from a file) or one after
+/// another (from memory).
+#[test]
+fn gdal_reads_every_value_lavascape_writes_and_the_reverse() {
+    if !have_gdal() {
+        return;
+    }
+    let (cols, rows) = (1_100usize, 1_000usize);
+    let mut z: Vec<f32> = (0..cols * rows)
+        .map(|k| {
+            let (c, r) = ((k % cols) as f32, (k / cols) as f32);
+            1500.0 + 30.0 * (c * 0.013).sin() * (r * 0.021).cos() + 1e-3 * ((k * 7919) % 13) as f32
+        })
+        .collect();
+    for k in [0, 17, 5_000, cols * rows / 2, cols * rows - 1] {
+        z[k] = f32::NAN;
+    }
+    let t = lavascape::terrain::GeoTransform::new(400_000.0, 5_000_000.0, 0.5, 0.5).expect("t");
+    let dem = lavascape::terrain::Heightfield::new(
+        rows,
+        cols,
+        z,
+        t,
+        lavascape::terrain::Crs::local_metres("t"),
+        Some(-9999.0),
+    )
+    .expect("dem");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let ours = dir.path().join("ours.tif");
+    lavascape::dem::write_dem(&dem, &ours).expect("write");
+    let info = gdalinfo(&ours);
+    assert_eq!(
+        info["metadata"]["IMAGE_STRUCTURE"]["PREDICTOR"], "3",
+        "{info}"
+    );
+    assert_eq!(info["bands"][0]["noDataValue"], -9999.0);
+    // GDAL's raw Float32 of the file against the DEM's values, nodata as -9999.
+    let raw_of = |p: &Path| {
+        let raw = dir.path().join("raw.bin");
+        gdal_translate(&["-of", "ENVI"], p, &raw);
+        let bytes = std::fs::read(&raw).expect("raw");
+        bytes
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect::<Vec<f32>>()
+    };
+    let want: Vec<u32> = dem
+        .values()
+        .iter()
+        .map(|v| if v.is_nan() { -9999.0f32 } else { *v }.to_bits())
+        .collect();
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<u32>>();
+    assert_eq!(
+        bits(&raw_of(&ours)),
+        want,
+        "GDAL's reading of lavascape's file"
+    );
+    for (name, args) in [
+        (
+            "tiled_p3.tif",
+            vec![
+                "-co",
+                "TILED=YES",
+                "-co",
+                "COMPRESS=DEFLATE",
+                "-co",
+                "PREDICTOR=3",
+            ],
+        ),
+        (
+            "striped_p3.tif",
+            vec!["-co", "COMPRESS=DEFLATE", "-co", "PREDICTOR=3"],
+        ),
+        (
+            "tiled_lzw.tif",
+            vec![
+                "-co",
+                "TILED=YES",
+                "-co",
+                "COMPRESS=LZW",
+                "-co",
+                "BLOCKXSIZE=128",
+                "-co",
+                "BLOCKYSIZE=64",
+            ],
+        ),
+        ("plain.tif", vec![]),
+    ] {
+        let p = dir.path().join(name);
+        gdal_translate(&args, &ours, &p);
+        let from_file = read_dem(&p, &ReadOptions::default()).expect("read").dem;
+        let from_memory = lavascape::dem::geotiff::read_from(
+            &p,
+            std::io::Cursor::new(std::fs::read(&p).expect("bytes")),
+            &ReadOptions::default(),
+        )
+        .expect("read")
+        .0;
+        assert_eq!(bits(from_file.values()), bits(dem.values()), "{name}");
+        assert_eq!(bits(from_memory.values()), bits(dem.values()), "{name}");
+        assert_eq!(from_file.transform, dem.transform, "{name}");
+    }
+}
