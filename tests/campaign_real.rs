@@ -185,3 +185,72 @@ fn a_killed_campaign_resumes_to_the_same_dem() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("another scene"));
 }
+
+/// A campaign stopped after its first eruption and resumed draws the same `deposits.png` as
+/// one never stopped: the eruptions before the resume are read back from their
+/// `eruption_K/thickness.tif`, the later ones taken from the run.
+#[test]
+fn a_campaign_resumed_after_an_eruption_draws_the_same_deposit_map() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut scene = format!(
+        "[terrain]\ndem = \"{}\"\n[output]\ncheckpoint_every = 500\nviews = []\nterrain_mesh = false\n",
+        root.join("terrains/paper_cone.tif").display()
+    );
+    for vent in ["[99.5, 99.5]", "[105.5, 95.5]"] {
+        scene.push_str(&format!(
+            "[[eruption]]\nvent_cell = {vent}\nparticles_per_burst = 25\nburst_interval_steps = 250\nsteps = 3000\n"
+        ));
+    }
+    let scene_path = dir.path().join("s.toml");
+    std::fs::write(&scene_path, &scene).expect("write");
+    let bin = env!("CARGO_BIN_EXE_lavascape");
+    let run = |out: &Path, resume: bool| {
+        let mut c = Command::new(bin);
+        c.args(["run", scene_path.to_str().expect("u"), "-q", "--out"])
+            .arg(out);
+        if resume {
+            c.arg("--resume");
+        }
+        c
+    };
+    let whole = dir.path().join("whole");
+    assert!(run(&whole, false).status().expect("run").success());
+    let stopped = dir.path().join("stopped");
+    let mut child = run(&stopped, false).spawn().expect("spawn");
+    let ckpt = stopped.join("checkpoint.bin");
+    let start = Instant::now();
+    loop {
+        let done = ckpt.exists() && Checkpoint::load(&ckpt).is_ok_and(|c| c.eruption >= 1);
+        if done {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "the first eruption did not end"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let _ = child.kill();
+    child.wait().expect("reaped");
+    assert!(stopped.join("eruption_1/thickness.tif").is_file());
+    assert!(run(&stopped, true).status().expect("resume").success());
+    assert_eq!(
+        values(&stopped.join("dem_final.tif")),
+        values(&whole.join("dem_final.tif"))
+    );
+    let png = |p: &Path| std::fs::read(p.join("deposits.png")).expect("deposits.png");
+    assert_eq!(png(&stopped), png(&whole), "the deposit maps differ");
+    // Both eruptions laid lava for the map to colour.
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(whole.join("report.json")).expect("report"))
+            .expect("json");
+    for e in 0..2 {
+        let area = report["eruptions"][e]["footprint_area_m2"].as_f64();
+        assert!(
+            area.is_some_and(|a| a > 10.0),
+            "eruption {}: {area:?}",
+            e + 1
+        );
+    }
+}

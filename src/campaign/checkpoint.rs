@@ -19,7 +19,7 @@ use crate::terrain::Heightfield;
 
 const MAGIC: &[u8; 8] = b"LAVACKPT";
 /// Bumped whenever the layout below changes.
-pub const VERSION: u32 = 10;
+pub const VERSION: u32 = 11;
 
 /// An eruption interrupted mid-way.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -58,7 +58,7 @@ impl InProgress {
 }
 
 /// The campaign's state.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize)]
 pub struct Checkpoint {
     /// [`run_digest`] of the scene file's text and the run's cap: a checkpoint resumes only
     /// its own scene, run as it was.
@@ -67,7 +67,9 @@ pub struct Checkpoint {
     pub eruption: usize,
     /// The DEM so far (every finished eruption's deposit added).
     pub dem: Heightfield,
-    /// Total thickness so far, row-major over the DEM.
+    /// Total thickness so far, row-major over the DEM (stored as its runs of lava,
+    /// [`lava_runs`]).
+    #[serde(serialize_with = "lava_runs::serialize")]
     pub total_thickness: Vec<f32>,
     pub reports: Vec<EruptionReport>,
     pub in_progress: Option<InProgress>,
@@ -75,6 +77,20 @@ pub struct Checkpoint {
     pub spacing_m: f64,
     /// The model's temperature scale (eq. 12).
     pub t_max: f64,
+}
+
+/// [`Checkpoint`] as it is stored, its total thickness as runs of lava: expanded only once
+/// their length is checked against the DEM's ([`lava_runs::expand`]).
+#[derive(Deserialize)]
+struct Stored {
+    scene_digest: u64,
+    eruption: usize,
+    dem: Heightfield,
+    total_thickness: lava_runs::Runs,
+    reports: Vec<EruptionReport>,
+    in_progress: Option<InProgress>,
+    spacing_m: f64,
+    t_max: f64,
 }
 
 /// FNV-1a 64 of a text.
@@ -112,6 +128,7 @@ pub struct CheckpointOf<'a> {
     pub scene_digest: u64,
     pub eruption: usize,
     pub dem: &'a Heightfield,
+    #[serde(serialize_with = "lava_runs::serialize")]
     pub total_thickness: &'a [f32],
     pub reports: &'a [EruptionReport],
     pub in_progress: Option<InProgress>,
@@ -231,7 +248,7 @@ impl Checkpoint {
                 ),
             ));
         }
-        postcard::from_bytes(&bytes[12..]).map_err(|e| {
+        let corrupt = |e: String| {
             Error::format(
                 path,
                 format!(
@@ -239,7 +256,77 @@ impl Checkpoint {
                      write a new one"
                 ),
             )
+        };
+        let s: Stored = postcard::from_bytes(&bytes[12..]).map_err(|e| corrupt(e.to_string()))?;
+        let nodes = s.dem.values().len();
+        Ok(Checkpoint {
+            total_thickness: lava_runs::expand(s.total_thickness, nodes).map_err(corrupt)?,
+            scene_digest: s.scene_digest,
+            eruption: s.eruption,
+            dem: s.dem,
+            reports: s.reports,
+            in_progress: s.in_progress,
+            spacing_m: s.spacing_m,
+            t_max: s.t_max,
         })
+    }
+}
+
+/// A thickness raster as the runs of nodes with lava (the bits of every value but +0.0,
+/// runs fewer than [`lava_runs::GAP`] zeros apart joined): a campaign's lava covers a small
+/// part of a large DEM, whose checkpoint held 400 MB of zeros on 10^8 nodes. Read back bit
+/// for bit.
+pub mod lava_runs {
+    use serde::{Serialize, Serializer};
+
+    /// Zeros between two runs below which they are stored as one.
+    pub const GAP: usize = 8;
+
+    /// The runs of `values`: (first index, the values from it).
+    pub fn runs(values: &[f32]) -> Vec<(u64, &[f32])> {
+        let mut runs: Vec<(usize, usize)> = Vec::new();
+        let mut k = 0;
+        while k < values.len() {
+            if values[k].to_bits() == 0 {
+                k += 1;
+                continue;
+            }
+            let start = k;
+            while k < values.len() && values[k].to_bits() != 0 {
+                k += 1;
+            }
+            match runs.last_mut() {
+                Some(last) if start - last.1 < GAP => last.1 = k,
+                _ => runs.push((start, k)),
+            }
+        }
+        runs.into_iter()
+            .map(|(a, b)| (a as u64, &values[a..b]))
+            .collect()
+    }
+
+    pub fn serialize<S: Serializer>(values: &[f32], s: S) -> Result<S::Ok, S::Error> {
+        (values.len() as u64, runs(values)).serialize(s)
+    }
+
+    /// The runs as read: the raster's length and (first index, the values from it).
+    pub type Runs = (u64, Vec<(u64, Vec<f32>)>);
+
+    /// The raster of `runs`, refused unless it has `nodes` values (its DEM's) and every run
+    /// lies within it.
+    pub fn expand((len, runs): Runs, nodes: usize) -> Result<Vec<f32>, String> {
+        if len != nodes as u64 {
+            return Err(format!("a thickness of {len} nodes for a DEM of {nodes}"));
+        }
+        let mut values = vec![0.0f32; nodes];
+        for (start, run) in runs {
+            let at = usize::try_from(start)
+                .ok()
+                .and_then(|a| values.get_mut(a..a.checked_add(run.len())?))
+                .ok_or("a run of lava past the end of the DEM")?;
+            at.copy_from_slice(&run);
+        }
+        Ok(values)
     }
 }
 
@@ -261,6 +348,30 @@ mod tests {
     use crate::terrain::{Crs, GeoTransform};
 
     #[test]
+    fn lava_runs_keep_every_nonzero_value_and_join_near_runs() {
+        let mut v = vec![0.0f32; 100];
+        v[3] = 1.0;
+        v[5] = -0.0;
+        v[6] = 2.0;
+        v[40] = 0.5;
+        v[99] = f32::MIN_POSITIVE;
+        let runs = lava_runs::runs(&v);
+        let starts: Vec<u64> = runs.iter().map(|r| r.0).collect();
+        // 3..7 (the zero at 4 kept, -0.0 is lava's bits), 40, 99.
+        assert_eq!(starts, [3, 40, 99]);
+        assert_eq!(runs[0].1, &v[3..7]);
+        let bytes = postcard::to_stdvec(&(v.len() as u64, runs)).expect("encode");
+        let read: lava_runs::Runs = postcard::from_bytes(&bytes).expect("decode");
+        let back = lava_runs::expand(read.clone(), 100).expect("expand");
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&back), bits(&v));
+        // Another length than the DEM's, and a run past the end, are refused.
+        assert!(lava_runs::expand(read, 99).is_err());
+        let bad = (4u64, vec![(2u64, vec![1.0f32, 2.0, 3.0])]);
+        assert!(lava_runs::expand(bad, 4).is_err());
+    }
+
+    #[test]
     fn a_borrowed_checkpoint_is_written_as_the_owned_one_encodes_and_reads_back() {
         let mut z: Vec<f32> = (0..12).map(|k| k as f32 * 0.5).collect();
         z[3] = f32::NAN;
@@ -270,7 +381,21 @@ mod tests {
             scene_digest: 7,
             eruption: 2,
             dem,
-            total_thickness: (0..12).map(|k| k as f32 * 0.25).collect(),
+            total_thickness: [
+                0.0,
+                0.5,
+                -0.0,
+                0.0,
+                0.0,
+                1.25,
+                f32::NAN,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                3.0,
+            ]
+            .to_vec(),
             reports: Vec::new(),
             in_progress: None,
             spacing_m: 1.5,
@@ -295,7 +420,8 @@ mod tests {
         want.extend(postcard::to_stdvec(&owned).expect("encode"));
         assert_eq!(std::fs::read(&path).expect("read"), want);
         let back = Checkpoint::load(&path).expect("load");
-        assert_eq!(back.total_thickness, owned.total_thickness);
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&back.total_thickness), bits(&owned.total_thickness));
         assert_eq!((back.eruption, back.spacing_m), (2, 1.5));
         assert_eq!(back.dem.transform, owned.dem.transform);
         assert!(back.dem.get(3, 0).is_none() && back.dem.get(2, 1) == owned.dem.get(2, 1));

@@ -87,6 +87,9 @@ pub fn run_campaign(
     let cell_area = dem.transform.cell_width * dem.transform.cell_height;
     // The DEM the last eruption run here left, as written to its eruption_K/dem.tif.
     let mut last_dem_written = None;
+    // What deposits.png colours, the eruptions before a resume read back from their files.
+    let mut deposits = crate::render::maps::ThickestDeposit::new(&dem, footprint_threshold as f32);
+    outputs::read_earlier_deposits(dir, first, &mut deposits)?;
     for k in first..scene.eruption.len() {
         let prior_steps: u64 = reports.iter().map(|r: &EruptionReport| r.steps).sum();
         let o = &scene.output;
@@ -196,6 +199,7 @@ pub fn run_campaign(
             thickness.as_ref(),
             footprint_threshold,
             &mut total,
+            &mut deposits,
         )?);
         reports.push(report);
         CheckpointOf {
@@ -234,7 +238,7 @@ pub fn run_campaign(
         Some(written) => dem::copy_written_geotiff(written, &dir.join("dem_final.tif"))?,
         None => dem::write_dem(&dem, &dir.join("dem_final.tif"))?,
     };
-    outputs::write_deposit_map(dir, &dem, scene.eruption.len(), footprint_threshold)?;
+    outputs::write_deposit_map(dir, &dem, &deposits)?;
     if scene.output.terrain_mesh {
         let max_side = scene.output.terrain_mesh_max_side;
         let mesh = crate::terrain::window_means::fitted(&dem, max_side)?;

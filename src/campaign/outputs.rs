@@ -14,8 +14,8 @@ use crate::render::maps::MapGrid;
 use crate::render::{self, ParticleLayer, View};
 use crate::terrain::Heightfield;
 
-/// `DIR/eruption_K/{dem,thickness,footprint}.tif`; adds the thickness to `total`. Returns the
-/// path of the DEM written.
+/// `DIR/eruption_K/{dem,thickness,footprint}.tif`; adds the thickness to `total` and to
+/// `deposits` (what `deposits.png` colours). Returns the path of the DEM written.
 pub fn write_eruption_rasters(
     dir: &Path,
     k: usize,
@@ -23,6 +23,7 @@ pub fn write_eruption_rasters(
     t: Option<&Thickness>,
     threshold: f64,
     total: &mut [f32],
+    deposits: &mut render::maps::ThickestDeposit,
 ) -> Result<PathBuf> {
     let sub = eruption_dir(dir, k)?;
     let at = |c: usize, r: usize| t.map_or(0.0, |t| t.at(c, r));
@@ -32,10 +33,12 @@ pub fn write_eruption_rasters(
         }
     }
     dem::write_dem(dem, &sub.join("dem.tif"))?;
-    dem::write_dem(
-        &dem.raster_like(|c, r| at(c, r) as f32)?,
-        &sub.join("thickness.tif"),
-    )?;
+    // In a block: a large DEM's thickness raster is gone before the footprint's is made.
+    {
+        let thickness = dem.raster_like(|c, r| at(c, r) as f32)?;
+        dem::write_dem(&thickness, &sub.join("thickness.tif"))?;
+        deposits.add(thickness.values())?;
+    }
     dem::write_dem(
         &dem.raster_like(|c, r| if at(c, r) > threshold { 1.0 } else { 0.0 })?,
         &sub.join("footprint.tif"),
@@ -58,32 +61,33 @@ pub fn write_png(path: &Path, img: &image::RgbImage) -> Result<()> {
     dem::atomic::write_bytes_atomic(path, buf.get_ref())
 }
 
+/// Adds eruptions `0..n` to `deposits` from their `eruption_K/thickness.tif`: those a resumed
+/// campaign ran before the resume.
+pub fn read_earlier_deposits(
+    dir: &Path,
+    n: usize,
+    deposits: &mut render::maps::ThickestDeposit,
+) -> Result<()> {
+    for k in 1..=n {
+        let p = dir.join(format!("eruption_{k}/thickness.tif"));
+        deposits.add(
+            dem::read_dem(&p, &dem::ReadOptions::default())?
+                .dem
+                .values(),
+        )?;
+    }
+    Ok(())
+}
+
 /// `DIR/deposits.png`: the final DEM's hillshade, each node in the colour of the eruption
-/// that laid the most lava there (read back from `eruption_K/thickness.tif`, so a resumed
-/// campaign draws the eruptions before the resume too).
+/// that laid the most lava there (`deposits`, every eruption added).
 pub fn write_deposit_map(
     dir: &Path,
     dem: &Heightfield,
-    eruptions: usize,
-    threshold: f64,
+    deposits: &render::maps::ThickestDeposit,
 ) -> Result<()> {
-    let mut deposits: Vec<Vec<f32>> = Vec::with_capacity(eruptions);
-    for k in 1..=eruptions {
-        let p = dir.join(format!("eruption_{k}/thickness.tif"));
-        let t = dem::read_dem(&p, &dem::ReadOptions::default())?.dem;
-        deposits.push(
-            t.values()
-                .iter()
-                .map(|v| if v.is_nan() { 0.0 } else { *v })
-                .collect(),
-        );
-    }
     let grid = MapGrid::new(dem)?;
-    let deposits = deposits
-        .iter()
-        .map(|d: &Vec<f32>| grid.layer(d).map(|l| l.into_owned()))
-        .collect::<Result<Vec<Vec<f32>>>>()?;
-    let img = render::maps::deposit_map(grid.dem(), &deposits, threshold as f32, grid.scale());
+    let img = render::maps::deposit_map(grid.dem(), deposits, grid.scale());
     write_png(&dir.join("deposits.png"), &img)
 }
 

@@ -25,6 +25,13 @@ pub const MAX_MAP_SIDE: usize = 4096;
 /// shows.
 pub struct MapGrid<'a> {
     dem: Cow<'a, Heightfield>,
+    layers: MapLayers,
+}
+
+/// How a layer on a DEM's nodes goes onto the grid of its maps ([`MapGrid::layer`]), without
+/// the grid's heights.
+#[derive(Clone, Copy, Debug)]
+pub struct MapLayers {
     /// Nodes of the DEM per node of the map's grid.
     k: usize,
     /// The DEM's columns and rows.
@@ -32,13 +39,37 @@ pub struct MapGrid<'a> {
     source_rows: usize,
 }
 
+impl MapLayers {
+    /// For the maps of `dem` (or of any DEM of its size).
+    pub fn of(dem: &Heightfield) -> Self {
+        MapLayers {
+            k: steps_to_fit(dem, MAX_MAP_SIDE),
+            source_cols: dem.cols(),
+            source_rows: dem.rows(),
+        }
+    }
+
+    /// `values` (one per node of the DEM) on the map's grid: themselves, or past
+    /// [`MAX_MAP_SIDE`] nodes a side their window maxima.
+    pub fn layer<'b>(&self, values: &'b [f32]) -> Result<Cow<'b, [f32]>> {
+        if self.k == 1 {
+            return Ok(Cow::Borrowed(values));
+        }
+        Ok(Cow::Owned(window_maxima(
+            values,
+            self.source_cols,
+            self.source_rows,
+            self.k,
+            self.k,
+        )?))
+    }
+}
+
 impl<'a> MapGrid<'a> {
     pub fn new(dem: &'a Heightfield) -> Result<Self> {
         Ok(MapGrid {
             dem: fitted(dem, MAX_MAP_SIDE)?,
-            k: steps_to_fit(dem, MAX_MAP_SIDE),
-            source_cols: dem.cols(),
-            source_rows: dem.rows(),
+            layers: MapLayers::of(dem),
         })
     }
 
@@ -52,18 +83,85 @@ impl<'a> MapGrid<'a> {
         (1200 / self.dem.cols().max(self.dem.rows())).clamp(1, 4) as u32
     }
 
-    /// `values` (one per node of the DEM) on the map's grid.
+    /// `values` (one per node of the DEM) on the map's grid ([`MapLayers::layer`]).
     pub fn layer<'b>(&self, values: &'b [f32]) -> Result<Cow<'b, [f32]>> {
-        if self.k == 1 {
-            return Ok(Cow::Borrowed(values));
+        self.layers.layer(values)
+    }
+}
+
+/// What the deposit map colours, gathered eruption by eruption ([`ThickestDeposit::add`], in
+/// eruption order): per node of the map's grid the eruption that laid the most lava there,
+/// thicker than a threshold (the later of equals). Two numbers a node, however many eruptions.
+#[derive(Clone, Debug)]
+pub struct ThickestDeposit {
+    layers: MapLayers,
+    threshold: f32,
+    /// Per node of the map's grid the eruption (from 0), [`ThickestDeposit::NONE`] where none
+    /// is thicker than the threshold; empty until the first eruption is added.
+    eruption: Vec<u32>,
+    /// That eruption's thickness there, metres.
+    thickness: Vec<f32>,
+    eruptions: usize,
+}
+
+impl ThickestDeposit {
+    /// No eruption's lava at a node.
+    pub const NONE: u32 = u32::MAX;
+
+    /// For the maps of `dem`, lava thicker than `threshold` metres.
+    pub fn new(dem: &Heightfield, threshold: f32) -> Self {
+        ThickestDeposit {
+            layers: MapLayers::of(dem),
+            threshold,
+            eruption: Vec::new(),
+            thickness: Vec::new(),
+            eruptions: 0,
         }
-        Ok(Cow::Owned(window_maxima(
-            values,
-            self.source_cols,
-            self.source_rows,
-            self.k,
-            self.k,
-        )?))
+    }
+
+    /// Adds the next eruption's thickness, metres, one value per node of the DEM (NaN as
+    /// none).
+    pub fn add(&mut self, thickness: &[f32]) -> Result<()> {
+        let zeroed: Cow<[f32]> = if thickness.iter().any(|v| v.is_nan()) {
+            Cow::Owned(
+                thickness
+                    .iter()
+                    .map(|v| if v.is_nan() { 0.0 } else { *v })
+                    .collect(),
+            )
+        } else {
+            Cow::Borrowed(thickness)
+        };
+        let layer = self.layers.layer(&zeroed)?;
+        if self.eruption.is_empty() {
+            self.eruption = vec![Self::NONE; layer.len()];
+            self.thickness = vec![0.0; layer.len()];
+        }
+        let e = self.eruptions as u32;
+        for ((d, best), who) in layer
+            .iter()
+            .zip(self.thickness.iter_mut())
+            .zip(self.eruption.iter_mut())
+        {
+            if *d > self.threshold && (*who == Self::NONE || *d >= *best) {
+                (*best, *who) = (*d, e);
+            }
+        }
+        self.eruptions += 1;
+        Ok(())
+    }
+
+    /// The eruptions added.
+    pub fn eruptions(&self) -> usize {
+        self.eruptions
+    }
+
+    /// The eruption (from 0) whose lava is the thickest at node `k` of the map's grid.
+    pub fn at(&self, k: usize) -> Option<usize> {
+        self.eruption
+            .get(k)
+            .filter(|e| **e != Self::NONE)
+            .map(|e| *e as usize)
     }
 }
 
@@ -105,15 +203,10 @@ pub fn hillshade(dem: &Heightfield) -> Vec<f32> {
     out
 }
 
-/// The hillshade of `dem` with each node painted in the colour of the eruption that laid the
-/// most lava there (when thicker than `threshold` metres); nodata is white. Each node becomes a
-/// `scale` x `scale` block of pixels.
-pub fn deposit_map(
-    dem: &Heightfield,
-    deposits: &[Vec<f32>],
-    threshold: f32,
-    scale: u32,
-) -> RgbImage {
+/// The hillshade of `dem` (a map's grid) with each node painted in the colour of the
+/// eruption that laid the most lava there (`deposits`, on the same grid); nodata is white.
+/// Each node becomes a `scale` x `scale` block of pixels.
+pub fn deposit_map(dem: &Heightfield, deposits: &ThickestDeposit, scale: u32) -> RgbImage {
     let (w, h) = (dem.cols(), dem.rows());
     let shade = hillshade(dem);
     let scale = scale.max(1);
@@ -126,13 +219,7 @@ pub fn deposit_map(
                 [255, 255, 255]
             } else {
                 let g = grey(s)[0];
-                let thickest = deposits
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, d)| d[k] > threshold)
-                    .max_by(|a, b| a.1[k].total_cmp(&b.1[k]))
-                    .map(|(e, _)| e);
-                match thickest {
+                match deposits.at(k) {
                     Some(e) => on_shade(ERUPTION_COLOURS[e % ERUPTION_COLOURS.len()], g),
                     None => [g, g, g],
                 }
@@ -144,7 +231,7 @@ pub fn deposit_map(
             }
         }
     }
-    crate::render::legend::with_key(&img, &eruption_key(deposits.len()))
+    crate::render::legend::with_key(&img, &eruption_key(deposits.eruptions()))
 }
 
 /// An eruption's colour over hillshade grey `g`.
@@ -367,7 +454,10 @@ mod tests {
         b[5] = 2.0;
         a[6] = 1.0;
         b[6] = 0.5;
-        let img = deposit_map(&dem, &[a, b], 0.01, 2);
+        let mut deposits = ThickestDeposit::new(&dem, 0.01);
+        deposits.add(&a).expect("a");
+        deposits.add(&b).expect("b");
+        let img = deposit_map(&dem, &deposits, 2);
         // The 8 x 8 map and its key to the right: 3 + 8 (swatch) + 3 + 40 ("ERUPTION 1") +
         // 3 pixels wide, two rows of 12 below a margin of 4 high.
         assert_eq!(img.dimensions(), (8 + 57, 28));
