@@ -470,7 +470,8 @@ fn a_large_geotiff_is_written_fast_and_reads_back_the_same() {
 }
 
 /// GDAL reads every value of a GeoTIFF lavascape writes exactly (DEFLATE with the
-/// floating-point predictor, in strips compressed in parallel), nodata included; and
+/// floating-point predictor, in strips compressed in parallel), nodata included, and of the
+/// BigTIFF it writes past 3.9 GB of heights; and
 /// lavascape reads GeoTIFFs GDAL writes, striped or tiled, with and without the predictor,
 /// the same whether their chunks are decoded on every core (from a file) or one after
 /// another (from memory).
@@ -508,6 +509,14 @@ fn gdal_reads_every_value_lavascape_writes_and_the_reverse() {
         "{info}"
     );
     assert_eq!(info["bands"][0]["noDataValue"], -9999.0);
+    // The BigTIFF layout a DEM of more than 3.9 GB gets, written for this one.
+    let big = dir.path().join("big.tif");
+    lavascape::dem::geotiff::write_bigtiff(&dem, &big).expect("write");
+    assert_eq!(
+        &std::fs::read(&big).expect("bytes")[..4],
+        b"II+\0",
+        "BigTIFF"
+    );
     // GDAL's raw Float32 of the file against the DEM's values, nodata as -9999.
     let raw_of = |p: &Path| {
         let raw = dir.path().join("raw.bin");
@@ -529,6 +538,14 @@ fn gdal_reads_every_value_lavascape_writes_and_the_reverse() {
         want,
         "GDAL's reading of lavascape's file"
     );
+    assert_eq!(
+        bits(&raw_of(&big)),
+        want,
+        "GDAL's reading of lavascape's BigTIFF"
+    );
+    let back = read_dem(&big, &ReadOptions::default()).expect("read").dem;
+    assert_eq!(bits(back.values()), bits(dem.values()));
+    assert_eq!(gt(&gdalinfo(&big)), gt(&info));
     for (name, args) in [
         (
             "tiled_p3.tif",

@@ -238,7 +238,9 @@ pub fn run_campaign(
         Some(written) => dem::copy_written_geotiff(written, &dir.join("dem_final.tif"))?,
         None => dem::write_dem(&dem, &dir.join("dem_final.tif"))?,
     };
-    outputs::write_deposit_map(dir, &dem, &deposits)?;
+    // The final DEM's map grid and hillshade, for deposits.png and the maps.
+    let grid = crate::render::maps::MapGrid::new(&dem)?;
+    outputs::write_deposit_map(dir, &grid, &deposits)?;
     if scene.output.terrain_mesh {
         let max_side = scene.output.terrain_mesh_max_side;
         let mesh = crate::terrain::window_means::fitted(&dem, max_side)?;
@@ -260,7 +262,8 @@ pub fn run_campaign(
     {
         outputs::write_animation(dir, view)?;
     }
-    outputs::write_final_maps(dir, &dem, &total, footprint_threshold)?;
+    outputs::write_final_maps(dir, &grid, &total, footprint_threshold)?;
+    drop(grid);
     let total_raster = dem.raster_like(|c, r| total[r * dem.cols() + c])?;
     dem::write_dem(&total_raster, &dir.join("thickness.tif"))?;
     let report = RunReport {

@@ -83,11 +83,10 @@ pub fn read_earlier_deposits(
 /// that laid the most lava there (`deposits`, every eruption added).
 pub fn write_deposit_map(
     dir: &Path,
-    dem: &Heightfield,
+    grid: &MapGrid,
     deposits: &render::maps::ThickestDeposit,
 ) -> Result<()> {
-    let grid = MapGrid::new(dem)?;
-    let img = render::maps::deposit_map(grid.dem(), deposits, grid.scale());
+    let img = render::maps::deposit_map(grid.dem(), grid.shade(), deposits, grid.scale());
     write_png(&dir.join("deposits.png"), &img)
 }
 
@@ -96,32 +95,33 @@ pub fn write_fraction_map(path: &Path, dem: &Heightfield, fraction: &[f32]) -> R
     let grid = MapGrid::new(dem)?;
     write_png(
         path,
-        &render::maps::fraction_map(grid.dem(), &grid.layer(fraction)?, grid.scale()),
+        &render::maps::fraction_map(
+            grid.dem(),
+            grid.shade(),
+            &grid.layer(fraction)?,
+            grid.scale(),
+        ),
     )
 }
 
-/// `DIR/maps/{elevation,thickness,footprint}.png` for the final DEM and total thickness.
-pub fn write_final_maps(
-    dir: &Path,
-    dem: &Heightfield,
-    total: &[f32],
-    threshold: f64,
-) -> Result<()> {
+/// `DIR/maps/{elevation,thickness,footprint}.png` of the total thickness, on `grid` (the final
+/// DEM's).
+pub fn write_final_maps(dir: &Path, grid: &MapGrid, total: &[f32], threshold: f64) -> Result<()> {
     let maps = dir.join("maps");
     std::fs::create_dir_all(&maps).map_err(|e| Error::io(&maps, e))?;
-    let grid = MapGrid::new(dem)?;
-    let (dem, total, s) = (grid.dem(), grid.layer(total)?, grid.scale());
+    let (dem, shade) = (grid.dem(), grid.shade());
+    let (total, s) = (grid.layer(total)?, grid.scale());
     write_png(
         &maps.join("elevation.png"),
-        &render::maps::elevation_map(dem, s),
+        &render::maps::elevation_map(dem, shade, s),
     )?;
     write_png(
         &maps.join("thickness.png"),
-        &render::maps::thickness_map(dem, &total, threshold as f32, s),
+        &render::maps::thickness_map(dem, shade, &total, threshold as f32, s),
     )?;
     write_png(
         &maps.join("footprint.png"),
-        &render::maps::footprint_map(dem, &total, threshold as f32, s),
+        &render::maps::footprint_map(dem, shade, &total, threshold as f32, s),
     )
 }
 
@@ -137,6 +137,7 @@ pub fn write_surface_temperature(
     let grid = MapGrid::new(sim.ground.dem())?;
     let img = render::maps::surface_temperature_map(
         grid.dem(),
+        grid.shade(),
         &pos,
         &sim.all_particles().temp,
         sim.params.t_max,

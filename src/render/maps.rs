@@ -5,7 +5,7 @@
 
 use std::borrow::Cow;
 
-use image::{Rgb, RgbImage};
+use image::RgbImage;
 use rayon::prelude::*;
 
 use crate::error::Result;
@@ -26,6 +26,8 @@ pub const MAX_MAP_SIDE: usize = 4096;
 pub struct MapGrid<'a> {
     dem: Cow<'a, Heightfield>,
     layers: MapLayers,
+    /// The grid's hillshade, computed once for all the maps drawn on it.
+    shade: std::sync::OnceLock<Vec<f32>>,
 }
 
 /// How a layer on a DEM's nodes goes onto the grid of its maps ([`MapGrid::layer`]), without
@@ -70,7 +72,13 @@ impl<'a> MapGrid<'a> {
         Ok(MapGrid {
             dem: fitted(dem, MAX_MAP_SIDE)?,
             layers: MapLayers::of(dem),
+            shade: std::sync::OnceLock::new(),
         })
+    }
+
+    /// The [`hillshade`] of [`MapGrid::dem`], computed on first use.
+    pub fn shade(&self) -> &[f32] {
+        self.shade.get_or_init(|| hillshade(&self.dem))
     }
 
     /// The heights the map is drawn over.
@@ -203,34 +211,26 @@ pub fn hillshade(dem: &Heightfield) -> Vec<f32> {
     out
 }
 
-/// The hillshade of `dem` (a map's grid) with each node painted in the colour of the
+/// The hillshade `shade` of `dem` (a map's grid) with each node painted in the colour of the
 /// eruption that laid the most lava there (`deposits`, on the same grid); nodata is white.
 /// Each node becomes a `scale` x `scale` block of pixels.
-pub fn deposit_map(dem: &Heightfield, deposits: &ThickestDeposit, scale: u32) -> RgbImage {
-    let (w, h) = (dem.cols(), dem.rows());
-    let shade = hillshade(dem);
-    let scale = scale.max(1);
-    let mut img = RgbImage::new(w as u32 * scale, h as u32 * scale);
-    for r in 0..h {
-        for c in 0..w {
-            let k = r * w + c;
-            let s = shade[k];
-            let px = if s.is_nan() {
-                [255, 255, 255]
-            } else {
-                let g = grey(s)[0];
-                match deposits.at(k) {
-                    Some(e) => on_shade(ERUPTION_COLOURS[e % ERUPTION_COLOURS.len()], g),
-                    None => [g, g, g],
-                }
-            };
-            for y in 0..scale {
-                for x in 0..scale {
-                    img.put_pixel(c as u32 * scale + x, r as u32 * scale + y, Rgb(px));
-                }
-            }
+pub fn deposit_map(
+    dem: &Heightfield,
+    shade: &[f32],
+    deposits: &ThickestDeposit,
+    scale: u32,
+) -> RgbImage {
+    let img = node_image(dem, scale.max(1), |k| {
+        let s = shade[k];
+        if s.is_nan() {
+            return [255, 255, 255];
         }
-    }
+        let g = grey(s)[0];
+        match deposits.at(k) {
+            Some(e) => on_shade(ERUPTION_COLOURS[e % ERUPTION_COLOURS.len()], g),
+            None => [g, g, g],
+        }
+    });
     crate::render::legend::with_key(&img, &eruption_key(deposits.eruptions()))
 }
 
@@ -292,9 +292,8 @@ fn node_image(dem: &Heightfield, scale: u32, pixel: impl Fn(usize) -> [u8; 3] + 
     img
 }
 
-/// The DEM as hillshade with elevations in a ramp, and a colour bar in metres.
-pub fn elevation_map(dem: &Heightfield, scale: u32) -> RgbImage {
-    let shade = hillshade(dem);
+/// The DEM over its hillshade `shade` with elevations in a ramp, and a colour bar in metres.
+pub fn elevation_map(dem: &Heightfield, shade: &[f32], scale: u32) -> RgbImage {
     let (lo, hi) = dem.min_max().unwrap_or((0.0, 1.0));
     let span = (hi - lo).max(1e-9);
     let img = node_image(dem, scale, |k| {
@@ -311,9 +310,15 @@ pub fn elevation_map(dem: &Heightfield, scale: u32) -> RgbImage {
     legend::with_colour_bar(&img, lo, hi, "m", legend::ramp)
 }
 
-/// Thickness (metres) in a ramp over the hillshade (zero left bare), with a colour bar.
-pub fn thickness_map(dem: &Heightfield, thickness: &[f32], threshold: f32, scale: u32) -> RgbImage {
-    let shade = hillshade(dem);
+/// Thickness (metres) in a ramp over the hillshade `shade` of `dem` (zero left bare), with a
+/// colour bar.
+pub fn thickness_map(
+    dem: &Heightfield,
+    shade: &[f32],
+    thickness: &[f32],
+    threshold: f32,
+    scale: u32,
+) -> RgbImage {
     let hi = thickness
         .iter()
         .copied()
@@ -332,9 +337,8 @@ pub fn thickness_map(dem: &Heightfield, thickness: &[f32], threshold: f32, scale
 }
 
 /// A fraction per node (0-1: an ensemble's share of members covering it) in the ramp over
-/// the hillshade, zero left bare, with a colour bar from 0 to 1.
-pub fn fraction_map(dem: &Heightfield, fraction: &[f32], scale: u32) -> RgbImage {
-    let shade = hillshade(dem);
+/// the hillshade `shade` of `dem`, zero left bare, with a colour bar from 0 to 1.
+pub fn fraction_map(dem: &Heightfield, shade: &[f32], fraction: &[f32], scale: u32) -> RgbImage {
     let img = node_image(dem, scale, |k| {
         let f = fraction[k];
         if f > 0.0 {
@@ -346,9 +350,14 @@ pub fn fraction_map(dem: &Heightfield, fraction: &[f32], scale: u32) -> RgbImage
     legend::with_colour_bar(&img, 0.0, 1.0, "", legend::ramp)
 }
 
-/// The footprint (thickness above `threshold`) in red over the hillshade.
-pub fn footprint_map(dem: &Heightfield, thickness: &[f32], threshold: f32, scale: u32) -> RgbImage {
-    let shade = hillshade(dem);
+/// The footprint (thickness above `threshold`) in red over the hillshade `shade` of `dem`.
+pub fn footprint_map(
+    dem: &Heightfield,
+    shade: &[f32],
+    thickness: &[f32],
+    threshold: f32,
+    scale: u32,
+) -> RgbImage {
     node_image(dem, scale, |k| {
         let g = grey(shade[k]);
         if thickness[k] > threshold {
@@ -366,13 +375,13 @@ pub fn footprint_map(dem: &Heightfield, thickness: &[f32], threshold: f32, scale
 /// particles are held (a 10,000 x 10,000 DEM's grid of them took 1.6 GB).
 pub fn surface_temperature_map(
     dem: &Heightfield,
+    shade: &[f32],
     pos: &[[f64; 3]],
     temp: &[f64],
     t_max: f64,
     radius_m: f64,
     scale: u32,
 ) -> RgbImage {
-    let shade = hillshade(dem);
     let (cols, rows) = (dem.cols(), dem.rows());
     let rx = radius_m / dem.transform.cell_width;
     let ry = radius_m / dem.transform.cell_height;
@@ -432,7 +441,7 @@ mod tests {
         let dem = synthetic::plane(40, 0.1, 0.0).expect("dem");
         let (x, y) = dem.node_xy(20, 20);
         let lava_pixels = |radius: f64, pos: &[[f64; 3]], temp: &[f64]| {
-            let img = surface_temperature_map(&dem, pos, temp, 1000.0, radius, 1);
+            let img = surface_temperature_map(&dem, &hillshade(&dem), pos, temp, 1000.0, radius, 1);
             (0..40 * 40)
                 .filter(|&k| {
                     let p = img.get_pixel((k % 40) as u32, (k / 40) as u32).0;
@@ -457,7 +466,7 @@ mod tests {
         let mut deposits = ThickestDeposit::new(&dem, 0.01);
         deposits.add(&a).expect("a");
         deposits.add(&b).expect("b");
-        let img = deposit_map(&dem, &deposits, 2);
+        let img = deposit_map(&dem, &hillshade(&dem), &deposits, 2);
         // The 8 x 8 map and its key to the right: 3 + 8 (swatch) + 3 + 40 ("ERUPTION 1") +
         // 3 pixels wide, two rows of 12 below a margin of 4 high.
         assert_eq!(img.dimensions(), (8 + 57, 28));
@@ -497,7 +506,7 @@ mod tests {
         let mut f = vec![0.0f32; 16];
         f[5] = 1.0;
         f[6] = 0.25;
-        let img = fraction_map(&dem, &f, 2);
+        let img = fraction_map(&dem, &hillshade(&dem), &f, 2);
         let g = (40.0 + 200.0 * 45f32.to_radians().sin()) as u8;
         let blended = |t: f32| blend(legend::ramp(t), [g, g, g], 0.85);
         assert_eq!(img.get_pixel(2, 2).0, blended(1.0), "every member");
@@ -526,7 +535,7 @@ mod tests {
             thickness[r * 9000 + 4001] = 2.0;
         }
         let on_grid = grid.layer(&thickness).expect("layer");
-        let img = footprint_map(grid.dem(), &on_grid, 0.5, grid.scale());
+        let img = footprint_map(grid.dem(), grid.shade(), &on_grid, 0.5, grid.scale());
         assert_eq!((img.width(), img.height()), (3001, 8));
         let g = grey(hillshade(grid.dem())[0]);
         // Column 4001 is in the window of map node 1334 (DEM column 4002).

@@ -7,4 +7,4 @@ mod write;
 
 pub use gdal_metadata::{scale_and_offset, unit_type};
 pub use read::{read, read_from};
-pub use write::{format_nodata, write};
+pub use write::{format_nodata, write, write_bigtiff};

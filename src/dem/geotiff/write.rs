@@ -1,4 +1,5 @@
-//! GeoTIFF writer: Float32, DEFLATE with the floating-point predictor, with GeoKeys, geotransform and GDAL_NODATA.
+//! GeoTIFF writer: Float32, DEFLATE with the floating-point predictor, with GeoKeys,
+//! geotransform and GDAL_NODATA.
 
 use std::path::Path;
 
@@ -25,13 +26,25 @@ const BIGTIFF_BYTES: u64 = 3_900_000_000;
 /// cells get the DEM's nodata value (NaN when it has none; another where a valid cell holds
 /// it, [`Heightfield::nodata_to_write`]), also written in the GDAL_NODATA tag.
 pub fn write(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
-    write_strips(dem, path, STRIP_BYTES)
+    let big = (dem.cols() * dem.rows()) as u64 * 4 > BIGTIFF_BYTES;
+    write_strips(dem, path, STRIP_BYTES, big)
 }
 
-/// [`write`] with strips of about `strip_bytes` uncompressed bytes (at least a row).
-fn write_strips(dem: &Heightfield, path: &Path, strip_bytes: usize) -> Result<WriteReport> {
+/// [`write`] as a BigTIFF whatever the DEM's size: the layout [`write`] picks for more than
+/// 3.9 GB of heights (64-bit offsets), for a DEM of any size (tests read it with GDAL).
+pub fn write_bigtiff(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
+    write_strips(dem, path, STRIP_BYTES, true)
+}
+
+/// [`write`] with strips of about `strip_bytes` uncompressed bytes (at least a row), as a
+/// BigTIFF where `big`.
+fn write_strips(
+    dem: &Heightfield,
+    path: &Path,
+    strip_bytes: usize,
+    big: bool,
+) -> Result<WriteReport> {
     let nodata = dem.nodata_to_write(true);
-    let big = (dem.cols() * dem.rows()) as u64 * 4 > BIGTIFF_BYTES;
     let strips = Strips::of(dem, nodata.map(|v| v as f32), strip_bytes);
     atomic::write_atomic(path, |w| {
         let tiff_err =
@@ -86,7 +99,7 @@ impl<'a> Strips<'a> {
     }
 
     /// Strip `k`: its rows through the floating-point predictor, then zlib (TIFF's DEFLATE).
-    fn compressed(&self, k: usize) -> Vec<u8> {
+    fn compressed(&self, k: usize) -> std::io::Result<Vec<u8>> {
         let cols = self.dem.cols();
         let first = k * self.rows_per_strip;
         let last = (first + self.rows_per_strip).min(self.dem.rows());
@@ -96,15 +109,14 @@ impl<'a> Strips<'a> {
             predict_row(values, self.nodata, out);
         }
         let mut z = ZlibEncoder::new(Vec::with_capacity(raw.len() / 3), self.level);
-        // Writing into a Vec cannot fail.
-        let _ = z.write_all(&raw);
-        z.finish().unwrap_or_default()
+        z.write_all(&raw)?;
+        z.finish()
     }
 }
 
 /// TIFF's floating-point predictor (Predictor = 3, TIFF Technical Note 3, as libtiff's
 /// `fpDiff` does it) on one row of `values`, written to `out` (4 bytes a value): the values'
-/// bytes regrouped most significant first (all the rows' top bytes, then the next...), then
+/// bytes regrouped most significant first (the row's top bytes, then the next ones...), then
 /// each byte less the one before it. NaN becomes `nodata` where one is given.
 fn predict_row(values: &[f32], nodata: Option<f32>, out: &mut [u8]) {
     let n = values.len();
@@ -141,7 +153,10 @@ where
     let (mut offsets, mut counts) = (Vec::new(), Vec::new());
     let all: Vec<usize> = (0..strips.count()).collect();
     for batch in all.chunks(STRIPS_PER_BATCH) {
-        let done: Vec<Vec<u8>> = batch.par_iter().map(|&k| strips.compressed(k)).collect();
+        let done = batch
+            .par_iter()
+            .map(|&k| strips.compressed(k))
+            .collect::<std::io::Result<Vec<Vec<u8>>>>()?;
         for s in &done {
             offsets.push(offset(d.write_data(&s[..])?)?);
             counts.push(offset(s.len() as u64)?);
@@ -278,7 +293,7 @@ mod tests {
             // One row a strip, five (the last strip three), and the whole grid in one.
             for strip_bytes in [1, 5 * cols * 4, 1 << 20] {
                 let path = dir.path().join("s.tif");
-                write_strips(&dem, &path, strip_bytes).expect("write");
+                write_strips(&dem, &path, strip_bytes, strip_bytes == 1).expect("write");
                 let file = std::fs::File::open(&path).expect("open");
                 let (back, _) = super::super::read::read_from(&path, file, &ReadOptions::default())
                     .expect("read");
