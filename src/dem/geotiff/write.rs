@@ -30,13 +30,13 @@ pub fn write(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
     write_strips(dem, path, STRIP_BYTES, big)
 }
 
-/// [`write`] as a BigTIFF whatever the DEM's size: the layout [`write`] picks for more than
+/// [`write()`] as a BigTIFF whatever the DEM's size: the layout [`write()`] picks for more than
 /// 3.9 GB of heights (64-bit offsets), for a DEM of any size (tests read it with GDAL).
 pub fn write_bigtiff(dem: &Heightfield, path: &Path) -> Result<WriteReport> {
     write_strips(dem, path, STRIP_BYTES, true)
 }
 
-/// [`write`] with strips of about `strip_bytes` uncompressed bytes (at least a row), as a
+/// [`write()`] with strips of about `strip_bytes` uncompressed bytes (at least a row), as a
 /// BigTIFF where `big`.
 fn write_strips(
     dem: &Heightfield,
