@@ -262,6 +262,34 @@ fn gdal_written_variants_read_back_to_the_same_values() {
             ],
         ),
         ("point", &["-mo", "AREA_OR_POINT=Point"]),
+        // Big-endian with the floating-point predictor: the tiff crate gives these samples'
+        // bytes reversed; lavascape turns them back (until 2026-12-25 it read nonsense).
+        (
+            "big_endian_p3",
+            &[
+                "-co",
+                "ENDIANNESS=BIG",
+                "-co",
+                "COMPRESS=DEFLATE",
+                "-co",
+                "PREDICTOR=3",
+            ],
+        ),
+        (
+            "big_endian_float64_p3_tiled",
+            &[
+                "-ot",
+                "Float64",
+                "-co",
+                "ENDIANNESS=BIG",
+                "-co",
+                "PREDICTOR=3",
+                "-co",
+                "COMPRESS=ZSTD",
+                "-co",
+                "TILED=YES",
+            ],
+        ),
         (
             "zstd_p3_tiled",
             &[
@@ -576,6 +604,20 @@ fn gdal_reads_every_value_lavascape_writes_and_the_reverse() {
             ],
         ),
         ("plain.tif", vec![]),
+        ("big_endian.tif", vec!["-co", "ENDIANNESS=BIG"]),
+        (
+            "big_endian_tiled_p3.tif",
+            vec![
+                "-co",
+                "ENDIANNESS=BIG",
+                "-co",
+                "TILED=YES",
+                "-co",
+                "COMPRESS=DEFLATE",
+                "-co",
+                "PREDICTOR=3",
+            ],
+        ),
     ] {
         let p = dir.path().join(name);
         gdal_translate(&args, &ours, &p);

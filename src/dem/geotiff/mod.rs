@@ -1,6 +1,7 @@
 //! GeoTIFF: reading (strips and tiles, common compressions and predictors, integer and float
-//! samples, BigTIFF, COG; GDAL's band scale and offset applied; GDAL's `.aux.xml` and a world file beside it read) and writing (Float32, DEFLATE with the floating-point predictor, strips compressed in parallel, with the input's GeoKeys and nodata); a large single band of Float32 is decoded chunk by chunk on every core.
+//! samples, BigTIFF, COG; GDAL's band scale and offset applied; GDAL's `.aux.xml` and a world file beside it read) and writing (Float32, DEFLATE with the floating-point predictor, strips compressed in parallel, with the input's GeoKeys and nodata); a large single band of Float32 is decoded chunk by chunk on every core (`chunks`).
 
+mod chunks;
 mod gdal_metadata;
 mod read;
 mod write;

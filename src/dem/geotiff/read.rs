@@ -8,6 +8,7 @@ use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 use tiff::{ColorType, TiffError};
 
+use super::chunks::{PARALLEL_READ_NODES, Reopen, read_f32_chunks};
 use crate::dem::pam::Pam;
 use crate::dem::{ReadOptions, ReadWarning, Remedy, check_size};
 use crate::error::{Error, Result};
@@ -26,73 +27,6 @@ fn tiff_err(path: &Path, e: TiffError) -> Error {
         other => format!("could not decode the TIFF: {other}"),
     };
     Error::format(path, msg)
-}
-
-/// Nodes from which a single band of Float32 is decoded chunk by chunk on every core
-/// (`lavascape info` of a 10,000 x 10,000 DEM written by lavascape: 1.8-1.9 s on two threads,
-/// 2.9 s on one).
-const PARALLEL_READ_NODES: usize = 1 << 20;
-
-/// Chunks (strips or tiles) decoded at a time, in parallel, before they are copied into the
-/// grid: at most that many chunks' values are held twice.
-const CHUNKS_PER_BATCH: usize = 64;
-
-/// A single band of Float32 samples (`cols` x `rows`), its strips or tiles decoded in
-/// parallel, each worker with a decoder of its own on the file `reopen` opens again; the
-/// values `read_image` gives, chunk by chunk.
-fn read_f32_chunks<R: std::io::Read + std::io::Seek>(
-    dec: &mut Decoder<R>,
-    reopen: Reopen,
-    limits: &Limits,
-    cols: usize,
-    rows: usize,
-) -> tiff::TiffResult<Vec<f32>> {
-    use rayon::prelude::*;
-    let chunks = match dec.get_chunk_type() {
-        tiff::decoder::ChunkType::Strip => dec.strip_count()?,
-        tiff::decoder::ChunkType::Tile => dec.tile_count()?,
-    };
-    let (cw, ch) = dec.chunk_dimensions();
-    let (cw, ch) = (cw as usize, ch as usize);
-    let across = cols.div_ceil(cw.max(1));
-    let mut z = vec![0.0f32; cols * rows];
-    let all: Vec<u32> = (0..chunks).collect();
-    for batch in all.chunks(CHUNKS_PER_BATCH) {
-        let decoded: Vec<(u32, usize, Vec<f32>)> = batch
-            .par_iter()
-            .map_init(
-                || {
-                    let file = reopen()?;
-                    Ok(Decoder::new(file)?.with_limits(limits.clone()))
-                },
-                |d: &mut tiff::TiffResult<Decoder<BufReader<File>>>, &c| {
-                    let d = d
-                        .as_mut()
-                        .map_err(|e| TiffError::IoError(std::io::Error::other(e.to_string())))?;
-                    let (w, h) = d.chunk_data_dimensions(c);
-                    let mut bytes = vec![0u8; w as usize * h as usize * 4];
-                    d.read_chunk_bytes(c, &mut bytes)?;
-                    let values = bytes
-                        .chunks_exact(4)
-                        .map(|b| f32::from_ne_bytes([b[0], b[1], b[2], b[3]]))
-                        .collect();
-                    Ok((c, w as usize, values))
-                },
-            )
-            .collect::<tiff::TiffResult<_>>()?;
-        for (c, w, values) in decoded {
-            let (x0, y0) = ((c as usize % across) * cw, (c as usize / across) * ch);
-            for (k, row) in values.chunks_exact(w.max(1)).enumerate() {
-                let start = (y0 + k) * cols + x0;
-                z.get_mut(start..start + w)
-                    .ok_or(TiffError::UsageError(tiff::UsageError::InvalidChunkIndex(
-                        c,
-                    )))?
-                    .copy_from_slice(row);
-            }
-        }
-    }
-    Ok(z)
 }
 
 fn compression_name(code: u16) -> &'static str {
@@ -116,9 +50,6 @@ pub fn read(path: &Path, opts: &ReadOptions) -> Result<(Heightfield, Vec<ReadWar
     let reopen = || File::open(path).map(BufReader::new);
     decode(path, BufReader::new(file), opts, true, Some(&reopen))
 }
-
-/// Opens the file again, for a decoder of its own on another thread.
-type Reopen<'a> = &'a (dyn Fn() -> std::io::Result<BufReader<File>> + Sync);
 
 /// Reads a single-band GeoTIFF DEM from any seekable reader, without the files beside it;
 /// `path` names it in messages.
@@ -205,6 +136,11 @@ fn decode<R: std::io::Read + std::io::Seek>(
     // stored values are heights, so undo it exactly, in the sample type, as GDAL reads them.
     let white = photometric == Some(0);
     // Every plane (read_image reads a band-by-band file's first only), in the sample type.
+    // The tiff crate undoes the floating-point predictor as if every file were little-endian:
+    // a big-endian file's Float32 and Float64 samples come out with their bytes reversed
+    // (GDAL reads them right); they are turned back below (Float16 left as it comes).
+    let swapped = matches!(dec.byte_order(), tiff::tags::ByteOrder::BigEndian)
+        && dec.find_tag_unsigned::<u16>(Tag::Predictor).ok().flatten() == Some(3);
     let parallel = reopen.filter(|_| {
         !white
             && samples == 1
@@ -252,10 +188,24 @@ fn decode<R: std::io::Read + std::io::Seek>(
         DecodingResult::F16(v) => v.into_iter().map(f32::from).collect(),
         DecodingResult::F32(v) => v
             .into_iter()
+            .map(|x| {
+                if swapped {
+                    f32::from_bits(x.to_bits().swap_bytes())
+                } else {
+                    x
+                }
+            })
             .map(|x| if white { 1.0 - x } else { x })
             .collect(),
         DecodingResult::F64(v) => v
             .into_iter()
+            .map(|x| {
+                if swapped {
+                    f64::from_bits(x.to_bits().swap_bytes())
+                } else {
+                    x
+                }
+            })
             .map(|x| (if white { 1.0 - x } else { x }) as f32)
             .collect(),
     };
