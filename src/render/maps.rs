@@ -128,22 +128,12 @@ impl ThickestDeposit {
     }
 
     /// Adds the next eruption's thickness, metres, one value per node of the DEM (NaN as
-    /// none).
+    /// none: it loses every window maximum and every comparison).
     pub fn add(&mut self, thickness: &[f32]) -> Result<()> {
-        let zeroed: Cow<[f32]> = if thickness.iter().any(|v| v.is_nan()) {
-            Cow::Owned(
-                thickness
-                    .iter()
-                    .map(|v| if v.is_nan() { 0.0 } else { *v })
-                    .collect(),
-            )
-        } else {
-            Cow::Borrowed(thickness)
-        };
-        let layer = self.layers.layer(&zeroed)?;
+        let layer = self.layers.layer(thickness)?;
         if self.eruption.is_empty() {
             self.eruption = vec![Self::NONE; layer.len()];
-            self.thickness = vec![0.0; layer.len()];
+            self.thickness = vec![f32::NEG_INFINITY; layer.len()];
         }
         let e = self.eruptions as u32;
         for ((d, best), who) in layer
@@ -151,7 +141,7 @@ impl ThickestDeposit {
             .zip(self.thickness.iter_mut())
             .zip(self.eruption.iter_mut())
         {
-            if *d > self.threshold && (*who == Self::NONE || *d >= *best) {
+            if *d > self.threshold && *d >= *best {
                 (*best, *who) = (*d, e);
             }
         }
@@ -463,6 +453,9 @@ mod tests {
         b[5] = 2.0;
         a[6] = 1.0;
         b[6] = 0.5;
+        // Nodata in the later eruption's raster takes nothing from the earlier one's lava.
+        a[9] = 1.0;
+        b[9] = f32::NAN;
         let mut deposits = ThickestDeposit::new(&dem, 0.01);
         deposits.add(&a).expect("a");
         deposits.add(&b).expect("b");
@@ -481,6 +474,11 @@ mod tests {
             img.get_pixel(4, 2).0,
             blend(ERUPTION_COLOURS[0], g),
             "node 6: eruption 1 laid more"
+        );
+        assert_eq!(
+            img.get_pixel(2, 4).0,
+            blend(ERUPTION_COLOURS[0], g),
+            "node 9: eruption 1's lava, eruption 2's nodata"
         );
         assert_eq!(img.get_pixel(0, 0).0, [g, g, g], "bare ground");
         // The key's swatches, eruption 1 above eruption 2.

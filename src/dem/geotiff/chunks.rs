@@ -37,7 +37,9 @@ struct RawLayout {
     counts: Vec<u64>,
     deflate: bool,
     /// The floating-point predictor (TIFF Technical Note 3): each stored row's bytes by
-    /// significance, most significant first, each the difference from the one before.
+    /// significance, each the difference from the one before. Read most significant first
+    /// whatever the file's byte order, as the tiff crate reads them, so that every decoder
+    /// gives the same bytes: `read::decode` turns a big-endian file's back, once, for all.
     fp_predictor: bool,
     big_endian: bool,
     file_len: u64,
