@@ -220,6 +220,121 @@ fn a_scenes_terrain_keys_read_a_heightmap_as_the_flags_do() {
     assert!((hi - 3776.0).abs() < 1e-3 && lo > 0.0, "{lo} .. {hi}");
 }
 
+/// Float16 GeoTIFFs, little- and big-endian, with and without the floating-point
+/// predictor, written by tifffile (an independent writer) and by GDAL (`-ot Float32 -co
+/// NBITS=16`): lavascape reads every one as GDAL reads it. GDAL 3.6's own big-endian file with
+/// the predictor holds each half with its bytes swapped (tifffile reads it as GDAL and
+/// lavascape do: 43.16 m for a height of 1361.80), so only the others are checked against
+/// the heights.
+#[test]
+fn float16_files_read_as_gdal_reads_them() {
+    let (Some(t), true) = (terrains(), have_gdal()) else {
+        return;
+    };
+    let has_tifffile = std::process::Command::new("python3")
+        .args(["-c", "import tifffile, imagecodecs"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !has_tifffile {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must install tifffile and imagecodecs (.ci/run does)"
+        );
+        eprintln!("SKIPPED: python3 with tifffile and imagecodecs not found");
+        return;
+    }
+    let src = t.join("st-helens-dome/msh_2.tif");
+    let orig = read_dem(&src, &ReadOptions::default()).expect("loads").dem;
+    let dir = tempfile::tempdir().expect("tempdir");
+    // The heights as halves, from lavascape's own reading of the source.
+    let raw = dir.path().join("heights.f32");
+    let bytes: Vec<u8> = orig.values().iter().flat_map(|v| v.to_le_bytes()).collect();
+    std::fs::write(&raw, bytes).expect("write");
+    let script = format!(
+        "import numpy as np, tifffile\n\
+         z = np.fromfile({raw:?}, '<f4').reshape({rows}, {cols}).astype('f2')\n\
+         for order, name in (('<', 'le'), ('>', 'be')):\n\
+         \x20   for pred in (1, 3):\n\
+         \x20       tifffile.imwrite({dir:?} + f'/tf_{{name}}_p{{pred}}.tif', z, byteorder=order,\n\
+         \x20                        predictor=pred, compression='zlib', rowsperstrip=16)\n",
+        raw = s(&raw),
+        rows = orig.rows(),
+        cols = orig.cols(),
+        dir = s(dir.path()),
+    );
+    common::run_ok(std::process::Command::new("python3").args(["-c", &script]));
+    let mut files = Vec::new();
+    for (name, written_right) in [
+        ("le_p1", true),
+        ("le_p3", true),
+        ("be_p1", true),
+        ("be_p3", true),
+    ] {
+        files.push((dir.path().join(format!("tf_{name}.tif")), written_right));
+    }
+    for (endian, predictor) in [("LITTLE", "1"), ("LITTLE", "3"), ("BIG", "1"), ("BIG", "3")] {
+        let p = dir.path().join(format!("gdal_{endian}_p{predictor}.tif"));
+        let (e, pr) = (
+            format!("ENDIANNESS={endian}"),
+            format!("PREDICTOR={predictor}"),
+        );
+        let co = [
+            "-ot",
+            "Float32",
+            "-co",
+            "NBITS=16",
+            "-co",
+            &e,
+            "-co",
+            "COMPRESS=DEFLATE",
+            "-co",
+            &pr,
+        ];
+        gdal_translate(&co, &src, &p);
+        files.push((p, !(endian == "BIG" && predictor == "3")));
+    }
+    for (p, written_right) in &files {
+        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("?");
+        // GDAL's reading, widened to plain Float32 (every half is a float).
+        let widened = p.with_extension("f32.tif");
+        gdal_translate(&["-ot", "Float32", "-co", "NBITS=32"], p, &widened);
+        let by_gdal = read_dem(&widened, &ReadOptions::default())
+            .expect("loads")
+            .dem;
+        let d = read_dem(p, &ReadOptions::default())
+            .unwrap_or_else(|e| panic!("{name}: {e}"))
+            .dem;
+        if name.starts_with("gdal") {
+            assert_eq!(d.transform, orig.transform, "{name}: geotransform");
+        }
+        let differ = d
+            .values()
+            .iter()
+            .zip(by_gdal.values())
+            .filter(|(a, b)| a.to_bits() != b.to_bits() && !(a.is_nan() && b.is_nan()))
+            .count();
+        assert_eq!(differ, 0, "{name}: {differ} heights not GDAL's");
+        if *written_right {
+            // A half is within a unit of its 10-bit mantissa of the height (GDAL 3.6
+            // truncates: 1361.796 to 1361; numpy rounds).
+            for (a, b) in d.values().iter().zip(orig.values()) {
+                assert!((a - b).abs() <= b.abs() / 1024.0, "{name}: {a} for {b}");
+            }
+        } else {
+            let far = d
+                .values()
+                .iter()
+                .zip(orig.values())
+                .filter(|(a, b)| (*a - *b).abs() > 10.0)
+                .count();
+            eprintln!(
+                "{name}: {far} of {} heights not the source's (GDAL's writer)",
+                d.values().len()
+            );
+        }
+    }
+}
+
 #[test]
 fn gdal_written_variants_read_back_to_the_same_values() {
     let (Some(t), true) = (terrains(), have_gdal()) else {
