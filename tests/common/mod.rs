@@ -155,3 +155,13 @@ pub fn paper_cone() -> std::path::PathBuf {
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
+
+/// The geotransform in `gdalinfo -json` output.
+pub fn gt(info: &serde_json::Value) -> Vec<f64> {
+    info["geoTransform"]
+        .as_array()
+        .expect("geoTransform")
+        .iter()
+        .map(|v| v.as_f64().expect("number"))
+        .collect()
+}

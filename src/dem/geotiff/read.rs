@@ -139,7 +139,7 @@ fn decode<R: std::io::Read + std::io::Seek>(
     // The tiff crate undoes the floating-point predictor as if every file were little-endian:
     // a big-endian file's Float32 and Float64 samples come out with their bytes reversed
     // (GDAL reads them right); they are turned back below. Float16 ones come out right (as
-    // GDAL and tifffile read them: tests/dem_io.rs).
+    // GDAL and tifffile read them: tests/geotiff_variants.rs).
     let swapped = matches!(dec.byte_order(), tiff::tags::ByteOrder::BigEndian)
         && dec.find_tag_unsigned::<u16>(Tag::Predictor).ok().flatten() == Some(3);
     let parallel = reopen.filter(|_| {
