@@ -50,6 +50,49 @@ fn a_drafted_scene_erupts_from_the_cones_crater_and_runs() {
     assert!(e["deposited_volume_m3"].as_f64().expect("deposit") > 50.0);
 }
 
+/// A DEM without a crater (the committed incline) gets its summit as the vent, and the draft
+/// says what crater it looked for (a fiftieth of the relief) and how to put the vent
+/// elsewhere, on the terminal and in the scene.
+#[test]
+fn a_summit_vent_says_what_crater_was_looked_for() {
+    let dem_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/incline.tif");
+    let dem = read_dem(&dem_path, &ReadOptions::default())
+        .expect("incline")
+        .dem;
+    let (lo, hi) = dem.min_max().expect("heights");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = dir.path().join("incline.toml");
+    let o = lavascape(&["new-scene", s(&dem_path), "--out", s(&scene)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let said = String::from_utf8_lossy(&o.stdout);
+    let depth = format!("{:.1}", (hi - lo) / 50.0);
+    assert!(
+        said.contains(&format!(
+            "the summit (no crater by it deeper than {depth} m: give --vent X,Y"
+        )),
+        "{said}"
+    );
+    let text = std::fs::read_to_string(&scene).expect("scene");
+    assert!(
+        text.contains(&format!("no crater by it\n# deeper than {depth} m")),
+        "{text}"
+    );
+    assert!(text.contains("new-scene --vent X,Y"), "{text}");
+    // The vent is the highest cell at least a twentieth of the grid from its edges.
+    let parsed = Scene::load(&scene).expect("the drafted scene loads");
+    let vent = parsed.eruption[0].vent.expect("a point vent");
+    let (mc, mr) = (dem.cols() / 20, dem.rows() / 20);
+    let highest = (mr..dem.rows() - mr)
+        .flat_map(|r| (mc..dem.cols() - mc).map(move |c| (c, r)))
+        .filter_map(|(c, r)| dem.get(c, r))
+        .fold(f64::MIN, f64::max);
+    let at_vent = dem.height_at(vent[0], vent[1]).expect("on the terrain");
+    assert!(
+        (at_vent - highest).abs() < 1e-6,
+        "{at_vent} against {highest}"
+    );
+}
+
 /// A heightmap read with flags (a cell size, a vertical scale) gets them as `[terrain]`
 /// keys, so that `run` reads it as `new-scene` did; `--preset` is the scene's preset.
 #[test]

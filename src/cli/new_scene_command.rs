@@ -120,7 +120,9 @@ pub fn new_scene(args: &NewSceneArgs, quiet: bool) -> Result<()> {
             d.volume_m3,
             args.preset,
             match d.vent_chosen {
-                VentChoice::Summit => ", the summit".to_string(),
+                VentChoice::Summit { crater_depth } => format!(
+                    ", the summit (no crater by it deeper than {crater_depth:.1} m: give --vent X,Y where the volcano's vent is elsewhere)"
+                ),
                 VentChoice::Crater { depth } =>
                     format!(", the floor of the crater by the summit, {depth:.1} m deep"),
                 VentChoice::Given => String::new(),

@@ -39,8 +39,10 @@ pub enum VentChoice {
     /// The deepest point of a crater by the summit, `depth` metres below the level where
     /// it spills over.
     Crater { depth: f64 },
-    /// The summit: the highest cell away from the DEM's edges (no crater by it).
-    Summit,
+    /// The summit: the highest cell away from the DEM's edges, where no crater by it is
+    /// deeper than `crater_depth` metres (what [`draft`] asks of a crater: a fiftieth of the
+    /// DEM's relief).
+    Summit { crater_depth: f64 },
 }
 
 /// A drafted scene.
@@ -209,20 +211,27 @@ fn depression_depths(dem: &Heightfield) -> Vec<f64> {
         .collect()
 }
 
+/// How deep a closed depression by the summit must be to be the draft's crater: a fiftieth
+/// of the DEM's relief (m); None on a DEM without data.
+fn crater_depth_min(dem: &Heightfield) -> Option<f64> {
+    dem.min_max().map(|(min, max)| (max - min) / 50.0)
+}
+
 /// The crater by the summit: the deepest point of the closed depressions whose brim (the
 /// level they spill at) lies within a quarter of the DEM's relief of its top, where one is
-/// deeper than a fiftieth of the relief; as (col, row, depth). A basin low on the flanks
-/// is no crater.
+/// deeper than [`crater_depth_min`]; as (col, row, depth). A basin low on the flanks is no
+/// crater.
 fn crater(dem: &Heightfield) -> Option<(usize, usize, f64)> {
     let (min, max) = dem.min_max()?;
     let relief = max - min;
+    let depth_min = crater_depth_min(dem)?;
     let levels = fill_levels(dem);
     let mut best: Option<(usize, usize, f64)> = None;
     for r in 0..dem.rows() {
         for c in 0..dem.cols() {
             let Some(z) = dem.get(c, r) else { continue };
             let d = levels[r * dem.cols() + c] as f64 - z;
-            if d > best.map_or(relief / 50.0, |b| b.2) && z + d >= max - relief / 4.0 {
+            if d > best.map_or(depth_min, |b| b.2) && z + d >= max - relief / 4.0 {
                 best = Some((c, r, d));
             }
         }
@@ -287,10 +296,10 @@ pub fn draft(
         None => match crater(dem) {
             Some((c, r, depth)) => (VentChoice::Crater { depth }, dem.node_xy(c, r)),
             None => {
-                let (c, r) = summit(dem).ok_or_else(|| {
-                    Error::invalid("the DEM has no valid cell (every cell is nodata)")
-                })?;
-                (VentChoice::Summit, dem.node_xy(c, r))
+                let no_data = || Error::invalid("the DEM has no valid cell (every cell is nodata)");
+                let (c, r) = summit(dem).ok_or_else(no_data)?;
+                let crater_depth = crater_depth_min(dem).ok_or_else(no_data)?;
+                (VentChoice::Summit { crater_depth }, dem.node_xy(c, r))
             }
         },
     };
@@ -327,9 +336,12 @@ pub fn draft(
     let duration_s = two_digits(10.0 * emitted * units.time_s);
     let run_s = 2.0 * duration_s;
     let where_from = match vent_chosen {
-        VentChoice::Summit => format!(
-            "the summit (the highest cell away from the edges, {} m)",
-            metres(vz)
+        VentChoice::Summit { crater_depth } => format!(
+            "the summit (the highest cell away from the edges, {} m; no crater by it\n# \
+             deeper than {} m, a fiftieth of the DEM's relief: where the volcano's vent is\n# \
+             elsewhere, set vent below or draft again with new-scene --vent X,Y)",
+            metres(vz),
+            metres(crater_depth)
         ),
         VentChoice::Crater { depth } => format!(
             "the crater by the summit (its floor at {} m, {} m below where it spills)",
