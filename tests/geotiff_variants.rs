@@ -52,15 +52,11 @@ fn float16_files_read_as_gdal_reads_them() {
         dir = s(dir.path()),
     );
     common::run_ok(std::process::Command::new("python3").args(["-c", &script]));
-    let mut files = Vec::new();
-    for (name, written_right) in [
-        ("le_p1", true),
-        ("le_p3", true),
-        ("be_p1", true),
-        ("be_p3", true),
-    ] {
-        files.push((dir.path().join(format!("tf_{name}.tif")), written_right));
-    }
+    // Each file, and whether its writer wrote the heights (every tifffile one does).
+    let mut files: Vec<_> = ["le_p1", "le_p3", "be_p1", "be_p3"]
+        .iter()
+        .map(|name| (dir.path().join(format!("tf_{name}.tif")), true))
+        .collect();
     for (endian, predictor) in [("LITTLE", "1"), ("LITTLE", "3"), ("BIG", "1"), ("BIG", "3")] {
         let p = dir.path().join(format!("gdal_{endian}_p{predictor}.tif"));
         let (e, pr) = (

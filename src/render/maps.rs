@@ -315,13 +315,9 @@ pub fn thickness_map(
         .filter(|v| !v.is_nan())
         .fold(0.0f32, f32::max)
         .max(1e-6);
-    let img = node_image(dem, scale, |k| {
+    let img = ramp_over_shade(dem, shade, scale, |k| {
         let t = thickness[k];
-        if t > threshold {
-            blend(legend::ramp(t / hi), grey(shade[k]), 0.85)
-        } else {
-            grey(shade[k])
-        }
+        (t > threshold).then_some(t / hi)
     });
     legend::with_colour_bar(&img, 0.0, hi as f64, "m", legend::ramp)
 }
@@ -329,15 +325,25 @@ pub fn thickness_map(
 /// A fraction per node (0-1: an ensemble's share of members covering it) in the ramp over
 /// the hillshade `shade` of `dem`, zero left bare, with a colour bar from 0 to 1.
 pub fn fraction_map(dem: &Heightfield, shade: &[f32], fraction: &[f32], scale: u32) -> RgbImage {
-    let img = node_image(dem, scale, |k| {
+    let img = ramp_over_shade(dem, shade, scale, |k| {
         let f = fraction[k];
-        if f > 0.0 {
-            blend(legend::ramp(f), grey(shade[k]), 0.85)
-        } else {
-            grey(shade[k])
-        }
+        (f > 0.0).then_some(f)
     });
     legend::with_colour_bar(&img, 0.0, 1.0, "", legend::ramp)
+}
+
+/// Node k in the ramp at `value(k)` (0-1) over the hillshade `shade` of `dem`, or the bare
+/// hillshade where `value` gives None.
+fn ramp_over_shade(
+    dem: &Heightfield,
+    shade: &[f32],
+    scale: u32,
+    value: impl Fn(usize) -> Option<f32> + Sync,
+) -> RgbImage {
+    node_image(dem, scale, |k| match value(k) {
+        Some(v) => blend(legend::ramp(v), grey(shade[k]), 0.85),
+        None => grey(shade[k]),
+    })
 }
 
 /// The footprint (thickness above `threshold`) in red over the hillshade `shade` of `dem`.
