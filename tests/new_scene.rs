@@ -93,6 +93,79 @@ fn a_summit_vent_says_what_crater_was_looked_for() {
     );
 }
 
+/// On Piton de la Fournaise's SRTM DEM the draft's vent is the island's summit, Piton des
+/// Neiges (no crater by it), and the first other summit it lists, on the terminal and as a
+/// vent line in the scene, is the Fournaise's: within 6 km of the vent of the mapped flow
+/// (`vent.csv`; the draft's own vent is over 20 km from it), standing hundreds of metres
+/// above its saddle, with its summit crater as a closed depression by it.
+#[test]
+fn on_reunion_the_fournaise_is_listed_with_its_crater() {
+    let Some(t) = common::terrains() else { return };
+    let folder = t.join("piton-de-la-fournaise");
+    let csv = std::fs::read_to_string(folder.join("vent.csv")).expect("vent.csv");
+    let mapped: Vec<f64> = csv
+        .lines()
+        .nth(1)
+        .expect("a vent")
+        .split(';')
+        .skip(1)
+        .map(|v| v.trim().parse().expect("a coordinate"))
+        .collect();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = dir.path().join("piton.toml");
+    let dem = folder.join("srtm_48_17_utm.asc");
+    let o = lavascape(&["new-scene", s(&dem), "--out", s(&scene)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        said.contains("other summits (their vent lines are in the scene's comments): "),
+        "{said}"
+    );
+    let text = std::fs::read_to_string(&scene).expect("scene");
+    let far = |v: &[f64]| ((v[0] - mapped[0]).powi(2) + (v[1] - mapped[1]).powi(2)).sqrt();
+    let vent = Scene::load(&scene).expect("loads").eruption[0]
+        .vent
+        .expect("a point vent");
+    assert!(far(&vent) > 20_000.0, "{vent:?}");
+    // The comment lines `# vent = [x, y]    # a summit H m high, P m prominent`, each
+    // followed by its depression's where it has one.
+    let lines: Vec<&str> = text
+        .lines()
+        .filter(|l| l.starts_with("# vent = "))
+        .collect();
+    let xy = |l: &str| -> Vec<f64> {
+        let inner = &l[l.find('[').expect("[") + 1..l.find(']').expect("]")];
+        inner
+            .split(',')
+            .map(|v| v.trim().parse().expect("number"))
+            .collect()
+    };
+    let number_before = |l: &str, what: &str| -> f64 {
+        let head = &l[..l.find(what).expect(what)];
+        head.rsplit(' ')
+            .nth(1)
+            .expect("a number")
+            .parse()
+            .expect("number")
+    };
+    assert!(lines[0].contains("# a summit "), "{text}");
+    let summit = xy(lines[0]);
+    assert!(
+        far(&summit) < 6_000.0,
+        "{summit:?} against the mapped vent {mapped:?}"
+    );
+    let prominence = number_before(lines[0], "m prominent");
+    assert!(prominence > 500.0, "{}", lines[0]);
+    assert!(
+        lines[1].contains("the floor of a closed depression by it"),
+        "{text}"
+    );
+    let floor = xy(lines[1]);
+    let depth = number_before(lines[1], "m deep");
+    let apart = ((floor[0] - summit[0]).powi(2) + (floor[1] - summit[1]).powi(2)).sqrt();
+    assert!(apart < 1_500.0 && depth >= 10.0, "{}", lines[1]);
+}
+
 /// A heightmap read with flags (a cell size, a vertical scale) gets them as `[terrain]`
 /// keys, so that `run` reads it as `new-scene` did; `--preset` is the scene's preset.
 #[test]

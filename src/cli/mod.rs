@@ -53,7 +53,8 @@ enum Command {
         read: dem_commands::ReadArgs,
     },
     /// Draft a scene for a DEM: one eruption from the crater by its summit, or the summit,
-    /// or --vent, sized to the DEM, every key commented; checked as `run` checks a scene.
+    /// or --vent, sized to the DEM, every key commented, the DEM's other summits and their
+    /// craters listed for a vent elsewhere; checked as `run` checks a scene.
     NewScene(new_scene_command::NewSceneArgs),
     /// Run a scene's eruptions and write DIR/report.json.
     Run {

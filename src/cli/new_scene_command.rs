@@ -131,6 +131,26 @@ pub fn new_scene(args: &NewSceneArgs, quiet: bool) -> Result<()> {
             d.duration_s,
             d.run_s
         );
+        if !d.other_summits.is_empty() {
+            let list: Vec<String> = d
+                .other_summits
+                .iter()
+                .map(|o| {
+                    let [x, y, z] = o.at;
+                    let by = o.depression.map_or(String::new(), |[dx, dy, depth]| {
+                        format!(", a closed depression {depth:.1} m deep by it at ({dx}, {dy})")
+                    });
+                    format!(
+                        "{z:.1} m at ({x}, {y}), {:.1} m prominent{by}",
+                        o.prominence
+                    )
+                })
+                .collect();
+            println!(
+                "other summits (their vent lines are in the scene's comments): {}",
+                list.join("; ")
+            );
+        }
         println!(
             "run it: lavascape run {} --quick (its first 5,000 model time units), then without --quick",
             out.display()

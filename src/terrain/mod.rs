@@ -5,6 +5,7 @@ pub mod epsg;
 pub mod flow_removal;
 pub mod georef;
 pub mod heightfield;
+pub mod summits;
 pub mod synthetic;
 pub mod window_means;
 pub mod wkt;

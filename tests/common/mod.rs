@@ -165,3 +165,37 @@ pub fn gt(info: &serde_json::Value) -> Vec<f64> {
         .map(|v| v.as_f64().expect("number"))
         .collect()
 }
+
+/// The paper cone and a folder to write in, where GDAL's tools are installed.
+pub fn gdal_case() -> Option<(std::path::PathBuf, tempfile::TempDir)> {
+    have_gdal().then(|| (paper_cone(), tempfile::tempdir().expect("tempdir")))
+}
+
+/// `src` as GDAL reads it, sidecars and all, in Float32 heights (`gdal_translate -unscale`),
+/// written beside it as `unscaled_by_gdal.tif`.
+pub fn unscaled_by_gdal(src: &Path) -> lavascape::terrain::Heightfield {
+    let out = src.with_file_name("unscaled_by_gdal.tif");
+    run_ok(
+        std::process::Command::new("gdal_translate")
+            .args(["-q", "-unscale", "-ot", "Float32"])
+            .arg(src)
+            .arg(&out),
+    );
+    lavascape::dem::read_dem(&out, &lavascape::dem::ReadOptions::default())
+        .expect("GDAL's unscaled copy")
+        .dem
+}
+
+/// Every cell the same height, or nodata in both.
+pub fn assert_same_cells(
+    ours: &lavascape::terrain::Heightfield,
+    gdal: &lavascape::terrain::Heightfield,
+) {
+    assert_eq!(ours.nodata_count(), gdal.nodata_count());
+    for (a, b) in ours.values().iter().zip(gdal.values()) {
+        assert!(
+            a == b || (a.is_nan() && b.is_nan()),
+            "{a} against GDAL's {b}"
+        );
+    }
+}

@@ -12,6 +12,10 @@ use crate::error::{Error, Result};
 use crate::particles::ModelParams;
 use crate::terrain::Heightfield;
 
+use super::vent_search::{
+    OtherSummit, crater, crater_depth_min, fill_levels, other_summits, summit,
+};
+
 /// What `new-scene` is asked for; `None` leaves the choice to [`draft`].
 #[derive(Clone, Debug, Default)]
 pub struct DraftOptions {
@@ -60,6 +64,9 @@ pub struct Draft {
     /// How long the vent erupts and how long the run lasts, real seconds.
     pub duration_s: f64,
     pub run_s: f64,
+    /// The DEM's most prominent summits but the vent's, listed in the scene's comments
+    /// ([`super::OTHER_SUMMITS`] at most).
+    pub other_summits: Vec<OtherSummit>,
 }
 
 /// The draft's words on how the ground reads `dem` under a ground lattice `lattice_m`
@@ -124,119 +131,35 @@ fn two_digits(x: f64) -> f64 {
     format!("{x:.1e}").parse().unwrap_or(x)
 }
 
-/// The summit: the highest valid cell at least a twentieth of the grid from its edges (any
-/// valid cell where none is), as (col, row).
-fn summit(dem: &Heightfield) -> Option<(usize, usize)> {
-    let (cols, rows) = (dem.cols(), dem.rows());
-    let highest = |margin_c: usize, margin_r: usize| {
-        let mut best: Option<(usize, usize, f64)> = None;
-        for r in margin_r..rows.saturating_sub(margin_r) {
-            for c in margin_c..cols.saturating_sub(margin_c) {
-                if let Some(z) = dem.get(c, r)
-                    && best.is_none_or(|(_, _, b)| z > b)
-                {
-                    best = Some((c, r, z));
-                }
-            }
-        }
-        best.map(|(c, r, _)| (c, r))
-    };
-    highest(cols / 20, rows / 20).or_else(|| highest(0, 0))
-}
-
-/// The level water would fill each cell to before draining off the DEM (its edges and
-/// nodata are the outlets): priority flood (Barnes et al. 2014), 8 neighbours, ties broken
-/// by cell index. The cell's own height outside closed depressions; NaN on nodata. In the
-/// DEM's f32 (every level is one of its heights): 4 bytes a cell.
-fn fill_levels(dem: &Heightfield) -> Vec<f32> {
-    use std::cmp::Reverse;
-    use std::collections::BinaryHeap;
-    #[derive(PartialEq)]
-    struct Level(f32);
-    impl Eq for Level {}
-    impl PartialOrd for Level {
-        fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
-            Some(self.cmp(o))
+/// The scene's comment lines on [`other_summits`]: a vent line, commented, for each summit
+/// and its depression; nothing where there are none.
+fn other_summits_note(others: &[OtherSummit]) -> String {
+    if others.is_empty() {
+        return String::new();
+    }
+    let mut note = String::from(
+        "# The DEM's other summits, the most prominent first (prominence: how far a summit\n\
+         # stands above the lowest point on its way to higher ground); for a vent at one:\n",
+    );
+    for o in others {
+        let [x, y, z] = o.at;
+        note += &format!(
+            "# vent = [{}, {}]    # a summit {} m high, {} m prominent\n",
+            toml_number(x),
+            toml_number(y),
+            metres(z),
+            metres(o.prominence)
+        );
+        if let Some([x, y, depth]) = o.depression {
+            note += &format!(
+                "# vent = [{}, {}]    # the floor of a closed depression by it, {} m deep\n",
+                toml_number(x),
+                toml_number(y),
+                metres(depth)
+            );
         }
     }
-    impl Ord for Level {
-        fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-            self.0.total_cmp(&o.0)
-        }
-    }
-    let (cols, rows) = (dem.cols(), dem.rows());
-    let z = |k: usize| dem.values()[k];
-    let mut filled = vec![f32::NAN; cols * rows];
-    let mut heap = BinaryHeap::new();
-    // The neighbours of cell k within the grid, row by row.
-    let neighbours = |k: usize| {
-        let (c, r) = (k % cols, k / cols);
-        let (c0, c1) = (c.saturating_sub(1), (c + 1).min(cols - 1));
-        let (r0, r1) = (r.saturating_sub(1), (r + 1).min(rows - 1));
-        (r0..=r1)
-            .flat_map(move |nr| (c0..=c1).map(move |nc| nr * cols + nc))
-            .filter(move |&n| n != k)
-    };
-    let on_edge = |k: usize| {
-        let (c, r) = (k % cols, k / cols);
-        c == 0 || r == 0 || c + 1 == cols || r + 1 == rows
-    };
-    for (k, level) in filled.iter_mut().enumerate() {
-        let h = z(k);
-        if !h.is_nan() && (on_edge(k) || neighbours(k).any(|n| z(n).is_nan())) {
-            *level = h;
-            heap.push(Reverse((Level(h), k)));
-        }
-    }
-    while let Some(Reverse((Level(level), k))) = heap.pop() {
-        for n in neighbours(k) {
-            let h = z(n);
-            if !h.is_nan() && filled[n].is_nan() {
-                filled[n] = h.max(level);
-                heap.push(Reverse((Level(filled[n]), n)));
-            }
-        }
-    }
-    filled
-}
-
-/// How deep each cell lies below its [`fill_levels`] level: 0 outside closed depressions,
-/// NaN on nodata.
-#[cfg(test)]
-fn depression_depths(dem: &Heightfield) -> Vec<f64> {
-    fill_levels(dem)
-        .iter()
-        .zip(dem.values())
-        .map(|(&l, &h)| l as f64 - h as f64)
-        .collect()
-}
-
-/// How deep a closed depression by the summit must be to be the draft's crater: a fiftieth
-/// of the DEM's relief (m); None on a DEM without data.
-fn crater_depth_min(dem: &Heightfield) -> Option<f64> {
-    dem.min_max().map(|(min, max)| (max - min) / 50.0)
-}
-
-/// The crater by the summit: the deepest point of the closed depressions whose brim (the
-/// level they spill at) lies within a quarter of the DEM's relief of its top, where one is
-/// deeper than [`crater_depth_min`]; as (col, row, depth). A basin low on the flanks is no
-/// crater.
-fn crater(dem: &Heightfield) -> Option<(usize, usize, f64)> {
-    let (min, max) = dem.min_max()?;
-    let relief = max - min;
-    let depth_min = crater_depth_min(dem)?;
-    let levels = fill_levels(dem);
-    let mut best: Option<(usize, usize, f64)> = None;
-    for r in 0..dem.rows() {
-        for c in 0..dem.cols() {
-            let Some(z) = dem.get(c, r) else { continue };
-            let d = levels[r * dem.cols() + c] as f64 - z;
-            if d > best.map_or(depth_min, |b| b.2) && z + d >= max - relief / 4.0 {
-                best = Some((c, r, d));
-            }
-        }
-    }
-    best
+    note
 }
 
 /// A TOML number, as the toml crate writes it (reads back as `x`).
@@ -291,9 +214,10 @@ pub fn draft(
     opts: &DraftOptions,
 ) -> Result<Draft> {
     let t = dem.transform;
+    let levels = fill_levels(dem);
     let (vent_chosen, (vx, vy)) = match opts.vent {
         Some(v) => (VentChoice::Given, v),
-        None => match crater(dem) {
+        None => match crater(dem, &levels) {
             Some((c, r, depth)) => (VentChoice::Crater { depth }, dem.node_xy(c, r)),
             None => {
                 let no_data = || Error::invalid("the DEM has no valid cell (every cell is nodata)");
@@ -314,6 +238,14 @@ pub fn draft(
             "the vent ({vx}, {vy}) is on or next to a nodata cell, or within half a cell of the DEM's edge; give one on the terrain"
         ))
     })?;
+    // The vent's node: on the DEM and by data (its height is), so the rounding stays on it.
+    let (gc, gr) = dem.map_to_grid(vx, vy);
+    let vent_node = (
+        (gc.round().max(0.0) as usize).min(dem.cols() - 1),
+        (gr.round().max(0.0) as usize).min(dem.rows() - 1),
+    );
+    let other_summits = other_summits(dem, &levels, vent_node);
+    drop(levels);
     let valid = (dem.cols() * dem.rows() - dem.nodata_count()) as f64;
     let area = valid * t.cell_width * t.cell_height;
     let volume_m3 = opts.volume_m3.unwrap_or_else(|| default_volume_m3(area));
@@ -373,7 +305,7 @@ preset = {preset_key}
 spacing_m = {spacing}
 {ground_note}
 [[eruption]]
-# Map coordinates; or vent_cell = [col, row], vents = [[x, y], ...], fissure = [[x, y], [x, y]].
+{others_note}# Map coordinates; or vent_cell = [col, row], vents = [[x, y], ...], fissure = [[x, y], [x, y]].
 vent = [{vx}, {vy}]
 # The volume erupted over duration_s real seconds; or rate_m3_s = 5.0, or a schedule
 # rate_m3_s = [5.0, 12.0, 3.0] with rate_interval_s = 3600.
@@ -409,6 +341,7 @@ terrain_mesh_max_side = {mesh_max_side}
         mesh_note = mesh_note(dem),
         ground_note = ground_note(dem, spacing_m * params.ground.spacing),
         mesh_max_side = crate::campaign::scene::DEFAULT_MESH_MAX_SIDE,
+        others_note = other_summits_note(&other_summits),
     );
     Ok(Draft {
         toml,
@@ -418,6 +351,7 @@ terrain_mesh_max_side = {mesh_max_side}
         spacing_m,
         duration_s,
         run_s,
+        other_summits,
     })
 }
 
@@ -429,86 +363,6 @@ fn metres(x: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn grid(z: Vec<f32>, n: usize) -> Heightfield {
-        let t = crate::terrain::georef::GeoTransform::new(0.0, n as f64, 1.0, 1.0).unwrap();
-        Heightfield::new(n, n, z, t, crate::terrain::Crs::default(), None).unwrap()
-    }
-
-    #[test]
-    fn a_crater_holds_water_to_its_rim_and_a_cone_none() {
-        // A cone of 21 x 21 cells, 10 m high at its centre, and one with a crater inside a
-        // rim of radius 3, its floor 3 m below the rim.
-        let n = 21;
-        let cone = |c: usize, r: usize| {
-            let d = ((c as f64 - 10.0).powi(2) + (r as f64 - 10.0).powi(2)).sqrt();
-            10.0 - d
-        };
-        let plain: Vec<f32> = (0..n * n).map(|k| cone(k % n, k / n) as f32).collect();
-        let depths = depression_depths(&grid(plain.clone(), n));
-        assert!(depths.iter().all(|&d| d == 0.0), "a cone drains everywhere");
-        assert_eq!(crater(&grid(plain.clone(), n)), None);
-        let rim = 10.0 - 3.0;
-        let cratered: Vec<f32> = (0..n * n)
-            .map(|k| {
-                let (c, r) = (k % n, k / n);
-                let d = ((c as f64 - 10.0).powi(2) + (r as f64 - 10.0).powi(2)).sqrt();
-                if d < 3.0 { rim - 3.0 + d } else { cone(c, r) }
-            } as f32)
-            .collect();
-        let dem = grid(cratered, n);
-        let depths = depression_depths(&dem);
-        // The floor fills to the lowest level at which water from it reaches the DEM's
-        // edge through cells no higher (found here by trying every cell's height in turn).
-        let z = dem.values();
-        let reaches_edge = |level: f32| {
-            let mut seen = vec![false; n * n];
-            let mut todo = vec![10 * n + 10];
-            seen[10 * n + 10] = true;
-            while let Some(k) = todo.pop() {
-                let (c, r) = (k % n, k / n);
-                if c == 0 || r == 0 || c == n - 1 || r == n - 1 {
-                    return true;
-                }
-                for m in [
-                    k - 1,
-                    k + 1,
-                    k - n,
-                    k + n,
-                    k - n - 1,
-                    k - n + 1,
-                    k + n - 1,
-                    k + n + 1,
-                ] {
-                    if !seen[m] && z[m] <= level {
-                        seen[m] = true;
-                        todo.push(m);
-                    }
-                }
-            }
-            false
-        };
-        let mut levels = z.to_vec();
-        levels.sort_by(f32::total_cmp);
-        let spill = levels
-            .into_iter()
-            .find(|&l| reaches_edge(l))
-            .expect("a level that drains") as f64;
-        let floor = z[10 * n + 10] as f64;
-        assert!((depths[10 * n + 10] - (spill - floor)).abs() < 1e-6);
-        assert!(spill > rim - 1.0, "{spill}");
-        let (c, r, depth) = crater(&dem).expect("a crater");
-        assert_eq!((c, r), (10, 10));
-        assert!(depth > 2.0, "{depth}");
-        // Nodata is an outlet: a crater with a hole in its data drains into it, the floor
-        // only as deep as the cell between it and the hole is high (1 m).
-        let mut holed = dem.values().to_vec();
-        holed[10 * n + 12] = f32::NAN;
-        let depths = depression_depths(&grid(holed, n));
-        assert_eq!(depths[10 * n + 11], 0.0);
-        assert_eq!(depths[10 * n + 10], 1.0);
-        assert!(depths[10 * n + 12].is_nan());
-    }
 
     #[test]
     fn numbers_read_back_and_round_to_two_digits() {
