@@ -2,6 +2,7 @@
 //! the removal of a mapped flow from a post-eruption DEM.
 
 pub mod epsg;
+pub mod fill;
 pub mod flow_removal;
 pub mod georef;
 pub mod heightfield;

@@ -5,6 +5,7 @@
 //! Reads: a loaded DEM (metres). Writes: nothing.
 
 use crate::terrain::Heightfield;
+pub(super) use crate::terrain::fill::fill_levels;
 use crate::terrain::summits::Summits;
 
 /// A summit of the DEM other than the one whose ground the vent is on, for a vent elsewhere.
@@ -41,62 +42,6 @@ pub(super) fn summit(dem: &Heightfield) -> Option<(usize, usize)> {
         best.map(|(c, r, _)| (c, r))
     };
     highest(cols / 20, rows / 20).or_else(|| highest(0, 0))
-}
-
-/// The level water would fill each cell to before draining off the DEM (its edges and
-/// nodata are the outlets): priority flood (Barnes et al. 2014), 8 neighbours, ties broken
-/// by cell index. The cell's own height outside closed depressions; NaN on nodata. In the
-/// DEM's f32 (every level is one of its heights): 4 bytes a cell.
-pub(super) fn fill_levels(dem: &Heightfield) -> Vec<f32> {
-    use std::cmp::Reverse;
-    use std::collections::BinaryHeap;
-    #[derive(PartialEq)]
-    struct Level(f32);
-    impl Eq for Level {}
-    impl PartialOrd for Level {
-        fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
-            Some(self.cmp(o))
-        }
-    }
-    impl Ord for Level {
-        fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-            self.0.total_cmp(&o.0)
-        }
-    }
-    let (cols, rows) = (dem.cols(), dem.rows());
-    let z = |k: usize| dem.values()[k];
-    let mut filled = vec![f32::NAN; cols * rows];
-    let mut heap = BinaryHeap::new();
-    // The neighbours of cell k within the grid, row by row.
-    let neighbours = |k: usize| {
-        let (c, r) = (k % cols, k / cols);
-        let (c0, c1) = (c.saturating_sub(1), (c + 1).min(cols - 1));
-        let (r0, r1) = (r.saturating_sub(1), (r + 1).min(rows - 1));
-        (r0..=r1)
-            .flat_map(move |nr| (c0..=c1).map(move |nc| nr * cols + nc))
-            .filter(move |&n| n != k)
-    };
-    let on_edge = |k: usize| {
-        let (c, r) = (k % cols, k / cols);
-        c == 0 || r == 0 || c + 1 == cols || r + 1 == rows
-    };
-    for (k, level) in filled.iter_mut().enumerate() {
-        let h = z(k);
-        if !h.is_nan() && (on_edge(k) || neighbours(k).any(|n| z(n).is_nan())) {
-            *level = h;
-            heap.push(Reverse((Level(h), k)));
-        }
-    }
-    while let Some(Reverse((Level(level), k))) = heap.pop() {
-        for n in neighbours(k) {
-            let h = z(n);
-            if !h.is_nan() && filled[n].is_nan() {
-                filled[n] = h.max(level);
-                heap.push(Reverse((Level(filled[n]), n)));
-            }
-        }
-    }
-    filled
 }
 
 /// How deep each cell lies below its [`fill_levels`] level: 0 outside closed depressions,
