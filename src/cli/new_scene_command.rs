@@ -115,7 +115,7 @@ pub fn new_scene(args: &NewSceneArgs, quiet: bool) -> Result<()> {
     if !quiet {
         let [x, y, z] = d.vent;
         println!(
-            "wrote {}: {} m^3 of lava ({} preset) from ({x}, {y}, {z:.1} m){}, {} m particles, erupting for {} s, the run {} s",
+            "wrote {}: {} m^3 of lava ({} preset) from ({x:.2}, {y:.2}, {z:.1} m){}, {} m particles, erupting for {} s, the run {} s",
             out.display(),
             d.volume_m3,
             args.preset,
@@ -138,10 +138,12 @@ pub fn new_scene(args: &NewSceneArgs, quiet: bool) -> Result<()> {
                 .map(|o| {
                     let [x, y, z] = o.at;
                     let by = o.depression.map_or(String::new(), |[dx, dy, depth]| {
-                        format!(", a closed depression {depth:.1} m deep by it at ({dx}, {dy})")
+                        format!(
+                            ", a closed depression {depth:.1} m deep by it at ({dx:.2}, {dy:.2})"
+                        )
                     });
                     format!(
-                        "{z:.1} m at ({x}, {y}), {:.1} m prominent{by}",
+                        "{z:.1} m at ({x:.2}, {y:.2}), {:.1} m prominent{by}",
                         o.prominence
                     )
                 })
