@@ -347,3 +347,58 @@ fn info_says_the_units_and_whether_run_takes_the_dem() {
         "{text}"
     );
 }
+
+/// `info` lists a DEM's main summits, the most prominent first, as `terrain::summits` finds
+/// them: two cones, 100 m and 60 m, both listed with their heights and prominences at their
+/// nodes' map coordinates; a higher hill cut by the DEM's edge is not a summit.
+#[test]
+fn info_lists_the_main_summits() {
+    let (cols, rows) = (80usize, 45usize);
+    let cone = |c: usize, r: usize, cx: f64, cy: f64, h: f64, s: f64| {
+        (h - s * ((c as f64 - cx).powi(2) + (r as f64 - cy).powi(2)).sqrt()).max(0.0)
+    };
+    let z: Vec<f32> = (0..cols * rows)
+        .map(|k| {
+            let (c, r) = (k % cols, k / cols);
+            cone(c, r, 20.0, 20.0, 100.0, 4.0)
+                .max(cone(c, r, 60.0, 25.0, 60.0, 2.5))
+                .max(cone(c, r, 79.0, 44.0, 120.0, 20.0)) as f32
+        })
+        .collect();
+    let t = lavascape::terrain::GeoTransform::new(5000.0, 9000.0, 10.0, 10.0).expect("transform");
+    let dem = lavascape::terrain::Heightfield::new(rows, cols, z, t, Default::default(), None)
+        .expect("dem");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let tif = dir.path().join("cones.tif");
+    lavascape::dem::write_dem(&dem, &tif).expect("write");
+    let o = common::lavascape(&["info", "--json", common::s(&tif)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let info: serde_json::Value = serde_json::from_slice(&o.stdout).expect("info --json");
+    let listed = info["summits"].as_array().expect("summits");
+    let found = lavascape::terrain::summits::Summits::of(&dem);
+    assert_eq!(listed.len(), 2, "{listed:?}");
+    for (json, (c, r, height)) in listed.iter().zip([(20, 20, 100.0), (60, 25, 60.0)]) {
+        let (x, y) = dem.node_xy(c, r);
+        assert_eq!((json["x"].as_f64(), json["y"].as_f64()), (Some(x), Some(y)));
+        assert_eq!(json["height"].as_f64(), Some(height));
+        let s = found
+            .list
+            .iter()
+            .find(|s| (s.col, s.row) == (c, r))
+            .expect("a summit there");
+        assert_eq!(json["prominence"].as_f64(), Some(s.prominence));
+    }
+    // The edge hill's top is higher than both, and a summit of the sweep, but not listed.
+    assert!(found.list.iter().any(|s| s.height == 120.0));
+    let o = common::lavascape(&["info", common::s(&tif)]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    // The higher cone stands above its saddle with the edge hill, not above the plain.
+    let prominence = listed[0]["prominence"].as_f64().expect("prominence");
+    assert!(prominence < 100.0 && prominence > 80.0, "{prominence}");
+    assert!(
+        text.contains(&format!(
+            "  summits    100.0 m at (5205.00, 8795.00), {prominence:.1} m prominent\n             60.0 m at"
+        )),
+        "{text}"
+    );
+}

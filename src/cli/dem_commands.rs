@@ -115,7 +115,43 @@ struct InfoJson {
     /// Why `run` refuses this DEM as a scene's terrain (not in metres), with what to do;
     /// None where it takes it.
     run_refuses: Option<String>,
+    /// The DEM's main summits, the most prominent first ([`INFO_SUMMITS`] at most).
+    summits: Vec<SummitJson>,
     warnings: Vec<String>,
+}
+
+/// A summit in `info`: map x, y, its height and its prominence (m, or the DEM's unit).
+#[derive(serde::Serialize)]
+struct SummitJson {
+    x: f64,
+    y: f64,
+    height: f64,
+    prominence: f64,
+}
+
+/// The most summits `info` lists.
+const INFO_SUMMITS: usize = 5;
+
+/// The main summits of `d` for `info` ([`lavascape::terrain::summits::Summits::main`]).
+fn main_summits(d: &lavascape::terrain::Heightfield) -> Vec<SummitJson> {
+    let Some((lo, hi)) = d.min_max() else {
+        return Vec::new();
+    };
+    let summits = lavascape::terrain::summits::Summits::of(d);
+    summits
+        .main(d.cols(), d.rows(), hi - lo)
+        .take(INFO_SUMMITS)
+        .map(|k| {
+            let s = summits.list[k];
+            let (x, y) = d.node_xy(s.col, s.row);
+            SummitJson {
+                x,
+                y,
+                height: s.height,
+                prominence: s.prominence,
+            }
+        })
+        .collect()
 }
 
 /// The unit of a DEM's map coordinates, for `info`.
@@ -168,6 +204,7 @@ pub fn info(path: &Path, json: bool, read: &ReadArgs) -> Result<()> {
         run_refuses: lavascape::campaign::scene::check_metres(path, d)
             .err()
             .map(|e| e.to_string()),
+        summits: main_summits(d),
         warnings: loaded.warnings.iter().map(|w| w.with_flags()).collect(),
     };
     if json {
@@ -203,6 +240,18 @@ pub fn info(path: &Path, json: bool, read: &ReadArgs) -> Result<()> {
             info.mean.unwrap_or(f64::NAN)
         ),
         None => println!("  elevation  every cell is nodata"),
+    }
+    // Map coordinates to the centimetre, or to about 10 cm in degrees.
+    let digits = if d.crs.is_geographic() { 6 } else { 2 };
+    for (k, s) in info.summits.iter().enumerate() {
+        println!(
+            "  {}  {:.1} {z_unit} at ({:.digits$}, {:.digits$}), {:.1} {z_unit} prominent",
+            if k == 0 { "summits  " } else { "         " },
+            s.height,
+            s.x,
+            s.y,
+            s.prominence
+        );
     }
     if let Some(why) = &info.run_refuses {
         println!("  run        refuses it as a scene's terrain: {why}");

@@ -32,8 +32,9 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Describe a DEM: size, cell size and its unit, origin, CRS, nodata, elevation range, and
-    /// why `run` would refuse it as a scene's terrain (not in metres).
+    /// Describe a DEM: size, cell size and its unit, origin, CRS, nodata, elevation range, its
+    /// main summits by prominence, and why `run` would refuse it as a scene's terrain (not in
+    /// metres).
     Info {
         /// The DEM file (.tif, .asc or .png).
         dem: PathBuf,

@@ -118,6 +118,20 @@ impl Summits {
         }
     }
 
+    /// The indices in [`Summits::list`] of the DEM's main summits, the most prominent first:
+    /// those a tenth of the DEM's relief prominent at least (`relief`, m) and a twentieth of
+    /// the grid from its edges (a hill cut by the DEM's edge is no summit).
+    pub fn main(&self, cols: usize, rows: usize, relief: f64) -> impl Iterator<Item = usize> {
+        let inside = move |c: usize, r: usize| {
+            (cols / 20..cols - cols / 20).contains(&c) && (rows / 20..rows - rows / 20).contains(&r)
+        };
+        self.list
+            .iter()
+            .enumerate()
+            .filter(move |(_, s)| s.prominence >= relief / 10.0 && inside(s.col, s.row))
+            .map(|(k, _)| k)
+    }
+
     /// The index in [`Summits::list`] of the summit whose ground node (col, row) of the DEM
     /// is; None at nodata.
     pub fn owner(&self, col: usize, row: usize) -> Option<usize> {

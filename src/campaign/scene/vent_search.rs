@@ -82,9 +82,9 @@ pub(super) fn crater(dem: &Heightfield, levels: &[f32]) -> Option<(usize, usize,
     best
 }
 
-/// The DEM's most prominent summits (a tenth of its relief prominent at least, a twentieth of
-/// the grid from its edges as [`summit`] asks) but the one whose ground the vent at node
-/// `vent` is on, the most prominent first, each with the deepest closed depression on its
+/// The DEM's main summits ([`Summits::main`]: a tenth of its relief prominent at least, a
+/// twentieth of the grid from its edges as [`summit`] asks) but the one whose ground the
+/// vent at node `vent` is on, the most prominent first, each with the deepest closed depression on its
 /// ground near its top ([`OtherSummit::depression`]).
 pub(super) fn other_summits(
     dem: &Heightfield,
@@ -97,14 +97,9 @@ pub(super) fn other_summits(
     let summits = Summits::of(dem);
     let vents_own = summits.owner(vent.0, vent.1);
     let (cols, rows) = (dem.cols(), dem.rows());
-    let inside = |c: usize, r: usize| {
-        (cols / 20..cols - cols / 20).contains(&c) && (rows / 20..rows - rows / 20).contains(&r)
-    };
-    let listed: Vec<usize> = (0..summits.list.len())
-        .filter(|&k| {
-            let s = summits.list[k];
-            Some(k) != vents_own && s.prominence >= (max - min) / 10.0 && inside(s.col, s.row)
-        })
+    let listed: Vec<usize> = summits
+        .main(cols, rows, max - min)
+        .filter(|&k| Some(k) != vents_own)
         .take(OTHER_SUMMITS)
         .collect();
     // Each listed summit's deepest depression near its top, in one pass over the DEM.
