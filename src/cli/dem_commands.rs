@@ -139,7 +139,7 @@ fn main_summits(d: &lavascape::terrain::Heightfield) -> Vec<SummitJson> {
     };
     let summits = lavascape::terrain::summits::Summits::of(d);
     summits
-        .main(d.cols(), d.rows(), hi - lo)
+        .main(hi - lo)
         .take(INFO_SUMMITS)
         .map(|k| {
             let s = summits.list[k];

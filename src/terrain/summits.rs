@@ -43,6 +43,9 @@ pub struct Summits {
     block: usize,
     /// The swept grid's columns.
     swept_cols: usize,
+    /// The DEM's columns and rows.
+    cols: usize,
+    rows: usize,
 }
 
 impl Summits {
@@ -115,13 +118,16 @@ impl Summits {
             owner,
             block,
             swept_cols: bc,
+            cols,
+            rows,
         }
     }
 
     /// The indices in [`Summits::list`] of the DEM's main summits, the most prominent first:
     /// those a tenth of the DEM's relief prominent at least (`relief`, m) and a twentieth of
     /// the grid from its edges (a hill cut by the DEM's edge is no summit).
-    pub fn main(&self, cols: usize, rows: usize, relief: f64) -> impl Iterator<Item = usize> {
+    pub fn main(&self, relief: f64) -> impl Iterator<Item = usize> {
+        let (cols, rows) = (self.cols, self.rows);
         let inside = move |c: usize, r: usize| {
             (cols / 20..cols - cols / 20).contains(&c) && (rows / 20..rows - rows / 20).contains(&r)
         };
@@ -133,8 +139,11 @@ impl Summits {
     }
 
     /// The index in [`Summits::list`] of the summit whose ground node (col, row) of the DEM
-    /// is; None at nodata.
+    /// is; None at nodata or off the grid.
     pub fn owner(&self, col: usize, row: usize) -> Option<usize> {
+        if col >= self.cols || row >= self.rows {
+            return None;
+        }
         let o = self.owner[(row / self.block) * self.swept_cols + col / self.block];
         (o != u32::MAX).then_some(o as usize)
     }
@@ -329,6 +338,7 @@ mod tests {
             (2, 3.0, 2.0)
         );
         assert_eq!(s.owner(4, 1), None);
+        assert_eq!(s.owner(9, 0), None, "off the grid");
         assert_eq!(s.owner(0, 2), Some(1));
     }
 }

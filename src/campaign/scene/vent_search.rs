@@ -98,7 +98,7 @@ pub(super) fn other_summits(
     let vents_own = summits.owner(vent.0, vent.1);
     let (cols, rows) = (dem.cols(), dem.rows());
     let listed: Vec<usize> = summits
-        .main(cols, rows, max - min)
+        .main(max - min)
         .filter(|&k| Some(k) != vents_own)
         .take(OTHER_SUMMITS)
         .collect();
