@@ -176,13 +176,8 @@ impl EruptionReport {
             .iter()
             .filter_map(|x| {
                 let (mx, my) = sim.ground.to_map(x[0], x[1]);
-                let (gc, gr) = dem.map_to_grid(mx, my);
-                let (col, row) = (gc.round(), gr.round());
-                (col >= 0.0
-                    && row >= 0.0
-                    && (col as usize) < dem.cols()
-                    && (row as usize) < dem.rows())
-                .then(|| row as u64 * dem.cols() as u64 + col as u64)
+                dem.nearest_node(mx, my)
+                    .map(|(col, row)| row as u64 * dem.cols() as u64 + col as u64)
             })
             .collect();
         cells.sort_unstable();

@@ -14,6 +14,7 @@
 //! outlet, of the highest height on the path.
 
 use crate::terrain::Heightfield;
+use crate::terrain::heightfield::neighbours_8 as neighbours;
 
 /// Each node's fill level (the module docs).
 pub fn fill_levels(dem: &Heightfield) -> Vec<f32> {
@@ -86,17 +87,6 @@ fn flood<N: Node>(dem: &Heightfield) -> Vec<f32> {
         }
     }
     filled
-}
-
-/// The up to 8 neighbours of node k on a grid of `cols` x `rows`, row by row.
-#[inline]
-fn neighbours(cols: usize, rows: usize, k: usize) -> impl Iterator<Item = usize> {
-    let (c, r) = (k % cols, k / cols);
-    let (c0, c1) = (c.saturating_sub(1), (c + 1).min(cols - 1));
-    let (r0, r1) = (r.saturating_sub(1), (r + 1).min(rows - 1));
-    (r0..=r1)
-        .flat_map(move |nr| (c0..=c1).map(move |nc| nr * cols + nc))
-        .filter(move |&n| n != k)
 }
 
 /// A height as a u32 in the same order as `f32::total_cmp` (for heights that are not NaN).

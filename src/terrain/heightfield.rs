@@ -231,6 +231,15 @@ impl Heightfield {
         (n > 0).then(|| sum / n as f64)
     }
 
+    /// The node (col, row) nearest a map point; None off the grid (more than half a cell
+    /// past its edge nodes) or for a coordinate that is not finite.
+    pub fn nearest_node(&self, x: f64, y: f64) -> Option<(usize, usize)> {
+        let (gc, gr) = self.map_to_grid(x, y);
+        let (c, r) = (gc.round(), gr.round());
+        (c >= 0.0 && r >= 0.0 && (c as usize) < self.cols && (r as usize) < self.rows)
+            .then_some((c as usize, r as usize))
+    }
+
     /// Map coordinates of node (`col`, `row`) (the cell centre).
     pub fn node_xy(&self, col: usize, row: usize) -> (f64, f64) {
         self.transform.cell_center(col as f64, row as f64)
@@ -335,6 +344,18 @@ impl Heightfield {
     }
 }
 
+/// The up to 8 neighbours of node `k` on a grid of `cols` x `rows` nodes (row-major), row by
+/// row.
+#[inline]
+pub(crate) fn neighbours_8(cols: usize, rows: usize, k: usize) -> impl Iterator<Item = usize> {
+    let (c, r) = (k % cols, k / cols);
+    let (c0, c1) = (c.saturating_sub(1), (c + 1).min(cols - 1));
+    let (r0, r1) = (r.saturating_sub(1), (r + 1).min(rows - 1));
+    (r0..=r1)
+        .flat_map(move |nr| (c0..=c1).map(move |nc| nr * cols + nc))
+        .filter(move |&n| n != k)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -382,6 +403,20 @@ mod tests {
         let (x, y) = h.node_xy(2, 1);
         assert_eq!((x, y), (125.0, 185.0));
         assert_eq!(h.map_to_grid(x, y), (2.0, 1.0));
+    }
+
+    /// The nearest node, up to half a cell past the edge nodes (the grid's cells), else none.
+    #[test]
+    fn the_nearest_node_is_that_of_the_cell() {
+        let h = ramp();
+        assert_eq!(h.nearest_node(125.0, 185.0), Some((2, 1)));
+        assert_eq!(h.nearest_node(129.0, 181.0), Some((2, 1)));
+        assert_eq!(h.nearest_node(101.0, 199.0), Some((0, 0)));
+        assert_eq!(h.nearest_node(139.0, 171.0), Some((3, 2)));
+        assert_eq!(h.nearest_node(99.0, 195.0), None);
+        assert_eq!(h.nearest_node(141.0, 175.0), None);
+        assert_eq!(h.nearest_node(125.0, 169.0), None);
+        assert_eq!(h.nearest_node(f64::NAN, 185.0), None);
     }
 
     #[test]

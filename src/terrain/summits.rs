@@ -15,6 +15,7 @@
 //! of its block: a saddle is then a block's highest node, up to a block's relief high.
 
 use crate::terrain::Heightfield;
+use crate::terrain::heightfield::neighbours_8;
 
 /// The most nodes swept at the DEM's own resolution (2,048 x 2,048; 12 bytes a node).
 pub const MAX_SWEEP_NODES: usize = 2048 * 2048;
@@ -62,10 +63,11 @@ impl Summits {
             block += 1;
         }
         let (bc, br) = (cols.div_ceil(block), rows.div_ceil(block));
-        // The swept grid: the DEM, or its blocks' maxima with the node holding each.
+        // The swept grid: the DEM, or its blocks' maxima with the node holding each (`at`,
+        // empty where the swept grid is the DEM's own).
         let z = dem.values();
         let (heights, at): (Vec<f32>, Vec<usize>) = if block == 1 {
-            (z.to_vec(), (0..z.len()).collect())
+            (z.to_vec(), Vec::new())
         } else {
             (0..bc * br)
                 .map(|b| {
@@ -87,7 +89,7 @@ impl Summits {
         let mut list: Vec<Summit> = peaks
             .iter()
             .map(|p| {
-                let k = at[p.node];
+                let k = if block == 1 { p.node } else { at[p.node] };
                 Summit {
                     col: k % cols,
                     row: k / cols,
@@ -184,16 +186,12 @@ fn sweep(cols: usize, rows: usize, z: &[f32]) -> (Vec<Peak>, Vec<u32>) {
     }
     let mut roots: Vec<u32> = Vec::with_capacity(8);
     for &k in &order {
-        let (c, r) = (k as usize % cols, k as usize / cols);
         roots.clear();
-        for nr in r.saturating_sub(1)..=(r + 1).min(rows - 1) {
-            for nc in c.saturating_sub(1)..=(c + 1).min(cols - 1) {
-                let n = (nr * cols + nc) as u32;
-                if n != k && parent[n as usize] != NONE {
-                    let rt = root(&mut parent, n);
-                    if !roots.contains(&rt) {
-                        roots.push(rt);
-                    }
+        for n in neighbours_8(cols, rows, k as usize) {
+            if parent[n] != NONE {
+                let rt = root(&mut parent, n as u32);
+                if !roots.contains(&rt) {
+                    roots.push(rt);
                 }
             }
         }
@@ -257,7 +255,7 @@ mod tests {
         let z: Vec<f32> = (0..cols * rows)
             .map(|k| {
                 let (c, r) = (k % cols, k / cols);
-                // A little tilt, so that no two nodes are the same height.
+                // A tilt of the plain, at most a millimetre: its nodes are not all at 0 m.
                 (cone(c, r, a).max(cone(c, r, b)) + 0.001 * (c + cols * r) as f64 / 3600.0) as f32
             })
             .collect();

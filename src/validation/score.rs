@@ -178,14 +178,12 @@ pub fn score_cells(
                 (sim.get(col, row), true)
             } else {
                 let (x, y) = real.node_xy(col, row);
-                let (gc, gr) = sim.map_to_grid(x, y);
-                let (c, rr) = (gc.round(), gr.round());
-                if c >= 0.0 && rr >= 0.0 && (c as usize) < sim.cols() && (rr as usize) < sim.rows()
-                {
-                    covered += 1;
-                    (sim.get(c as usize, rr as usize), true)
-                } else {
-                    (None, false)
+                match sim.nearest_node(x, y) {
+                    Some((c, rr)) => {
+                        covered += 1;
+                        (sim.get(c, rr), true)
+                    }
+                    None => (None, false),
                 }
             };
             let is_sim = s.is_some_and(|v| v > opts.sim_threshold);

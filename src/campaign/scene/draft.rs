@@ -238,12 +238,11 @@ pub fn draft(
             "the vent ({vx}, {vy}) is on or next to a nodata cell, or within half a cell of the DEM's edge; give one on the terrain"
         ))
     })?;
-    // The vent's node: on the DEM and by data (its height is), so the rounding stays on it.
-    let (gc, gr) = dem.map_to_grid(vx, vy);
-    let vent_node = (
-        (gc.round().max(0.0) as usize).min(dem.cols() - 1),
-        (gr.round().max(0.0) as usize).min(dem.rows() - 1),
-    );
+    // The vent's node: on the DEM and by data (its height is), so the nearest node is one of
+    // the four around it.
+    let vent_node = dem
+        .nearest_node(vx, vy)
+        .ok_or_else(|| Error::invalid(format!("the vent ({vx}, {vy}) is off the DEM")))?;
     let other_summits = other_summits(dem, &levels, vent_node);
     drop(levels);
     let valid = (dem.cols() * dem.rows() - dem.nodata_count()) as f64;
